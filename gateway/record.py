@@ -24,6 +24,10 @@ from armcosim.models.robot import N_JOINTS
 from .errors import GatewayError
 from .supervisor import Event
 
+
+class RunDirectoryError(GatewayError, ValueError):
+    """A run directory is missing, incomplete or malformed; the message names the file."""
+
 CHANNELS = ("q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref", "e", "tau", "tau_raw")
 
 
@@ -104,16 +108,49 @@ def read_run(directory: Path) -> tuple[dict[str, NDArray[Any]], list[dict[str, A
                                        dict[str, Any]]:
     """Read a run directory back: (columns, events, meta)."""
     parquet, csv = directory / "run.parquet", directory / "run.csv"
-    if parquet.exists():
-        import pyarrow.parquet as pq
+    try:
+        if parquet.exists():
+            import pyarrow.parquet as pq
 
-        table = pq.read_table(parquet)
-        cols = {name: table.column(name).to_numpy() for name in table.column_names}
-    elif csv.exists():
-        raw = np.genfromtxt(csv, delimiter=",", names=True)
-        cols = {name: np.asarray(raw[name]) for name in raw.dtype.names or ()}
-    else:
-        raise GatewayError(f"{directory}: no run.parquet or run.csv (is this a run directory?)")
-    events = json.loads((directory / "events.json").read_text())
-    meta = json.loads((directory / "run.json").read_text())
+            table = pq.read_table(parquet)
+            cols = {name: table.column(name).to_numpy() for name in table.column_names}
+        elif csv.exists():
+            raw = np.genfromtxt(csv, delimiter=",", names=True)
+            cols = {name: np.asarray(raw[name]) for name in raw.dtype.names or ()}
+        else:
+            raise RunDirectoryError(
+                f"{directory}: no run.parquet or run.csv (is this a run directory?)")
+    except (OSError, ValueError) as err:  # pyarrow's ArrowInvalid is a ValueError
+        table_file = parquet if parquet.exists() else csv
+        raise RunDirectoryError(f"{table_file}: the recording cannot be read: {err}") from err
+    events = read_run_json(directory / "events.json", list)
+    meta = read_run_json(directory / "run.json", dict)
     return cols, events, meta
+
+
+def read_run_json(path: Path, kind: type) -> Any:
+    """One of a run directory's JSON files (``run.json``: an object, ``events.json``: a list).
+
+    Raises
+    ------
+    RunDirectoryError
+        If the file is missing, unreadable, not JSON, or of the wrong top-level type.
+    """
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError as err:
+        raise RunDirectoryError(f"{path}: missing (a run directory holds run.parquet or "
+                                "run.csv, events.json and run.json)") from err
+    except (OSError, UnicodeDecodeError) as err:
+        raise RunDirectoryError(f"{path}: cannot be read: {err}") from err
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise RunDirectoryError(
+            f"{path}: not valid JSON (line {err.lineno}, column {err.colno}: {err.msg})"
+        ) from err
+    if not isinstance(data, kind):
+        want = "an object" if kind is dict else "a list"
+        raise RunDirectoryError(f"{path}: expected {want} at the top level, "
+                                f"got {type(data).__name__}")
+    return data

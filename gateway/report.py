@@ -49,7 +49,7 @@ from armcosim.models.errors import RobotFileError
 from armcosim.models.robot import N_JOINTS, RobotSpec, load_robot_spec
 
 from .errors import GatewayError
-from .record import CHANNELS, read_run
+from .record import CHANNELS, RunDirectoryError, read_run, read_run_json
 
 SETTLING_FRACTION = 0.02  # of the joint's range of reference motion
 SETTLING_FLOOR = 1e-3  # rad or m
@@ -116,10 +116,6 @@ _MPL_STYLE: dict[str, Any] = {
     "svg.hashsalt": "armcosim-report",
     "figure.facecolor": "white",
 }
-
-
-class RunDirectoryError(GatewayError, ValueError):
-    """A run directory is missing, incomplete or malformed; the message names the file."""
 
 
 # ----------------------------------------------------------------------------- data
@@ -209,25 +205,6 @@ def _num(x: Any) -> float | None:
     return None
 
 
-def _read_json(path: Path, kind: type) -> Any:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError as err:
-        raise RunDirectoryError(f"{path}: missing (a run directory holds run.parquet or "
-                                "run.csv, events.json and run.json)") from err
-    except (OSError, UnicodeDecodeError) as err:
-        raise RunDirectoryError(f"{path}: cannot be read: {err}") from err
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise RunDirectoryError(
-            f"{path}: not valid JSON (line {err.lineno}, column {err.colno}: {err.msg})"
-        ) from err
-    if not isinstance(data, kind):
-        want = "an object" if kind is dict else "a list"
-        raise RunDirectoryError(f"{path}: expected {want} at the top level, "
-                                f"got {type(data).__name__}")
-    return data
 
 
 def _parse_events(path: Path, raw: list[Any]) -> list[RunEvent]:
@@ -322,8 +299,8 @@ def load_run(directory: Path) -> RunData:
     table = d / "run.parquet" if (d / "run.parquet").exists() else d / "run.csv"
     if not table.exists():
         raise RunDirectoryError(f"{d}: no run.parquet or run.csv (is this a run directory?)")
-    meta = _read_json(d / "run.json", dict)
-    events = _parse_events(d / "events.json", _read_json(d / "events.json", list))
+    meta = read_run_json(d / "run.json", dict)
+    events = _parse_events(d / "events.json", read_run_json(d / "events.json", list))
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

@@ -35,7 +35,8 @@ def run(args: argparse.Namespace) -> int:
         0 on success, 2 for a bad run directory, 1 if the report cannot be written.
     """
     from armcosim.gateway.errors import GatewayError
-    from armcosim.gateway.report import RunDirectoryError, render_report
+    from armcosim.gateway.record import RunDirectoryError
+    from armcosim.gateway.report import render_report
 
     out = args.output if args.output is not None else args.runs[0] / "report.html"
     try:

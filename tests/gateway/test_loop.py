@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ from armcosim.gateway.backends.sim import SimBackend
 from armcosim.gateway.control import Gains, Servo, ServoConfig
 from armcosim.gateway.errors import ConfigError
 from armcosim.gateway.loop import ControlLoop
-from armcosim.gateway.record import read_run
+from armcosim.gateway.record import RunDirectoryError, read_run
 from armcosim.gateway.supervisor import Limits, Supervisor
 from armcosim.gateway.trajectory import MultiSegmentPath
 from armcosim.models.robot import load_robot_spec
@@ -101,6 +102,24 @@ def test_recording_round_trip(tmp_path: Path) -> None:
         assert len(events) == len(loop.supervisor.events)
         assert meta == {"x": "inf"}
         json.dumps(events)
+
+
+@pytest.mark.parametrize(
+    ("damage", "fragment"),
+    [(lambda d: (d / "run.json").write_text("{not json"), r"run\.json: not valid JSON"),
+     (lambda d: (d / "events.json").unlink(), r"events\.json: missing"),
+     (lambda d: (d / "events.json").write_text('{"a": 1}'), r"expected a list"),
+     (lambda d: (d / "run.parquet").write_bytes(b"PAR1 truncated"), "recording cannot be read"),
+     (lambda d: (d / "run.parquet").unlink(), "no run.parquet or run.csv")],
+)
+def test_read_run_damaged_directory_names_the_file(
+        tmp_path: Path, damage: Callable[[Path], object], fragment: str) -> None:
+    loop = _loop("computed_torque", CT)
+    loop.run()
+    loop.recorder.write(tmp_path, fmt="parquet", events=loop.supervisor.events, meta={})
+    damage(tmp_path)
+    with pytest.raises(RunDirectoryError, match=fragment):
+        read_run(tmp_path)
 
 
 @pytest.mark.parametrize(

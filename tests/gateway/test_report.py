@@ -19,9 +19,8 @@ from armcosim.gateway.backends.sim import SimBackend
 from armcosim.gateway.cli import main
 from armcosim.gateway.control import Gains, Servo, ServoConfig
 from armcosim.gateway.loop import ControlLoop
-from armcosim.gateway.record import Recorder, read_run
+from armcosim.gateway.record import Recorder, RunDirectoryError, read_run
 from armcosim.gateway.report import (
-    RunDirectoryError,
     arm_points,
     load_run,
     render_report,
