@@ -7,36 +7,30 @@ content-hash cache under ``build/``), so a warm test session builds nothing.
 from __future__ import annotations
 
 import ctypes
-import subprocess
 import sys
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
-import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (
-    FMU2Model,
-    FMU2Slave,
-    calloc,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-    free,
-)
-from fmpy.fmi3 import FMU3Model, FMU3Slave
 from numpy.typing import NDArray
 
 from armcosim.models.fmu_build import ensure_fmu
 from armcosim.models.robot import RobotSpec, load_robot_spec, robot_names
+from tests.fmu.fmpy_driver import (
+    DISCARD,
+    ERROR,
+    OK,
+    WARNING,
+    FmpyInstance,
+    Log,
+    exported_symbols,
+)
 
 ROBOTS = ("puma560", *sorted(n for n in robot_names() if n.startswith("example_")))
 VERSIONS = (2, 3)
-OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
 N = 6
 Q = [f"q[{j}]" for j in range(1, N + 1)]
 QD = [f"qd[{j}]" for j in range(1, N + 1)]
@@ -78,13 +72,6 @@ def build_arm(robot: str, version: int, root: Path) -> BuiltArm:
     vrs = {v.name: v.valueReference for v in md.modelVariables}
     return BuiltArm(robot, version, path, unzipped, token, identifier, vrs,
                     load_robot_spec(robot))
-
-
-def exported_symbols(binary: Path) -> list[str]:
-    """Dynamic symbols the binary defines (``nm -D --defined-only``)."""
-    out = subprocess.run(["nm", "-D", "--defined-only", str(binary)], capture_output=True,
-                         text=True, check=True).stdout
-    return [line.split()[-1] for line in out.splitlines() if line.strip()]
 
 
 _LAUNCHER = """\
@@ -142,91 +129,25 @@ def falling_start(spec: RobotSpec) -> dict[str, float]:
     return {f"q0[{j + 1}]": float(q0[j]) for j in range(N)}
 
 
-@dataclass
-class Log:
-    """Captures the FMU's log callback: (status, category, message) per call."""
-
-    records: list[tuple[int, str, str]] = field(default_factory=list)
-
-    def fmi3(self, env: object, status: int, category: bytes, message: bytes) -> None:
-        self.records.append((status, category.decode(), message.decode()))
-
-    def fmi2(self, env: object, name: bytes, status: int, category: bytes,
-             message: bytes) -> None:
-        self.records.append((status, category.decode(), message.decode()))
-
-    def since(self, mark: int) -> str:
-        return "\n".join(m for _, _, m in self.records[mark:])
-
-
-class ArmInstance:
+class ArmInstance(FmpyInstance):
     """One arm FMU instance through FMPy's low-level classes, one API for FMI 2 and 3."""
 
     def __init__(self, fmu: BuiltArm, *, model_exchange: bool = False, name: str = "arm",
                  logging_on: bool = False) -> None:
+        super().__init__(version=fmu.version, unzipped=fmu.unzipped, token=fmu.token,
+                         identifier=fmu.identifier, vrs=fmu.vrs,
+                         model_exchange=model_exchange, name=name, logging_on=logging_on)
         self.built = fmu
-        self.version = fmu.version
-        self.fn = f"fmi{fmu.version}"
-        self.model_exchange = model_exchange
-        self.vrs = fmu.vrs
-        self.log = Log()
-        kwargs = {"guid": fmu.token, "unzipDirectory": str(fmu.unzipped),
-                  "modelIdentifier": fmu.identifier, "instanceName": name}
-        self.fmu: Any
-        if fmu.version == 3:
-            self.fmu = (FMU3Model if model_exchange else FMU3Slave)(**kwargs)
-            self.fmu.instantiate(loggingOn=logging_on, logMessage=self.log.fmi3)
-        else:
-            self.fmu = (FMU2Model if model_exchange else FMU2Slave)(**kwargs)
-            self.callbacks = fmi2CallbackFunctions()
-            self.callbacks.logger = fmi2CallbackLoggerTYPE(self.log.fmi2)
-            self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            self.fmu.instantiate(callbacks=self.callbacks, loggingOn=logging_on)
-        self.t = 0.0
-
-    def __enter__(self) -> ArmInstance:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.fmu.freeInstance()
 
     def set(self, values: dict[str, float]) -> None:
-        vrs, vals = [self.vrs[k] for k in values], [float(x) for x in values.values()]
-        if self.version == 3:
-            self.fmu.setFloat64(vrs, vals)
-        else:
-            self.fmu.setReal(vrs, vals)
+        self.set_values(values)
 
     def get(self, names: Sequence[str]) -> list[float]:
-        vrs = [self.vrs[n] for n in names]
-        values = self.fmu.getFloat64(vrs) if self.version == 3 else self.fmu.getReal(vrs)
-        return [float(v) for v in values]
-
-    def enter_initialization(self, start_time: float = 0.0) -> None:
-        if self.version == 3:
-            self.fmu.enterInitializationMode(startTime=start_time)
-        else:
-            self.fmu.setupExperiment(startTime=start_time)
-            self.fmu.enterInitializationMode()
-        self.t = start_time
+        return self.get_values(names)
 
     def initialize(self, parameters: dict[str, float] | None = None,
                    start_time: float = 0.0) -> None:
-        if parameters:
-            self.set(parameters)
-        self.enter_initialization(start_time)
-        self.fmu.exitInitializationMode()
-        if self.model_exchange:
-            if self.version == 3:
-                self.fmu.updateDiscreteStates()
-            else:
-                self.fmu.newDiscreteStates()
-            self.fmu.enterContinuousTimeMode()
-
-    def step(self, h: float) -> None:
-        self.fmu.doStep(currentCommunicationPoint=self.t, communicationStepSize=h)
-        self.t += h
+        self.initialize_with(parameters, start_time)
 
     def trajectory(self, n: int, h: float, names: Sequence[str] = (*Q, *QD)) -> FloatArray:
         rows = []
@@ -234,16 +155,6 @@ class ArmInstance:
             self.step(h)
             rows.append(self.get(names))
         return np.array(rows)
-
-    def fails(self, call: Callable[[], object], status: int = ERROR) -> str:
-        """Run ``call``, expect FMPy to raise with ``status``; return what the FMU logged."""
-        mark = len(self.log.records)
-        with pytest.raises(FMICallException) as info:
-            call()
-        assert info.value.status == status, self.log.since(mark)
-        message = self.log.since(mark)
-        assert message, "the FMU failed without a message"
-        return message
 
     def derivatives(self) -> FloatArray:
         dx = (ctypes.c_double * (2 * N))()
@@ -257,4 +168,4 @@ class ArmInstance:
         self.fmu.setContinuousStates(buf, 2 * N)
 
 
-__all__ = ["FMICallException"]
+__all__ = ["DISCARD", "ERROR", "OK", "WARNING", "FMICallException", "Log", "exported_symbols"]

@@ -12,9 +12,8 @@ import ctypes
 import math
 import re
 import shutil
-import subprocess
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -24,18 +23,13 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.build import build_platform_binary
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
-    FMU2Model,
     FMU2Slave,
-    calloc,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
     fmi2LastSuccessfulTime,
     fmi2Terminated,
-    free,
 )
-from fmpy.fmi3 import FMU3Model, FMU3Slave, fmi3Float64, fmi3ValueReference
+from fmpy.fmi3 import FMU3Slave, fmi3Float64, fmi3ValueReference
 from fmpy.validation import validate_fmu
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
@@ -57,11 +51,11 @@ from armcosim.models.fmu_package import (
     build_fmu,
     zip_directory,
 )
+from tests.fmu.fmpy_driver import DISCARD, FmpyInstance, Log, exported_symbols
 from tests.fmu.toy.table import INDEX_HTML, INFO, MODEL_C, MODEL_DATA_H, TABLE
 
 VR = {v.name: v.value_reference for v in TABLE.variables}
 START = {v.name: v.start for v in TABLE.variables if v.start is not None}
-OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
 FloatArray = NDArray[np.float64]
 
 
@@ -105,103 +99,24 @@ def toy(request: pytest.FixtureRequest, toy_fmus: dict[int, BuiltFmu]) -> BuiltF
     return toy_fmus[int(request.param)]
 
 
-@dataclass
-class Log:
-    """Captures the FMU's log callback: (status, category, message) per call."""
-
-    records: list[tuple[int, str, str]] = field(default_factory=list)
-
-    def fmi3(self, env: object, status: int, category: bytes, message: bytes) -> None:
-        self.records.append((status, category.decode(), message.decode()))
-
-    def fmi2(self, env: object, name: bytes, status: int, category: bytes,
-             message: bytes) -> None:
-        self.records.append((status, category.decode(), message.decode()))
-
-    def since(self, mark: int) -> str:
-        return "\n".join(m for _, _, m in self.records[mark:])
-
-    def categories(self, mark: int = 0) -> set[str]:
-        return {c for _, c, _ in self.records[mark:]}
-
-
-class Instance:
+class Instance(FmpyInstance):
     """One toy instance through FMPy's low-level classes, with one API for FMI 2 and 3."""
 
     def __init__(self, fmu: BuiltFmu, *, model_exchange: bool = False, name: str = "toy",
                  logging_on: bool = False, guid: str | None = None) -> None:
-        self.version = fmu.version
-        self.fn = f"fmi{fmu.version}"
-        self.model_exchange = model_exchange
-        self.log = Log()
-        kwargs = {"guid": guid or fmu.guid, "unzipDirectory": str(fmu.unzipped),
-                  "modelIdentifier": "toy_pendulum", "instanceName": name}
-        self.fmu: Any
-        if fmu.version == 3:
-            self.fmu = (FMU3Model if model_exchange else FMU3Slave)(**kwargs)
-            self.fmu.instantiate(loggingOn=logging_on, logMessage=self.log.fmi3)
-        else:
-            self.fmu = (FMU2Model if model_exchange else FMU2Slave)(**kwargs)
-            self.callbacks = fmi2CallbackFunctions()
-            self.callbacks.logger = fmi2CallbackLoggerTYPE(self.log.fmi2)
-            self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            self.fmu.instantiate(callbacks=self.callbacks, loggingOn=logging_on)
-        self.t = 0.0
-
-    def __enter__(self) -> Instance:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.fmu.freeInstance()
+        super().__init__(version=fmu.version, unzipped=fmu.unzipped,
+                         token=guid or fmu.guid, identifier="toy_pendulum", vrs=VR,
+                         model_exchange=model_exchange, name=name, logging_on=logging_on)
 
     def set(self, **values: float) -> None:
-        vrs, vals = [VR[k] for k in values], list(values.values())
-        if self.version == 3:
-            self.fmu.setFloat64(vrs, vals)
-        else:
-            self.fmu.setReal(vrs, vals)
+        self.set_values(values)
 
     def get(self, *names: str) -> list[float]:
-        vrs = [VR[n] for n in names]
-        values = self.fmu.getFloat64(vrs) if self.version == 3 else self.fmu.getReal(vrs)
-        return [float(v) for v in values]
-
-    def enter_initialization(self, start_time: float = 0.0,
-                             stop_time: float | None = None) -> None:
-        if self.version == 3:
-            self.fmu.enterInitializationMode(startTime=start_time, stopTime=stop_time)
-        else:
-            self.fmu.setupExperiment(startTime=start_time, stopTime=stop_time)
-            self.fmu.enterInitializationMode()
-        self.t = start_time
+        return self.get_values(names)
 
     def initialize(self, start_time: float = 0.0, stop_time: float | None = None,
                    **parameters: float) -> None:
-        if parameters:
-            self.set(**parameters)
-        self.enter_initialization(start_time, stop_time)
-        self.fmu.exitInitializationMode()
-        if self.model_exchange:
-            if self.version == 3:
-                self.fmu.updateDiscreteStates()
-            else:
-                self.fmu.newDiscreteStates()
-            self.fmu.enterContinuousTimeMode()
-
-    def step(self, h: float) -> None:
-        self.fmu.doStep(currentCommunicationPoint=self.t, communicationStepSize=h)
-        self.t += h  # an importer's own bookkeeping; the FMU checks it against its time
-
-    def fails(self, call: Callable[[], object], status: int = ERROR) -> str:
-        """Run ``call``, expect FMPy to raise with ``status``; return what the FMU logged."""
-        mark = len(self.log.records)
-        with pytest.raises(FMICallException) as info:
-            call()
-        assert info.value.status == status, self.log.since(mark)
-        message = self.log.since(mark)
-        assert message, "the FMU failed without a message"
-        return message
+        self.initialize_with(parameters, start_time, stop_time)
 
 
 def reference(t: FloatArray, *, L: float = 1.0, m: float = 1.0, damping: float = 0.1,
@@ -217,12 +132,6 @@ def reference(t: FloatArray, *, L: float = 1.0, m: float = 1.0, damping: float =
                     rtol=1e-12, atol=1e-12)
     assert sol.success
     return np.asarray(sol.y.T, dtype=np.float64)
-
-
-def exported_symbols(binary: Path) -> list[str]:
-    out = subprocess.run(["nm", "-D", "--defined-only", str(binary)], capture_output=True,
-                         text=True, check=True).stdout
-    return [line.split()[-1] for line in out.splitlines() if line.strip()]
 
 
 # ---------------------------------------------------------------------------
