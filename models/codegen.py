@@ -43,8 +43,18 @@ GENERATED_RELAXED = ("-Wno-unused-parameter",)
 
 
 def build_dir() -> Path:
-    """The output root: ``$ARMCOSIM_BUILD_DIR`` or ``<repo>/build``."""
-    return Path(os.environ.get("ARMCOSIM_BUILD_DIR", REPO_DIR / "build"))
+    """The output root: ``$ARMCOSIM_BUILD_DIR``, else ``<repo>/build`` in a checkout.
+
+    An installed (non-editable) package has no checkout around it, and writing into
+    site-packages would be wrong: it builds under ``$XDG_CACHE_HOME/armcosim``
+    (default ``~/.cache/armcosim``) instead.
+    """
+    if "ARMCOSIM_BUILD_DIR" in os.environ:
+        return Path(os.environ["ARMCOSIM_BUILD_DIR"])
+    if (REPO_DIR / "pyproject.toml").is_file():
+        return REPO_DIR / "build"
+    cache = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(cache) / "armcosim"
 
 
 @dataclass(frozen=True)
