@@ -10,8 +10,8 @@ What it measures, all in one run so that the ratios compare like with like:
 * ns per call of ``acs_rne``, ``acs_inertia``, ``acs_accel``, ``acs_accel_sim`` and
   ``acs_rk4`` (h = 1 ms) for puma560, from a C harness (``bench/harness/ours.c``)
   linked with ``build/gen/RRR/armcosim_gen.c`` compiled with the product's flags
-  (``codegen.STRICT_FLAGS``); the parameters are a run-time input ``k`` as in the
-  product;
+  (``codegen.STRICT_FLAGS`` and ``codegen.kernel_flags()``); the parameters are a
+  run-time input ``k`` as in the product;
 * ns per call of Pinocchio's ``rnea``, ``crba`` and ``aba`` on the same robot, from a
   C++ harness (``bench/harness/pin.cpp``, header-only Pinocchio from the pin wheel,
   ``-O2 -DNDEBUG``) whose model is written from
@@ -119,7 +119,7 @@ def compile_ours(info: codegen.ArmBuild) -> Path:
     trig = generate_sincos6(bench_dir() / "trig")
     key = _hash([src.read_bytes(), info.source.read_bytes(), info.header.read_bytes(),
                  trig.read_bytes(), codegen.CC.encode(), " ".join(codegen.STRICT_FLAGS).encode(),
-                 " ".join(codegen.GENERATED_RELAXED).encode()])
+                 " ".join(codegen.GENERATED_RELAXED + codegen.kernel_flags()).encode()])
     out = bench_dir() / f"ours-{info.arm_type}-{key}"
     exe = out / "ours"
     if exe.exists():
@@ -127,9 +127,10 @@ def compile_ours(info: codegen.ArmBuild) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     objs = [out / "gen.o", out / "trig.o", out / "ours.o"]
     flags = [*codegen.STRICT_FLAGS]
-    _run([codegen.CC, *flags, *codegen.GENERATED_RELAXED, "-c", str(info.source), "-o",
-          str(objs[0])], "compiling the generated C")
-    _run([codegen.CC, *flags, *codegen.GENERATED_RELAXED, "-c", str(trig), "-o", str(objs[1])],
+    generated = [*codegen.GENERATED_RELAXED, *codegen.kernel_flags()]  # as ensure_library
+    _run([codegen.CC, *flags, *generated, "-c", str(info.source), "-o", str(objs[0])],
+         "compiling the generated C")
+    _run([codegen.CC, *flags, *generated, "-c", str(trig), "-o", str(objs[1])],
          "compiling bench_trig.c")
     _run([codegen.CC, *flags, "-I", str(info.gen_dir), "-c", str(src), "-o", str(objs[2])],
          "compiling ours.c")
@@ -376,7 +377,8 @@ def main(argv: list[str] | None = None) -> int:
         "load_average": [load_before, load_after],
         "rounds_ns": rounds,
         "build_all_runs": builds,
-        "flags": {"ours": [*codegen.STRICT_FLAGS], "pinocchio": [*PIN_FLAGS]},
+        "flags": {"ours": [*codegen.STRICT_FLAGS, *codegen.kernel_flags()],
+                  "pinocchio": [*PIN_FLAGS]},
     }
     if args.json:
         print(json.dumps(result))

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import ctypes
 import subprocess
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import casadi as ca
@@ -77,3 +79,44 @@ def test_library_exports_the_generated_api() -> None:
     for fn in ("acs_rne", "acs_accel", "acs_rk4", "acs_eval_batch", "acs_rne_work",
                "acs_ikine", "acs_ikine_batch", "acs_servo_step"):
         assert fn in names
+
+
+def _call(lib: ctypes.CDLL, name: str, args: Sequence[np.ndarray | None],
+          outs: Sequence[np.ndarray | None]) -> int:
+    """One call of a generated entry point; None passes a NULL pointer."""
+    dp = ctypes.POINTER(ctypes.c_double)
+    fn = getattr(lib, name)
+    fn.restype = ctypes.c_int
+    sz = [ctypes.c_longlong() for _ in range(4)]
+    assert getattr(lib, f"{name}_work")(*(ctypes.byref(s) for s in sz)) == 0
+    arg = (dp * max(1, sz[0].value))(*(dp() if a is None else a.ctypes.data_as(dp) for a in args))
+    res = (dp * max(1, sz[1].value))(*(dp() if r is None else r.ctypes.data_as(dp) for r in outs))
+    iw = (ctypes.c_longlong * max(1, sz[2].value))()
+    w = (ctypes.c_double * max(1, sz[3].value))()
+    return int(fn(arg, res, iw, w, 0))
+
+
+def test_kernels_keep_casadis_null_convention() -> None:
+    """The streamlined kernels read and write without checks; their entry points still
+    take a NULL input as zeros and a NULL output as not wanted, as CasADi's C does."""
+    info = codegen.ensure_library("RRR")
+    source = info.source.read_text()
+    assert "? arg[3][" not in source.split("acs_rne(")[0].rsplit("static int casadi_f", 1)[1]
+    lib = ctypes.CDLL(str(info.library))
+    rng = np.random.default_rng(3)
+    p = rng.uniform(0.05, 0.5, N_P)
+    k = np.zeros(N_K)
+    assert _call(lib, "acs_derive", [p], [k]) == 0
+    q, qd = rng.uniform(-1.0, 1.0, 6), rng.uniform(-1.0, 1.0, 6)
+    want, got = np.full(6, np.nan), np.full(6, np.nan)
+    assert _call(lib, "acs_rne", [q, qd, np.zeros(6), k], [want]) == 0
+    assert _call(lib, "acs_rne", [q, qd, None, k], [got]) == 0
+    assert np.isfinite(want).all()
+    assert np.array_equal(want, got)
+    assert _call(lib, "acs_rne", [q, qd, None, k], [None]) == 0
+    # Two outputs, one of them not wanted.
+    det = np.full(1, np.nan)
+    both = [np.full(1, np.nan), np.full(1, np.nan)]
+    assert _call(lib, "acs_singular", [q, k], both) == 0
+    assert _call(lib, "acs_singular", [q, k], [None, det]) == 0
+    assert det[0] == both[1][0]
