@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import fcntl
 import hashlib
+import logging
 import os
 import re
 import shutil
@@ -46,6 +47,8 @@ from .errors import CodegenError
 
 if TYPE_CHECKING:
     import casadi
+
+_log = logging.getLogger(__name__)
 
 MODELS_DIR = Path(__file__).resolve().parent
 REPO_DIR = MODELS_DIR.parent
@@ -191,7 +194,16 @@ def generate(arm_type: str, out_dir: Path) -> None:
         cg.add(f)
     cg.generate(str(out_dir) + os.sep)
     source = out_dir / f"{GEN_NAME}.c"
-    source.write_text(streamline(source.read_text(), fns))
+    original = source.read_text()
+    try:
+        text = streamline(original, fns)
+    except CodegenError as err:
+        # Another CasADi release may write its C differently: its own code is correct,
+        # only slower, so keep it rather than fail the build.
+        _log.warning("arm type %s: generated C kept as CasADi wrote it, without "
+                     "streamlining (%s); results are the same, calls are slower", arm_type, err)
+        text = original
+    source.write_text(text)
 
 
 _SIGNATURE = (r"\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, "

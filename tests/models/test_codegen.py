@@ -120,3 +120,31 @@ def test_kernels_keep_casadis_null_convention() -> None:
     assert _call(lib, "acs_singular", [q, k], both) == 0
     assert _call(lib, "acs_singular", [q, k], [None, det]) == 0
     assert det[0] == both[1][0]
+
+
+def test_streamline_refuses_unexpected_c_and_generate_keeps_casadis(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture) -> None:
+    """C of another form is never half-rewritten: streamline raises, generate keeps CasADi's."""
+    from armcosim.models.symbolic.functions import functions
+
+    fns = functions("PPP")
+    info = codegen.ensure_generated("PPP")
+    source = info.source.read_text()
+    # an entry point that no longer calls its kernel in the expected way
+    entry = "CASADI_SYMBOL_EXPORT int acs_rne("
+    broken = source.replace(entry, entry.replace("acs_rne", "acs_rne_"))
+    assert broken != source
+    with pytest.raises(codegen.CodegenError, match="entry point"):
+        codegen.streamline(broken, fns)
+
+    def refuse(text: str, _: object) -> str:
+        raise codegen.CodegenError("unexpected form (test)")
+
+    monkeypatch.setattr(codegen, "streamline", refuse)
+    out = tmp_path / "gen"
+    with caplog.at_level("WARNING", logger="armcosim.models.codegen"):
+        codegen.generate("PPP", out)
+    text = (out / f"{codegen.GEN_NAME}.c").read_text()
+    assert "unexpected form (test)" in caplog.text
+    assert "arg[0]? arg[0][0] : 0" in text  # CasADi's own NULL-checked reads
+    assert "acs_null_safe" not in text
