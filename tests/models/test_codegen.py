@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from armcosim.models import codegen
+from armcosim.models.errors import CodegenError
 from armcosim.models.params import N_K, N_P
 from armcosim.models.symbolic.functions import ARM_TYPES, functions
 
@@ -125,8 +126,6 @@ def test_kernels_keep_casadis_null_convention() -> None:
 def test_streamline_refuses_unexpected_c_and_generate_keeps_casadis(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture) -> None:
     """C of another form is never half-rewritten: streamline raises, generate keeps CasADi's."""
-    from armcosim.models.symbolic.functions import functions
-
     fns = functions("PPP")
     info = codegen.ensure_generated("PPP")
     source = info.source.read_text()
@@ -134,11 +133,11 @@ def test_streamline_refuses_unexpected_c_and_generate_keeps_casadis(
     entry = "CASADI_SYMBOL_EXPORT int acs_rne("
     broken = source.replace(entry, entry.replace("acs_rne", "acs_rne_"))
     assert broken != source
-    with pytest.raises(codegen.CodegenError, match="entry point"):
+    with pytest.raises(CodegenError, match="entry point"):
         codegen.streamline(broken, fns)
 
     def refuse(text: str, _: object) -> str:
-        raise codegen.CodegenError("unexpected form (test)")
+        raise CodegenError("unexpected form (test)")
 
     monkeypatch.setattr(codegen, "streamline", refuse)
     out = tmp_path / "gen"
