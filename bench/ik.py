@@ -12,7 +12,9 @@ ratios compare like with like on a noisy machine:
 * ``ik_ns``: ns per all-solution ``acs_ikine`` call from C (``bench/harness/ik_ours.c``
   dlopens ``build/lib/libarmcosim_RRR.so`` as shipped and loops over the poses);
   ``ik_c_batch_ns``: ns per pose of one ``acs_ikine_batch`` call over all poses;
-* ``ik_py_ns``: ns per ``armcosim.models.ik.ikine(lib, k, T)`` call, one pose per call;
+* ``ik_py_ns``: ns per ``armcosim.models.ik.ikine(lib, k, T)`` call, one pose per call,
+  returning the documented ``IKResult`` (every solution, both flag arrays, the reason;
+  one ctypes call of ``acs_ikine_ws``), the call ``Arm.ikine_result`` makes;
   ``ik_py_batch_ns``: ns per pose of one ``ikine_batch`` call over all poses;
   ``ik_py_ctypes_ns``: ns per bare ctypes call of ``acs_ikine`` with prebuilt
   arguments (no checks, no result arrays), the floor any Python binding pays;

@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .codegen import ensure_library
 from .errors import InputError, ModelEvalError
+from .ik import ikine, ikine_batch
 from .params import N_K, N_P, robot_params
 from .robot import N_JOINTS, RobotSpec, load_robot_spec
 
@@ -250,8 +251,6 @@ class Arm:
 
     def ikine_result(self, T: ArrayLike) -> Any:
         """IK with flags: an ``IKResult`` for (4, 4), an ``IKBatchResult`` for (n, 4, 4)."""
-        from .ik import ikine, ikine_batch
-
         arr = np.asarray(T, dtype=np.float64)
         if arr.ndim == 3:
             return ikine_batch(self._lib, self.k, arr)

@@ -40,6 +40,9 @@ STRICT_FLAGS = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Werror")
 # CasADi's generated code leaves the work-vector and memory arguments of small
 # functions unused; nothing else is relaxed, and only on the generated file.
 GENERATED_RELAXED = ("-Wno-unused-parameter",)
+# CasADi's helpers (casadi_sq, casadi_fabs, ...) have external linkage; under -fPIC
+# every use is then a PLT call that cannot be inlined. Nothing interposes them.
+GENERATED_OPT = ("-fno-semantic-interposition",)
 
 
 def build_dir() -> Path:
@@ -172,7 +175,8 @@ def library_hash(info: ArmBuild) -> str:
     headers = sorted(CSRC_DIR.glob("*.h"))
     return _sha256_files(
         [info.source, info.header, *csrc_files(), *headers],
-        (GENERATOR_VERSION, _compiler_version(), *STRICT_FLAGS, *GENERATED_RELAXED),
+        (GENERATOR_VERSION, _compiler_version(), *STRICT_FLAGS, *GENERATED_RELAXED,
+         *GENERATED_OPT),
     )
 
 
@@ -188,8 +192,8 @@ def ensure_library(arm_type: str) -> ArmBuild:
         tmp = Path(tempfile.mkdtemp(prefix=f"cc_{arm_type}_", dir=info.library.parent))
         try:
             objs = [tmp / f"{GEN_NAME}.o"]
-            _run([CC, *STRICT_FLAGS, *GENERATED_RELAXED, "-c", str(info.source), "-o",
-                  str(objs[0])], f"compiling {info.source}")
+            _run([CC, *STRICT_FLAGS, *GENERATED_RELAXED, *GENERATED_OPT, "-c", str(info.source),
+                  "-o", str(objs[0])], f"compiling {info.source}")
             for src in csrc_files():
                 obj = tmp / (src.stem + ".o")
                 _run([CC, *STRICT_FLAGS, "-I", str(info.gen_dir), "-I", str(CSRC_DIR), "-c",

@@ -18,7 +18,6 @@ Example
 from __future__ import annotations
 
 import ctypes
-import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -29,6 +28,8 @@ from .errors import InputError, ModelEvalError
 from .params import N_K
 
 N_JOINTS = 6
+# ACS_IK_MAX_SOLUTIONS of models/csrc/ik.h (checked against the library on binding)
+ACS_IK_MAX_SOLUTIONS = 8
 # T must be a rigid transform to this tolerance (the C kernel checks the same).
 RIGID_TOL = 1e-6
 
@@ -62,6 +63,18 @@ class IKResult:
 
     def __len__(self) -> int:
         return int(self.q.shape[0])
+
+
+def _ik_result(q: NDArray[np.float64], within_limits: NDArray[np.bool_],
+               wrist_singular: NDArray[np.bool_], reason: str) -> IKResult:
+    """``IKResult(q, within_limits, wrist_singular, reason)``, built without the frozen
+    dataclass's ``__init__`` (its four ``object.__setattr__`` calls cost a tenth of a
+    one-pose solve). The instance is the same: same fields (a test compares them with
+    the dataclass's), still frozen."""
+    r: IKResult = object.__new__(IKResult)
+    r.__dict__.update(q=q, within_limits=within_limits, wrist_singular=wrist_singular,
+                      reason=reason)
+    return r
 
 
 @dataclass(frozen=True)
@@ -110,46 +123,67 @@ class _Binding:
     single: _Single
 
 
-class _Single:
-    """Prebuilt buffers and pointers for one-pose calls of ``acs_ikine``.
+class _Workspace(ctypes.Structure):
+    """``acs_ik_workspace`` of ``models/csrc/ik.h`` (layout checked against the library)."""
 
-    A single solve is a few µs of C, so the Python around it must not cost more:
-    the pose is copied into a fixed buffer, the call passes prebuilt pointers, and
-    inputs are checked in detail only when the C kernel rejects them.
+    _fields_ = [
+        ("T", ctypes.c_double * 16),
+        ("k", ctypes.c_void_p),
+        ("q", ctypes.c_double * (ACS_IK_MAX_SOLUTIONS * N_JOINTS)),
+        ("flags", ctypes.c_ubyte * (2 * ACS_IK_MAX_SOLUTIONS)),
+        ("reason", ctypes.c_int),
+    ]
+
+
+class _Single:
+    """A prebuilt workspace and its NumPy views for one-pose calls of ``acs_ikine_ws``.
+
+    A single solve is about a µs of C, so the Python around it must not cost more:
+    the pose is copied as it is (row-major; the C entry point transposes) into the
+    workspace, the call passes one prebuilt pointer, the C kernel writes the flags as
+    booleans, and inputs are checked in detail only when the C kernel rejects them.
+    The result is one copy of the solution rows and one of the flag rows.
     """
 
-    def __init__(self, lib: ctypes.CDLL, max_solutions: int) -> None:
+    def __init__(self, lib: ctypes.CDLL) -> None:
         # A function object of our own (lib[...] is not cached): argument types that
-        # other code sets on lib.acs_ikine cannot change how this one is called.
-        self.fn = lib["acs_ikine"]
+        # other code sets on lib.acs_ikine_ws cannot change how this one is called.
+        self.fn = lib["acs_ikine_ws"]
         self.fn.restype = ctypes.c_int
-        self.T = np.zeros((4, 4))  # transposed pose, i.e. column-major for C
-        self.q = np.zeros((max_solutions, N_JOINTS))
-        self.flags = np.zeros(max_solutions, dtype=np.int32)
-        self.reason = ctypes.c_int()
-        self.pT = ctypes.c_void_p(self.T.ctypes.data)
-        self.pq = ctypes.c_void_p(self.q.ctypes.data)
-        self.pflags = ctypes.c_void_p(self.flags.ctypes.data)
-        self.preason = ctypes.byref(self.reason)
+        layout_fn = lib["acs_ikine_ws_layout"]
+        layout_fn.restype = None
+        layout = (ctypes.c_long * 6)()
+        layout_fn(layout)
+        names = ("T", "k", "q", "flags", "reason")
+        ours = [ctypes.sizeof(_Workspace)] + [getattr(_Workspace, f).offset for f in names]
+        if list(layout) != ours:
+            raise ModelEvalError(f"{lib._name}: acs_ik_workspace layout {list(layout)} is not "
+                                 f"the binding's {ours} (rebuild the library)")
+        self.ws = _Workspace()
+        self.pws = ctypes.c_void_p(ctypes.addressof(self.ws))  # self.ws keeps it valid
+        self.T = np.ctypeslib.as_array(self.ws.T).reshape(4, 4)  # views into ws
+        self.q = np.ctypeslib.as_array(self.ws.q).reshape(ACS_IK_MAX_SOLUTIONS, N_JOINTS)
+        # row 0: within limits, row 1: wrist singular (0/1 bytes, i.e. NumPy booleans)
+        self.flags = np.ctypeslib.as_array(self.ws.flags).view(np.bool_).reshape(2, -1)
         self.k_ref: NDArray[np.float64] | None = None
         self.k_keep: NDArray[np.float64] | None = None
-        self.pk = ctypes.c_void_p(0)
 
 
-# Weak keys: a library that is unloaded and collected must not leave a binding that a
-# later library with the same id() would pick up.
-_BINDINGS: weakref.WeakKeyDictionary[ctypes.CDLL, _Binding] = weakref.WeakKeyDictionary()
+# The binding of a library is kept on the library object itself: it lives and dies
+# with it (no id() reuse by a later library), and finding it is one dict lookup.
+_BINDING_ATTR = "_armcosim_ik_binding"
 
 
 def _binding(lib: ctypes.CDLL) -> _Binding:
-    """The typed entry points of a library (cached per library object)."""
-    cached = _BINDINGS.get(lib)
+    """The typed entry points of a library (cached on the library object)."""
+    cached: _Binding | None = lib.__dict__.get(_BINDING_ATTR)
     if cached is not None:
         return cached
     try:
         batch = lib.acs_ikine_batch
         constants = lib.acs_ikine_constants
         reason_name = lib.acs_ikine_reason_name
+        single = _Single(lib)
     except AttributeError as err:
         raise ModelEvalError(f"{lib._name} has no inverse kinematics (acs_ikine_*): {err}") \
             from err
@@ -162,6 +196,9 @@ def _binding(lib: ctypes.CDLL) -> _Binding:
     reason_name.restype = ctypes.c_char_p
     m, f_lim, f_sing = ctypes.c_int(), ctypes.c_int(), ctypes.c_int()
     constants(ctypes.byref(m), ctypes.byref(f_lim), ctypes.byref(f_sing))
+    if m.value != ACS_IK_MAX_SOLUTIONS:
+        raise ModelEvalError(f"{lib._name}: {m.value} IK solutions at most, this binding "
+                             f"expects {ACS_IK_MAX_SOLUTIONS} (rebuild the library)")
     names = []
     code = 0
     while True:
@@ -171,9 +208,8 @@ def _binding(lib: ctypes.CDLL) -> _Binding:
             break
         names.append(name)
         code += 1
-    binding = _Binding(batch, m.value, f_lim.value, f_sing.value, tuple(names),
-                       _Single(lib, m.value))
-    _BINDINGS[lib] = binding
+    binding = _Binding(batch, m.value, f_lim.value, f_sing.value, tuple(names), single)
+    lib.__dict__[_BINDING_ATTR] = binding
     return binding
 
 
@@ -288,21 +324,21 @@ def ikine(lib: ctypes.CDLL, k: ArrayLike, T: ArrayLike) -> IKResult:
     ModelEvalError
         If the library has no IK entry points or a generated function failed.
     """
-    b = _binding(lib)
+    b = lib.__dict__.get(_BINDING_ATTR) or _binding(lib)
     s = b.single
-    TT = T if isinstance(T, np.ndarray) and T.dtype == np.float64 else np.asarray(T, float)
+    TT = T if type(T) is np.ndarray and T.dtype == np.float64 else np.asarray(T, float)
     if TT.shape != (4, 4):
         _check_poses(T, batch=False)  # raises the detailed InputError
     if s.k_ref is not k:
         kk = _check_k(k)
         s.k_ref = kk if kk is k else None
-        s.pk = ctypes.c_void_p(kk.ctypes.data)
+        s.ws.k = kk.ctypes.data
         s.k_keep = kk  # keeps a converted copy alive while its pointer is in use
-    s.T[:] = TT.T
-    n = s.fn(s.pT, s.pk, s.pq, s.pflags, s.preason)
+    s.T[...] = TT
+    n = s.fn(s.pws)
     if n <= 0:
-        reason = b.reason_names[s.reason.value] if 0 <= s.reason.value < len(b.reason_names) \
-            else f"code {s.reason.value}"
+        code = s.ws.reason
+        reason = b.reason_names[code] if 0 <= code < len(b.reason_names) else f"code {code}"
         if reason == "bad input":
             _check_k(k)
             _check_poses(T, batch=False)
@@ -311,6 +347,5 @@ def ikine(lib: ctypes.CDLL, k: ArrayLike, T: ArrayLike) -> IKResult:
         empty = np.zeros((0, N_JOINTS))
         return IKResult(q=empty, within_limits=np.zeros(0, bool),
                         wrist_singular=np.zeros(0, bool), reason=reason)
-    f = s.flags[:n]
-    return IKResult(q=s.q[:n].copy(), within_limits=(f & b.flag_within_limits) != 0,
-                    wrist_singular=(f & b.flag_wrist_singular) != 0, reason="ok")
+    f = s.flags[:, :n].copy()  # one copy; the two rows are views of it
+    return _ik_result(s.q[:n].copy(), f[0], f[1], "ok")

@@ -49,7 +49,6 @@
  * them, and loses their digits to cancellation). */
 #define FAR_ROOT 1e4
 
-#define IK_MAX_ARG 8
 #define IK_MAX_IW 16
 #define IK_MAX_W 64 /* SX functions need none; checked per call */
 #define IK_MAX_ARM 8 /* candidates: 4 roots x 2 branches */
@@ -62,25 +61,18 @@ typedef int (*ik_work_fn)(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz
                           casadi_int* sz_w);
 
 /* One call of a generated function. SX functions need no memory object, so mem 0
- * is used without checkout/release. */
+ * is used without checkout/release; their argument and result counts are exactly
+ * their inputs and outputs, so arg and res are passed as they are. */
 static int ik_call(ik_fn f, ik_work_fn work, int n_in, const casadi_real** arg, int n_out,
                    casadi_real** res)
 {
     casadi_int sz_arg, sz_res, sz_iw, sz_w;
-    const casadi_real* argv[IK_MAX_ARG];
-    casadi_real* resv[IK_MAX_ARG];
     casadi_int iw[IK_MAX_IW];
     casadi_real w[IK_MAX_W];
-    int i;
-    if (work(&sz_arg, &sz_res, &sz_iw, &sz_w) != 0 || sz_arg > IK_MAX_ARG
-        || sz_res > IK_MAX_ARG || sz_iw > IK_MAX_IW || sz_w > IK_MAX_W || sz_arg < n_in
-        || sz_res < n_out)
+    if (work(&sz_arg, &sz_res, &sz_iw, &sz_w) != 0 || sz_arg != n_in || sz_res != n_out
+        || sz_iw > IK_MAX_IW || sz_w > IK_MAX_W)
         return -1;
-    for (i = 0; i < IK_MAX_ARG; ++i) {
-        argv[i] = i < n_in ? arg[i] : NULL;
-        resv[i] = i < n_out ? res[i] : NULL;
-    }
-    return f(argv, resv, iw, w, 0);
+    return f(arg, res, iw, w, 0);
 }
 
 #define IK_CALL(name, n_in, arg, n_out, res) ik_call(name, name##_work, n_in, arg, n_out, res)
@@ -408,12 +400,75 @@ static int poly_roots(const double* coef, double scale, double (*xs)[2], int* de
 
 /* ---- helpers ----------------------------------------------------------------- */
 
+/* atan2(y, x) in (-pi, pi], within 3 ulp of libm's correctly rounded atan2, which
+ * was a third of the solve time (4e7 random arguments, a tenth of them scaled by up
+ * to 2^+-1000: 96 % equal, the rest 1-3 ulp, at most 4.4e-16 absolute; the rounding
+ * of n - c m is what is left). With n = min(|x|, |y|) and
+ * m = max: atan(n / m) = theta_k + atan(t), t = (n - c m) / (m + c n), c = tan(k
+ * pi/16) the nearest centre and theta_k = atan(c) of the double c, so |t| <= tan(pi/32)
+ * ~ 0.0985 and the Taylor series of atan to t^17 leaves an error below 5e-19 (an
+ * alternating series: at most the first omitted term, t^19 / 19). The quadrant is a
+ * table entry B + sg atan(t) (B = theta_k, pi/2 - theta_k, pi - theta_k or pi/2 +
+ * theta_k in two parts, computed in 300-bit arithmetic), branch-free. Zeros, inf,
+ * NaN and magnitudes where c m could lose bits (subnormal) or m + c n overflow go to
+ * libm. */
+static double ik_atan2(double y, double x)
+{
+    static const double cen[5] = {0.0, 0.198912367379658, 0.41421356237309503,
+                                  0.6681786379192989, 1.0};
+    /* index k + 5 swap + 10 (x < 0), swap = |y| > |x| */
+    static const double base_hi[20] = {
+        0.0, 0.19634954084936207, 0.39269908169872414, 0.5890486225480862,
+        0.7853981633974483, 1.5707963267948966, 1.3744467859455345, 1.1780972450961724,
+        0.9817477042468105, 0.7853981633974483, 3.141592653589793, 2.9452431127404313,
+        2.748893571891069, 2.552544031041707, 2.356194490192345, 1.5707963267948966,
+        1.7671458676442586, 1.9634954084936207, 2.159844949342983, 2.356194490192345};
+    static const double base_lo[20] = {
+        0.0, 6.846802412842648e-18, 3.060132146563891e-18, -5.412106055318847e-18,
+        3.061616997868383e-17, 6.123233995736766e-17, 5.438553754452501e-17,
+        5.817220781080377e-17, -4.437785644982915e-17, 3.061616997868383e-17,
+        1.2246467991473532e-16, -1.0642672742313864e-16, 1.1940454776817144e-16,
+        -9.416781895497714e-17, 9.184850993605148e-17, 6.123233995736766e-17,
+        6.807914237021031e-17, 6.429247210393156e-17, -1.662243710229825e-16,
+        9.184850993605148e-17};
+    static const double sg[4] = {1.0, -1.0, -1.0, 1.0};
+    double ax = fabs(x), ay = fabs(y), sw, n, m, c, t, z, z2, z4, p;
+    int k, swap, q;
+    /* min and max without a branch (it would be mispredicted half the time): one of
+     * the products is an exact 0 */
+    swap = ay > ax;
+    sw = (double)swap;
+    n = sw * ax + (1.0 - sw) * ay;
+    m = sw * ay + (1.0 - sw) * ax;
+    if (!(m >= 1e-290 && m <= 1e300)) return atan2(y, x);
+    /* boundaries tan((2k + 1) pi/32) between the centres */
+    k = (n > 0.09849140335716425 * m) + (n > 0.3033466836073424 * m)
+        + (n > 0.5345111359507917 * m) + (n > 0.8206787908286604 * m);
+    c = cen[k];
+    t = (n - c * m) / (m + c * n);
+    z = t * t;
+    z2 = z * z;
+    z4 = z2 * z2;
+    /* atan(t) = t + t z P(z), P = -1/3 + z/5 - ... - z^7/17 (Estrin) */
+    p = ((-1.0 / 3.0 + z * (1.0 / 5.0)) + z2 * (-1.0 / 7.0 + z * (1.0 / 9.0)))
+        + z4 * ((-1.0 / 11.0 + z * (1.0 / 13.0)) + z2 * (-1.0 / 15.0 + z * (1.0 / 17.0)));
+    q = swap + 2 * (signbit(x) != 0);
+    k += 5 * q;
+    return copysign(base_hi[k] + (base_lo[k] + sg[q] * (t + t * z * p)), y);
+}
+
 static double wrap_angle(double q)
 {
-    /* to (-pi, pi]; the fast path avoids fmod, which is slow and rarely needed */
+    /* to (-pi, pi]; the fast paths (in range, or one period off, e.g. a wrist branch
+     * theta + pi) give what the general formula gives there, without its slow ceil */
     double r;
     if (q > -IK_PI && q <= IK_PI) return q;
-    r = q - 2.0 * IK_PI * ceil((q - IK_PI) / (2.0 * IK_PI));
+    if (q > IK_PI && q <= 3.0 * IK_PI)
+        r = q - 2.0 * IK_PI;
+    else if (q <= -IK_PI && q > -3.0 * IK_PI)
+        r = q + 2.0 * IK_PI;
+    else
+        r = q - 2.0 * IK_PI * ceil((q - IK_PI) / (2.0 * IK_PI));
     if (r <= -IK_PI) r += 2.0 * IK_PI;
     if (r > IK_PI) r -= 2.0 * IK_PI;
     return r;
@@ -515,7 +570,7 @@ static int check_pose(const double* T)
         || fabs(T[15] - 1.0) > RIGID_TOL)
         return 0;
     for (i = 0; i < 3; ++i)
-        for (j = 0; j < 3; ++j) {
+        for (j = i; j < 3; ++j) { /* R^T R is symmetric */
             double s = 0.0;
             for (l = 0; l < 3; ++l) s += T[l + 4 * i] * T[l + 4 * j];
             if (fabs(s - (i == j ? 1.0 : 0.0)) > RIGID_TOL) return 0;
@@ -526,10 +581,10 @@ static int check_pose(const double* T)
            > 0.0;
 }
 
-static int lex_less(const double* a, const double* b)
+static int lex_less(const double* a, const double* b, int n)
 {
     int i;
-    for (i = 0; i < 6; ++i) {
+    for (i = 0; i < n; ++i) {
         if (a[i] < b[i]) return 1;
         if (a[i] > b[i]) return 0;
     }
@@ -602,7 +657,8 @@ static int arm_solutions(const ik_robot* rb, const double* pc, const double* k, 
     }
     S = L + sqrt(pc[0] * pc[0] + pc[1] * pc[1] + pc[2] * pc[2]);
     for (i = 0; i < n_roots; ++i) {
-        double q[6], cs[12], res[2], disc[2];
+        double q[6], cs[12], res[2], disc[2], ang[3] = {0.0, 0.0, 0.0};
+        int have_ang = 0;
         if (back_substitute(which, pc, xs[i], k, q, cs, res, disc) != 0) {
             *reason = ACS_IK_EVAL_FAILED;
             return 0;
@@ -616,6 +672,17 @@ static int arm_solutions(const ik_robot* rb, const double* pc, const double* k, 
                 if (rb->revolute[j] == 0.0 && !(fabs(cand.q[j]) <= FAR_ROOT * L)) dup = 1;
             if (dup) continue;
             for (j = 0; j < 6; ++j) cand.cs[j] = cs[6 * b + j];
+            /* back-substitution gives q0; a revolute joint adds its angle (the root's
+             * own joint has the same cos/sin in both branches: taken once) */
+            for (j = 0; j < 3; ++j) {
+                double c = cand.cs[2 * j], sn = cand.cs[2 * j + 1];
+                if (rb->revolute[j] == 0.0) continue;
+                if (!(have_ang && c == cs[2 * j] && sn == cs[2 * j + 1]
+                      && signbit(sn) == signbit(cs[2 * j + 1])))
+                    ang[j] = ik_atan2(sn, c);
+                cand.q[j] += ang[j];
+            }
+            have_ang = b == 0;
             cand.res = res[b];
             if (!(cand.res <= POLISH_TOL * S)) {
                 if (polish_arm(&cand, pc, k, POLISH_TOL * S) != 0) {
@@ -643,8 +710,8 @@ static int solve_pose(const double* T, const double* k, double* q_out, int* flag
 {
     ik_robot rb;
     ik_arm arms[IK_MAX_ARM];
-    double pc[3], Rw[9], sols[2 * IK_MAX_ARM][6];
-    int sol_flags[2 * IK_MAX_ARM], order[2 * IK_MAX_ARM];
+    double pc[3], Rw[9];
+    int arm_within[IK_MAX_ARM], order[IK_MAX_ARM];
     int n_arm, n = 0, i, j;
     *reason = ACS_IK_OK;
     if (!check_pose(T)) {
@@ -682,52 +749,76 @@ static int solve_pose(const double* T, const double* k, double* q_out, int* flag
         }
     }
     n_arm = arm_solutions(&rb, pc, k, arms, reason);
+    /* Deterministic order: lexicographic in q. Kept arm solutions differ in some
+     * joint (deduplicated), so sorting the arms by q1..q3 and then the wrist branches
+     * of each arm by q4..q6 gives the full lexicographic order. */
     for (i = 0; i < n_arm; ++i) {
-        double qw[6], sb;
+        int l, cur = i, within = 1;
+        for (l = 0; l < 3; ++l) {
+            double v = arms[i].q[l];
+            if (rb.revolute[l] != 0.0) v = wrap_angle(v);
+            arms[i].q[l] = v;
+            within &= (v >= rb.qlim[l] - LIMIT_TOL) & (v <= rb.qlim[6 + l] + LIMIT_TOL);
+        }
+        arm_within[i] = within;
+        order[i] = i;
+        for (j = i; j > 0 && lex_less(arms[cur].q, arms[order[j - 1]].q, 3); --j)
+            order[j] = order[j - 1];
+        order[j] = cur;
+    }
+    for (i = 0; i < n_arm && n < ACS_IK_MAX_SOLUTIONS; ++i) {
+        const ik_arm* arm = &arms[order[i]];
+        double qw[6], yx[6], sigma, sb;
         const double* arg[3];
-        double* out[2];
-        arg[0] = arms[i].cs;
+        double* out[4];
+        int singular, n_branch, first, b, l, within[2];
+        arg[0] = arm->cs;
         arg[1] = Rw;
         arg[2] = k;
-        out[0] = qw;
-        out[1] = &sb;
-        if (IK_CALL(acs_ik_wrist, 3, arg, 2, out) != 0) {
+        out[0] = yx;
+        out[1] = qw;
+        out[2] = &sigma;
+        out[3] = &sb;
+        if (IK_CALL(acs_ik_wrist, 3, arg, 4, out) != 0) {
             *reason = ACS_IK_EVAL_FAILED;
             return 0;
         }
-        if (sb < WRIST_TOL) {
+        singular = sb < WRIST_TOL;
+        if (!singular) {
+            /* q = q0 + (theta4, -+sigma b, c) for the two branches */
+            double a = ik_atan2(yx[0], yx[1]), bb = sigma * ik_atan2(yx[2], yx[3]),
+                   c = ik_atan2(yx[4], yx[5]);
+            qw[0] += a;
+            qw[1] -= bb;
+            qw[2] += c;
+            qw[3] += a;
+            qw[4] += bb;
+            qw[5] += c;
+        } else {
             out[0] = qw;
             if (IK_CALL(acs_ik_wrist_sing, 3, arg, 1, out) != 0) {
                 *reason = ACS_IK_EVAL_FAILED;
                 return 0;
             }
         }
-        for (j = 0; j < (sb < WRIST_TOL ? 1 : 2); ++j) {
-            int l, within = 1;
-            for (l = 0; l < 3; ++l) sols[n][l] = arms[i].q[l];
-            for (l = 0; l < 3; ++l) sols[n][3 + l] = qw[3 * j + l];
-            for (l = 0; l < 6; ++l) {
-                if (rb.revolute[l] != 0.0) sols[n][l] = wrap_angle(sols[n][l]);
-                within = within && sols[n][l] >= rb.qlim[l] - LIMIT_TOL
-                         && sols[n][l] <= rb.qlim[6 + l] + LIMIT_TOL;
+        n_branch = singular ? 1 : 2;
+        for (b = 0; b < n_branch; ++b) {
+            within[b] = arm_within[order[i]];
+            for (l = 0; l < 3; ++l) {
+                double v = wrap_angle(qw[3 * b + l]); /* wrist joints are revolute */
+                qw[3 * b + l] = v;
+                within[b] &= (v >= rb.qlim[3 + l] - LIMIT_TOL) & (v <= rb.qlim[9 + l] + LIMIT_TOL);
             }
-            sol_flags[n] = (within ? ACS_IK_WITHIN_LIMITS : 0)
-                           | (sb < WRIST_TOL ? ACS_IK_WRIST_SINGULAR : 0);
+        }
+        first = n_branch == 2 && lex_less(qw + 3, qw, 3);
+        for (b = 0; b < n_branch && n < ACS_IK_MAX_SOLUTIONS; ++b) {
+            int w = first ? 1 - b : b;
+            for (l = 0; l < 3; ++l) q_out[6 * n + l] = arm->q[l];
+            for (l = 0; l < 3; ++l) q_out[6 * n + 3 + l] = qw[3 * w + l];
+            flags[n] = (within[w] ? ACS_IK_WITHIN_LIMITS : 0)
+                       | (singular ? ACS_IK_WRIST_SINGULAR : 0);
             ++n;
         }
-    }
-    /* deterministic order: lexicographic in q (insertion sort of indices) */
-    for (i = 0; i < n; ++i) {
-        int cur = i;
-        order[i] = i;
-        for (j = i; j > 0 && lex_less(sols[cur], sols[order[j - 1]]); --j)
-            order[j] = order[j - 1];
-        order[j] = cur;
-    }
-    if (n > ACS_IK_MAX_SOLUTIONS) n = ACS_IK_MAX_SOLUTIONS;
-    for (i = 0; i < n; ++i) {
-        for (j = 0; j < 6; ++j) q_out[6 * i + j] = sols[order[i]][j];
-        flags[i] = sol_flags[order[i]];
     }
     return n;
 }
@@ -738,6 +829,34 @@ int acs_ikine(const double* T, const double* k, double* q, int* flags, int* reas
     if (T != NULL && k != NULL && q != NULL && flags != NULL) n = solve_pose(T, k, q, flags, &why);
     if (reason != NULL) *reason = why;
     return n;
+}
+
+int acs_ikine_ws(acs_ik_workspace* ws)
+{
+    double Tc[16];
+    int flags[ACS_IK_MAX_SOLUTIONS], n = 0, i, j;
+    if (ws == NULL) return 0;
+    ws->reason = ACS_IK_BAD_INPUT;
+    if (ws->k == NULL) return 0;
+    for (i = 0; i < 4; ++i)
+        for (j = 0; j < 4; ++j) Tc[i + 4 * j] = ws->T[4 * i + j];
+    n = solve_pose(Tc, ws->k, ws->q, flags, &ws->reason);
+    for (i = 0; i < n; ++i) {
+        ws->flags[i] = (flags[i] & ACS_IK_WITHIN_LIMITS) != 0;
+        ws->flags[ACS_IK_MAX_SOLUTIONS + i] = (flags[i] & ACS_IK_WRIST_SINGULAR) != 0;
+    }
+    return n;
+}
+
+void acs_ikine_ws_layout(long* layout)
+{
+    if (layout == NULL) return;
+    layout[0] = (long)sizeof(acs_ik_workspace);
+    layout[1] = (long)offsetof(acs_ik_workspace, T);
+    layout[2] = (long)offsetof(acs_ik_workspace, k);
+    layout[3] = (long)offsetof(acs_ik_workspace, q);
+    layout[4] = (long)offsetof(acs_ik_workspace, flags);
+    layout[5] = (long)offsetof(acs_ik_workspace, reason);
 }
 
 int acs_ikine_batch(long n, const double* T, const double* k, double* q, int* flags, int* nsol,

@@ -30,6 +30,25 @@
  * Returns the number of solutions (0 .. ACS_IK_MAX_SOLUTIONS). */
 int acs_ikine(const double* T, const double* k, double* q, int* flags, int* reason);
 
+/* One-pose workspace for bindings, so that a call passes a single pointer (each
+ * argument of a Python ctypes call costs about as much as 5 % of a solve). */
+typedef struct {
+    double T[16];  /* in: world <- tool pose, row-major (NumPy's C order) */
+    const double* k;  /* in: the kernel constants */
+    double q[ACS_IK_MAX_SOLUTIONS * 6];  /* out: solutions, row-major */
+    /* out, 0 or 1: [i] solution i is within the joint limits, [ACS_IK_MAX_SOLUTIONS + i]
+     * it is wrist-singular (two rows of booleans) */
+    unsigned char flags[2 * ACS_IK_MAX_SOLUTIONS];
+    int reason;  /* out: ACS_IK_OK or why there is no solution */
+} acs_ik_workspace;
+
+/* acs_ikine on a workspace: returns the number of solutions (0 for a NULL ws). */
+int acs_ikine_ws(acs_ik_workspace* ws);
+
+/* The workspace layout, for bindings to check theirs: sizeof, then the offsets of T,
+ * k, q, flags and reason (6 values). */
+void acs_ikine_ws_layout(long* layout);
+
 /* n poses: T is n x 16, q is n x ACS_IK_MAX_SOLUTIONS x 6, flags n x MAX, nsol and
  * reason n. Unused rows of q are NaN. Returns 0, or -1 for a NULL pointer or n < 0. */
 int acs_ikine_batch(long n, const double* T, const double* k, double* q, int* flags,

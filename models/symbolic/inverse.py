@@ -82,7 +82,9 @@ length scale for a1) with ``K = ρ² + pz'² − a1² − |w|²`` (= 2a1·v2x) a
 sa1·v2y). Back-substitution: each root gives the remaining two arm joints in
 closed form, one value or the two signs of one square root (column "arm" is the
 maximum number of arm solutions). Revolute angles come from ``atan2`` of the dot
-and cross products of the vectors before and after the rotation. Every arm
+and cross products of the vectors before and after the rotation; the generated
+functions return those cos/sin pairs and the C kernel takes the atan2 (its own,
+accurate to an ulp and several times cheaper than libm's). Every arm
 candidate is re-evaluated through the forward chain above, and its residual
 ``|pc(q) − pc|`` decides whether it is kept.
 
@@ -290,12 +292,16 @@ class _Robot:
     def const_cs(self, j: int) -> tuple[SX, SX]:
         return self.cth(j), self.sth(j)
 
-    def q_of(self, sol: _ArmSolution) -> Vec:
-        """Joint values q1..q3 (unwrapped) of an arm solution."""
+    def q0_of(self, sol: _ArmSolution) -> Vec:
+        """Joint values q1..q3 of an arm solution without the revolute angles.
+
+        ``q_j = q0_j + atan2(sθj, cθj)`` for a revolute joint (the C kernel adds the
+        angle with its own atan2, several times cheaper than libm's), ``q_j = q0_j`` for
+        a prismatic one.
+        """
         out = []
         for j in (1, 2, 3):
-            c, s = sol.cs[j - 1]
-            value = sol.d[j - 1] if self.prismatic[j - 1] else ca.atan2(s, c)
+            value = sol.d[j - 1] if self.prismatic[j - 1] else SX(0.0)
             out.append(value - self.par(j, "offset"))
         return out
 
@@ -738,17 +744,19 @@ def _wrist_r36(r: _Robot, cs: SX, Rw: SX) -> SX:
     return ca.mtimes(_rotation_03(r, cs).T, Rw)
 
 
-def _fit_bc(R: SX, ca4: SX, sa4: SX) -> tuple[SX, SX, SX]:
-    """Given θ4 = a (its cos/sin), fit b and c of ``R = Rz(a)Ry(b)Rz(c)``; return b, c."""
+def _fit_bc_args(R: SX, ca4: SX, sa4: SX) -> tuple[SX, SX, SX, SX]:
+    """Given θ4 = a (its cos/sin), fit b and c of ``R = Rz(a)Ry(b)Rz(c)``.
+
+    Returns the atan2 arguments ``(yb, xb, yc, xc)``: ``b = atan2(yb, xb)``,
+    ``c = atan2(yc, xc)``.
+    """
     N = ca.mtimes(ca.vertcat(ca.horzcat(ca4, sa4, 0), ca.horzcat(-sa4, ca4, 0),
                              ca.horzcat(0, 0, 1)), R)
-    b = ca.atan2(N[0, 2], N[2, 2])
     nb = ca.fmax(ca.sqrt(N[0, 2] ** 2 + N[2, 2] ** 2), 1e-300)
     cb, sb = N[2, 2] / nb, N[0, 2] / nb
     m00 = cb * N[0, 0] - sb * N[2, 0]
     m01 = cb * N[0, 1] - sb * N[2, 1]
-    c = ca.atan2(N[1, 0] - m01, m00 + N[1, 1])
-    return b, c, N
+    return N[0, 2], N[2, 2], N[1, 0] - m01, m00 + N[1, 1]
 
 
 def functions(arm_type: str) -> list[ca.Function]:
@@ -768,8 +776,9 @@ def functions(arm_type: str) -> list[ca.Function]:
         ``acs_ik_info(k) -> (info[8], revolute[6], qlim[6x2])``,
         ``acs_ik_target(T[4x4], k) -> (pc[3], Rw[3x3])``,
         ``acs_ik_eq{0,1,2}(pc, k) -> coef[6]``,
-        ``acs_ik_back{0,1,2}(pc, x[2], clamp, k) -> (q[3x2], cs[6x2], res[2], disc[2])``,
-        ``acs_ik_wrist(cs[6], Rw, k) -> (q[3x2], sb)``,
+        ``acs_ik_back{0,1,2}(pc, x[2], clamp, k) -> (q0[3x2], cs[6x2], res[2], disc[2])``
+        (q0: see :meth:`_Robot.q0_of`),
+        ``acs_ik_wrist(cs[6], Rw, k) -> (yx[6], q0[3x2], sigma, sb)`` (atan2 arguments),
         ``acs_ik_wrist_sing(cs[6], Rw, k) -> q[3]``,
         ``acs_ik_arm(q[3], k) -> (pc[3], J[3x3], cs[6])``.
         Lengths in m, angles in rad.
@@ -805,7 +814,7 @@ def functions(arm_type: str) -> list[ca.Function]:
                 coef = _poly_coefficients(F, x_sym[0])[:5]
             coef_out = ca.vertcat(*coef, S**case.scale_power)
             sols, discs = case.back(pc, x_sym[0], x_sym[1], clamp)
-            q = ca.horzcat(*[_col(r.q_of(s)) for s in sols])
+            q = ca.horzcat(*[_col(r.q0_of(s)) for s in sols])
             cs = ca.horzcat(*[ca.vertcat(*[v for pair in s.cs for v in pair]) for s in sols])
             res = ca.vertcat(*[ca.norm_2(_col(_sub(r.wrist_centre(s), pc))) for s in sols])
             disc = ca.vertcat(*discs)
@@ -819,7 +828,7 @@ def functions(arm_type: str) -> list[ca.Function]:
         fns.append(ca.Function(f"acs_ik_back{i}", [pc_sym, x_sym, clamp, k],
                                [ca.densify(q), ca.densify(cs), ca.densify(res),
                                 ca.densify(disc)],
-                               ["pc", "x", "clamp", "k"], ["q", "cs", "res", "disc"],
+                               ["pc", "x", "clamp", "k"], ["q0", "cs", "res", "disc"],
                                {"allow_free": True}))
 
     fns.extend(_wrist_functions(r))
@@ -852,24 +861,36 @@ def _wrist_functions(r: _Robot) -> list[ca.Function]:
     sigma = ca.sign(r.sal(4))
     off = [r.par(j, "offset") for j in (4, 5, 6)]
 
-    sb = ca.sqrt(R[0, 2] ** 2 + R[1, 2] ** 2)
-    sb_safe = ca.fmax(sb, 1e-300)
-    ok = sb > 1e-300
-    ca4 = ca.if_else(ok, R[0, 2] / sb_safe, 1.0)
-    sa4 = ca.if_else(ok, R[1, 2] / sb_safe, 0.0)
-    a = ca.atan2(sa4, ca4)
-    b, c, _ = _fit_bc(R, ca4, sa4)
-    q_plus = [a - off[0], -sigma * b - off[1], c - off[2]]
-    q_minus = [a + ca.pi - off[0], sigma * b - off[1], c + ca.pi - off[2]]
-    q = ca.horzcat(_col(q_plus), _col(q_minus))
-    wrist = ca.Function("acs_ik_wrist", [cs, Rw, r.k], [ca.densify(q), sb],
-                        ["cs", "Rw", "k"], ["q", "sb"])
+    # The angles themselves are taken by the C kernel (its atan2 is several times
+    # cheaper than libm's): θ4 = atan2(yx0, yx1), b = atan2(yx2, yx3), c = atan2(yx4,
+    # yx5), and q[:, i] = q0[:, i] + (θ4, ∓σ·b, c) for the branches i = 0, 1. Each
+    # pair is that of _fit_bc_args with (ca4, sa4) = (r13, r23)/ρ, ρ = sb, times a
+    # positive factor (atan2 does not see it), which saves every division: with Ñ =
+    # ρ·Rz(θ4)ᵀ·R (rows 0, 1) and nb = |(ρ, r33)|, b = atan2(ρ, r33) and c =
+    # atan2(Ñ10·nb − r33·Ñ01 + ρ²·r32, r33·Ñ00 − ρ²·r31 + Ñ11·nb) (factor ρ·nb). Only a
+    # non-singular wrist (ρ >= the C kernel's tolerance) uses them.
+    rho2 = R[0, 2] * R[0, 2] + R[1, 2] * R[1, 2]
+    sb = ca.sqrt(rho2)
+    n00 = R[0, 2] * R[0, 0] + R[1, 2] * R[1, 0]
+    n01 = R[0, 2] * R[0, 1] + R[1, 2] * R[1, 1]
+    n10 = R[0, 2] * R[1, 0] - R[1, 2] * R[0, 0]
+    n11 = R[0, 2] * R[1, 1] - R[1, 2] * R[0, 1]
+    nb = ca.sqrt(rho2 + R[2, 2] * R[2, 2])
+    yx = ca.vertcat(R[1, 2], R[0, 2], sb, R[2, 2],
+                    n10 * nb - R[2, 2] * n01 + rho2 * R[2, 1],
+                    R[2, 2] * n00 - rho2 * R[2, 0] + n11 * nb)
+    q0 = ca.horzcat(_col([-off[0], -off[1], -off[2]]),
+                    _col([ca.pi - off[0], -off[1], ca.pi - off[2]]))
+    wrist = ca.Function("acs_ik_wrist", [cs, Rw, r.k],
+                        [ca.densify(yx), ca.densify(q0), sigma, sb],
+                        ["cs", "Rw", "k"], ["yx", "q0", "sigma", "sb"])
 
     # Singular wrist: only θ4 ± θ6 is determined. Representative: q4 = 0 moved into
     # its limits; θ5, θ6 are then fitted exactly to the remaining rotation.
     q4 = ca.fmin(ca.fmax(0.0, r.par(4, "qlim_lo")), r.par(4, "qlim_hi"))
     th4 = q4 + off[0]
-    bs, cs_, _ = _fit_bc(R, ca.cos(th4), ca.sin(th4))
+    yb, xb, yc, xc = _fit_bc_args(R, ca.cos(th4), ca.sin(th4))
+    bs, cs_ = ca.atan2(yb, xb), ca.atan2(yc, xc)
     q_sing = ca.vertcat(q4, -sigma * bs - off[1], cs_ - off[2])
     sing = ca.Function("acs_ik_wrist_sing", [cs, Rw, r.k], [ca.densify(q_sing)],
                        ["cs", "Rw", "k"], ["q"])

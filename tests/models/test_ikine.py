@@ -24,7 +24,7 @@ import pytest
 
 from armcosim.models.codegen import ensure_library
 from armcosim.models.errors import InputError
-from armcosim.models.ik import IKBatchResult, ikine, ikine_batch
+from armcosim.models.ik import IKBatchResult, IKResult, ikine, ikine_batch
 from armcosim.models.robot import RobotSpec, load_robot_spec, resolve_robot_path
 from tests.models.ik_reference import (
     FloatArray,
@@ -391,6 +391,45 @@ def test_deterministic_order(libs: dict[str, ctypes.CDLL]) -> None:
     one = ikine(libs["RRR"], k, T[17])
     np.testing.assert_array_equal(one.q, a.q[17, : a.n_solutions[17]])
     assert np.all(np.isnan(a.q[17, a.n_solutions[17]:]))
+
+
+@pytest.mark.parametrize("arm_type", ARM_TYPES)
+def test_single_pose_path_matches_batch(arm_type: str, libs: dict[str, ctypes.CDLL]) -> None:
+    """ikine (one pose, its own C entry point and buffers) returns what ikine_batch does:
+    q, both flags and the reason, also for wrist-singular and unreachable poses, as
+    fresh arrays that the next call does not overwrite."""
+    rng = np.random.default_rng(31 + ARM_TYPES.index(arm_type))
+    spec = random_robot(rng, arm_type)
+    lo, hi = spec.joints[0].qlim  # narrowed, so that some solutions are outside it
+    narrow = replace(spec.joints[0], qlim=(lo + 0.25 * (hi - lo), hi - 0.25 * (hi - lo)))
+    spec = replace(spec, joints=(narrow, *spec.joints[1:]))
+    k = kernel_constants(spec)
+    q = random_q(rng, spec, 150)
+    q[:20, 4] = wrap(-np.full(20, spec.joints[4].offset))  # θ5 = 0: wrist singular
+    T = fkine(spec, q)
+    T[-10:, :3, 3] += 1e3 * length_scale(spec)  # far: outside the workspace of an RRR arm
+    batch = ikine_batch(libs[arm_type], k, T)
+    assert np.any(batch.wrist_singular)
+    assert arm_type != "RRR" or np.all(batch.n_solutions[-10:] == 0)
+    assert np.any(batch.within_limits) and np.any(~batch.within_limits[batch.n_solutions > 0])
+    kept = []
+    for i in range(len(T)):
+        one = ikine(libs[arm_type], k, T[i])
+        ref = batch[i]
+        np.testing.assert_array_equal(one.q, ref.q)
+        np.testing.assert_array_equal(one.within_limits, ref.within_limits)
+        np.testing.assert_array_equal(one.wrist_singular, ref.wrist_singular)
+        assert one.reason == ref.reason
+        assert one.within_limits.dtype == np.bool_ and one.wrist_singular.dtype == np.bool_
+        # the fast constructor gives what the dataclass's own __init__ gives
+        assert vars(one).keys() == vars(IKResult(one.q, one.within_limits, one.wrist_singular,
+                                                 one.reason)).keys()
+        kept.append(one)
+    with pytest.raises(AttributeError):  # still a frozen dataclass
+        kept[0].reason = "changed"  # type: ignore[misc]
+    for i, one in enumerate(kept):  # not views of a buffer that later calls reuse
+        np.testing.assert_array_equal(one.q, batch[i].q)
+        np.testing.assert_array_equal(one.within_limits, batch[i].within_limits)
 
 
 def test_bad_input(libs: dict[str, ctypes.CDLL]) -> None:
