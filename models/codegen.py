@@ -68,6 +68,9 @@ GENERATED_RELAXED = ("-Wno-unused-parameter",)
 # changes an operation (no reassociation, no contraction), so the results stay the
 # same bits.
 GCC_KERNEL_FLAGS = ("-fschedule-insns", "-fsched-pressure")
+# CasADi's helpers (casadi_sq, casadi_fabs, ...) have external linkage; under -fPIC
+# every use is then a PLT call that cannot be inlined. Nothing interposes them.
+GENERATED_OPT = ("-fno-semantic-interposition",)
 
 
 def build_dir() -> Path:
@@ -136,6 +139,12 @@ def generation_hash(arm_type: str) -> str:
 def csrc_files() -> list[Path]:
     """Hand-written C compiled into every arm library."""
     return sorted(CSRC_DIR.glob("*.c"))
+
+
+def generated_flags() -> tuple[str, ...]:
+    """The flags the generated file gets on top of :data:`STRICT_FLAGS` (the C in
+    ``models/csrc`` gets none of them)."""
+    return (*GENERATED_RELAXED, *GENERATED_OPT, *kernel_flags())
 
 
 def kernel_flags() -> tuple[str, ...]:
@@ -352,8 +361,7 @@ def library_hash(info: ArmBuild) -> str:
     headers = sorted(CSRC_DIR.glob("*.h"))
     return _sha256_files(
         [info.source, info.header, *csrc_files(), *headers],
-        (GENERATOR_VERSION, _compiler_version(), *STRICT_FLAGS, *GENERATED_RELAXED,
-         *kernel_flags()),
+        (GENERATOR_VERSION, _compiler_version(), *STRICT_FLAGS, *generated_flags()),
     )
 
 
@@ -369,7 +377,7 @@ def ensure_library(arm_type: str) -> ArmBuild:
         tmp = Path(tempfile.mkdtemp(prefix=f"cc_{arm_type}_", dir=info.library.parent))
         try:
             objs = [tmp / f"{GEN_NAME}.o"]
-            _run([CC, *STRICT_FLAGS, *GENERATED_RELAXED, *kernel_flags(), "-c", str(info.source),
+            _run([CC, *STRICT_FLAGS, *generated_flags(), "-c", str(info.source),
                   "-o", str(objs[0])], f"compiling {info.source}")
             for src in csrc_files():
                 obj = tmp / (src.stem + ".o")
