@@ -18,6 +18,7 @@ Example
 from __future__ import annotations
 
 import ctypes
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -120,7 +121,9 @@ class _Binding:
     flag_within_limits: int
     flag_wrist_singular: int
     reason_names: tuple[str, ...]
-    single: _Single
+    # One workspace per thread: ctypes releases the GIL during the call, so threads
+    # sharing one would overwrite each other's pose and solutions.
+    local: threading.local
 
 
 class _Workspace(ctypes.Structure):
@@ -183,7 +186,7 @@ def _binding(lib: ctypes.CDLL) -> _Binding:
         batch = lib.acs_ikine_batch
         constants = lib.acs_ikine_constants
         reason_name = lib.acs_ikine_reason_name
-        single = _Single(lib)
+        first = _Single(lib)  # also checks the workspace layout once, here
     except AttributeError as err:
         raise ModelEvalError(f"{lib._name} has no inverse kinematics (acs_ikine_*): {err}") \
             from err
@@ -208,7 +211,9 @@ def _binding(lib: ctypes.CDLL) -> _Binding:
             break
         names.append(name)
         code += 1
-    binding = _Binding(batch, m.value, f_lim.value, f_sing.value, tuple(names), single)
+    local = threading.local()
+    local.single = first
+    binding = _Binding(batch, m.value, f_lim.value, f_sing.value, tuple(names), local)
     lib.__dict__[_BINDING_ATTR] = binding
     return binding
 
@@ -325,7 +330,10 @@ def ikine(lib: ctypes.CDLL, k: ArrayLike, T: ArrayLike) -> IKResult:
         If the library has no IK entry points or a generated function failed.
     """
     b = lib.__dict__.get(_BINDING_ATTR) or _binding(lib)
-    s = b.single
+    try:
+        s: _Single = b.local.single
+    except AttributeError:  # the first one-pose call from this thread
+        s = b.local.single = _Single(lib)
     TT = T if type(T) is np.ndarray and T.dtype == np.float64 else np.asarray(T, float)
     if TT.shape != (4, 4):
         _check_poses(T, batch=False)  # raises the detailed InputError

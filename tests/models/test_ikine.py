@@ -504,3 +504,35 @@ def test_puma_timing(libs: dict[str, ctypes.CDLL]) -> None:
     # generous bound: the shared CI machine is noisy; the C loop itself is ~1.5 µs
     assert per_pose < 20e-6
 
+
+
+def test_one_pose_calls_from_threads_do_not_mix(libs: dict[str, ctypes.CDLL]) -> None:
+    """ctypes releases the GIL during the C call: threads solving at the same time (a
+    monitor thread beside a controller, say) each get their own pose's solutions."""
+    import threading
+
+    rng = np.random.default_rng(77)
+    spec = load_robot_spec("puma560")
+    k = kernel_constants(spec)
+    T = fkine(spec, random_q(rng, spec, 64))
+    lib = libs["RRR"]
+    want = [ikine_batch(lib, k, T)[i].q for i in range(len(T))]
+    errors: list[str] = []
+    start = threading.Barrier(3)
+
+    def solve(offset: int) -> None:
+        start.wait()
+        for r in range(300):
+            i = (offset + 7 * r) % len(T)
+            got = ikine(lib, k, T[i]).q
+            if got.shape != want[i].shape or not np.array_equal(got, want[i]):
+                errors.append(f"thread {offset}: pose {i} got another pose's solutions")
+                return
+
+    threads = [threading.Thread(target=solve, args=(o,)) for o in (0, 21, 42)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=60)
+    assert not any(t.is_alive() for t in threads)
+    assert not errors, errors[:3]
