@@ -9,6 +9,7 @@ Every method runs the arm type's generated CasADi C code through one ctypes call
 from __future__ import annotations
 
 import ctypes
+import threading
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -72,6 +73,7 @@ class GeneratedFunction:
             self._res1[j] = buf.ctypes.data_as(_DOUBLE_P)
         self._fn.restype = ctypes.c_int
         self._n_varying = self.n_in
+        self._lock = threading.Lock()
 
     @staticmethod
     def _shape(sp: Any) -> tuple[int, int]:
@@ -88,8 +90,14 @@ class GeneratedFunction:
         the input's size (shared by all samples) or n blocks. Returns one (n, size)
         array per output (column-major blocks).
         """
-        if n == 1:
-            return self._single(inputs)
+        # The prebuilt argument arrays, work vectors and one-sample buffers are shared
+        # by all callers, and ctypes releases the GIL during the call: one at a time.
+        with self._lock:
+            if n == 1:
+                return self._single(inputs)
+            return self._batch(inputs, n)
+
+    def _batch(self, inputs: list[NDArray[np.float64]], n: int) -> list[NDArray[np.float64]]:
         outs = [np.empty((n, r * c)) for r, c in self.out_shapes]
         for j, (x, (r, c)) in enumerate(zip(inputs, self.in_shapes, strict=True)):
             self._in[j] = x.ctypes.data_as(_DOUBLE_P)
@@ -110,8 +118,9 @@ class GeneratedFunction:
 
     def set_constant(self, index: int, value: NDArray[np.float64]) -> None:
         """Fix input ``index`` (the kernel constants k) so single calls need not copy it."""
-        self._bufs_in[index][:] = value.reshape(-1)
-        self._n_varying = index
+        with self._lock:
+            self._bufs_in[index][:] = value.reshape(-1)
+            self._n_varying = index
 
     def _single(self, inputs: list[NDArray[np.float64]]) -> list[NDArray[np.float64]]:
         # One sample: copy into buffers whose addresses were wired into arg/res once,
