@@ -37,11 +37,9 @@ the comparison is of the same computation.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import os
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -54,6 +52,7 @@ from numpy.typing import NDArray
 from armcosim.models import codegen
 from armcosim.models.arm import Arm, arm_from_spec, without_friction
 from armcosim.models.robot import RobotSpec, load_robot_spec
+from bench._harness import bench_dir, content_key, run_checked
 
 REPO = Path(__file__).resolve().parent.parent
 HARNESS = Path(__file__).resolve().parent / "harness"
@@ -75,24 +74,7 @@ PIN_KEYS = ("rnea", "crba", "aba")
 Array = NDArray[np.float64]
 
 
-def _run(cmd: list[str], what: str, env: dict[str, str] | None = None) -> str:
-    res = subprocess.run(cmd, capture_output=True, text=True, check=False, env=env)
-    if res.returncode != 0:
-        raise SystemExit(f"{what} failed ({' '.join(cmd)}):\n{res.stdout}\n{res.stderr}")
-    return res.stdout
 
-
-def _hash(parts: list[bytes]) -> str:
-    h = hashlib.sha256()
-    for part in parts:
-        h.update(part)
-        h.update(b"\0")
-    return h.hexdigest()[:16]
-
-
-def bench_dir() -> Path:
-    """Where the harness binaries and inputs go: ``<build>/bench``."""
-    return codegen.build_dir() / "bench"
 
 
 def generate_sincos6(out: Path) -> Path:
@@ -117,9 +99,10 @@ def compile_ours(info: codegen.ArmBuild) -> Path:
     """The C harness linked with the arm type's generated C, product flags; cached."""
     src = HARNESS / "ours.c"
     trig = generate_sincos6(bench_dir() / "trig")
-    key = _hash([src.read_bytes(), info.source.read_bytes(), info.header.read_bytes(),
-                 trig.read_bytes(), codegen.CC.encode(), " ".join(codegen.STRICT_FLAGS).encode(),
-                 " ".join(codegen.generated_flags()).encode()])
+    key = content_key([src.read_bytes(), info.source.read_bytes(), info.header.read_bytes(),
+                       trig.read_bytes(), codegen.CC.encode(),
+                       " ".join(codegen.STRICT_FLAGS).encode(),
+                       " ".join(codegen.generated_flags()).encode()])
     out = bench_dir() / f"ours-{info.arm_type}-{key}"
     exe = out / "ours"
     if exe.exists():
@@ -128,13 +111,14 @@ def compile_ours(info: codegen.ArmBuild) -> Path:
     objs = [out / "gen.o", out / "trig.o", out / "ours.o"]
     flags = [*codegen.STRICT_FLAGS]
     generated = list(codegen.generated_flags())  # as ensure_library
-    _run([codegen.CC, *flags, *generated, "-c", str(info.source), "-o", str(objs[0])],
-         "compiling the generated C")
-    _run([codegen.CC, *flags, *generated, "-c", str(trig), "-o", str(objs[1])],
-         "compiling bench_trig.c")
-    _run([codegen.CC, *flags, "-I", str(info.gen_dir), "-c", str(src), "-o", str(objs[2])],
-         "compiling ours.c")
-    _run([codegen.CC, "-o", str(exe) + ".tmp", *map(str, objs), "-ldl", "-lm"], "linking ours")
+    run_checked([codegen.CC, *flags, *generated, "-c", str(info.source), "-o", str(objs[0])],
+                "compiling the generated C")
+    run_checked([codegen.CC, *flags, *generated, "-c", str(trig), "-o", str(objs[1])],
+                "compiling bench_trig.c")
+    run_checked([codegen.CC, *flags, "-I", str(info.gen_dir), "-c", str(src), "-o", str(objs[2])],
+                "compiling ours.c")
+    run_checked([codegen.CC, "-o", str(exe) + ".tmp", *map(str, objs), "-ldl", "-lm"],
+                "linking ours")
     Path(str(exe) + ".tmp").replace(exe)
     return exe
 
@@ -162,18 +146,18 @@ def compile_pin() -> tuple[Path, Path]:
 
     src = HARNESS / "pin.cpp"
     incs = _pin_includes()
-    key = _hash([src.read_bytes(), CXX.encode(), " ".join(PIN_FLAGS + PIN_DEFINES).encode(),
-                 " ".join(incs).encode(), str(pinocchio.__version__).encode()])
+    key = content_key([src.read_bytes(), CXX.encode(), " ".join(PIN_FLAGS + PIN_DEFINES).encode(),
+                       " ".join(incs).encode(), str(pinocchio.__version__).encode()])
     out = bench_dir() / f"pin-{key}"
     exe, lib = out / "pin", out / "libpinbench.so"
     if exe.exists() and lib.exists():
         return exe, lib
     out.mkdir(parents=True, exist_ok=True)
     obj = out / "pin.o"
-    _run([CXX, *PIN_FLAGS, "-fPIC", *PIN_DEFINES, *incs, "-c", str(src), "-o", str(obj)],
-         "compiling pin.cpp")
-    _run([CXX, "-o", str(lib) + ".tmp", "-shared", str(obj)], "linking libpinbench.so")
-    _run([CXX, "-o", str(exe) + ".tmp", str(obj)], "linking pin")
+    run_checked([CXX, *PIN_FLAGS, "-fPIC", *PIN_DEFINES, *incs, "-c", str(src), "-o", str(obj)],
+                "compiling pin.cpp")
+    run_checked([CXX, "-o", str(lib) + ".tmp", "-shared", str(obj)], "linking libpinbench.so")
+    run_checked([CXX, "-o", str(exe) + ".tmp", str(obj)], "linking pin")
     Path(str(lib) + ".tmp").replace(lib)
     Path(str(exe) + ".tmp").replace(exe)
     return exe, lib
@@ -238,8 +222,8 @@ def _parse_times(text: str) -> dict[str, float]:
 
 def check_agreement(ours: Path, pin: Path, check_input: Path, model: Path) -> dict[str, float]:
     """Largest relative difference of our rne/accel from Pinocchio's rnea/aba."""
-    a = _parse_rows(_run([str(ours), "check", str(check_input)], "ours check"))
-    b = _parse_rows(_run([str(pin), "check", str(model), str(check_input)], "pin check"))
+    a = _parse_rows(run_checked([str(ours), "check", str(check_input)], "ours check"))
+    b = _parse_rows(run_checked([str(pin), "check", str(model), str(check_input)], "pin check"))
     errs = {}
     for mine, theirs in (("rne", "rnea"), ("accel", "aba")):
         x, ref = a[mine], b[theirs]
@@ -265,8 +249,8 @@ def time_rounds(ours: Path, pin_lib: Path, inp: Path, model: Path, repeats: int,
     for mine, _ in PAIRS:
         res[f"ratio_{mine}"] = []
     for _ in range(repeats):
-        out = _run([str(ours), "pair", str(inp), str(ms), str(pin_lib), str(model)],
-                   "ours pair")
+        out = run_checked([str(ours), "pair", str(inp), str(ms), str(pin_lib), str(model)],
+                          "ours pair")
         for line in out.splitlines():
             name, *vals = line.split()
             if name == "checksum":
@@ -275,7 +259,7 @@ def time_rounds(ours: Path, pin_lib: Path, inp: Path, model: Path, repeats: int,
             res[name].append(float(vals[0]))
             res[theirs].append(float(vals[1]))
             res[f"ratio_{name}"].append(float(vals[2]))
-        alone = _parse_times(_run([str(ours), "time", str(inp), str(ms)], "ours time"))
+        alone = _parse_times(run_checked([str(ours), "time", str(inp), str(ms)], "ours time"))
         for name in ("accel_sim", "rk4", "sincos6", "libm_sincos6"):
             res[name].append(alone[name])
     return res
@@ -298,8 +282,8 @@ def cold_build_all(repeats: int) -> list[dict[str, Any]]:
     for _ in range(repeats):
         with tempfile.TemporaryDirectory(prefix="armcosim_cold_") as tmp:
             env = {**os.environ, "ARMCOSIM_BUILD_DIR": tmp}
-            runs.append(json.loads(_run([sys.executable, "-c", _BUILD_SNIPPET], "build_all",
-                                        env)))
+            runs.append(json.loads(run_checked([sys.executable, "-c", _BUILD_SNIPPET], "build_all",
+                                               env)))
     return runs
 
 

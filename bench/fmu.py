@@ -36,12 +36,10 @@ from __future__ import annotations
 
 import argparse
 import ctypes
-import hashlib
 import json
 import os
 import shutil
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -58,6 +56,7 @@ from armcosim.models.arm import arm_from_spec
 from armcosim.models.fmu_build import ensure_fmu, ensure_fmu_codegen, ensure_fmu_object
 from armcosim.models.params import robot_params
 from armcosim.models.robot import N_JOINTS, JointSpec, RobotSpec, load_robot_spec
+from bench._harness import bench_dir, content_key, run_checked
 
 HARNESS = Path(__file__).resolve().parent / "harness"
 ROBOT = "puma560"
@@ -73,35 +72,18 @@ TARGET_FMPY = 50_000.0
 Array = NDArray[np.float64]
 
 
-def _run(cmd: list[str], what: str, env: dict[str, str] | None = None) -> str:
-    res = subprocess.run(cmd, capture_output=True, text=True, check=False, env=env)
-    if res.returncode != 0:
-        raise SystemExit(f"{what} failed ({' '.join(cmd)}):\n{res.stdout}\n{res.stderr}")
-    return res.stdout
 
-
-def _key(parts: list[bytes]) -> str:
-    h = hashlib.sha256()
-    for p in parts:
-        h.update(p)
-        h.update(b"\0")
-    return h.hexdigest()[:16]
-
-
-def bench_dir() -> Path:
-    """Where the harnesses go: ``<build>/bench``."""
-    return codegen.build_dir() / "bench"
 
 
 def _compile(name: str, sources: list[Path], flags: list[str], libs: list[str]) -> Path:
-    key = _key([*(s.read_bytes() for s in sources), " ".join(flags + libs).encode(),
-                codegen.CC.encode()])
+    key = content_key([*(s.read_bytes() for s in sources), " ".join(flags + libs).encode(),
+                       codegen.CC.encode()])
     exe = bench_dir() / f"{name}-{key}" / name
     if exe.exists():
         return exe
     exe.parent.mkdir(parents=True, exist_ok=True)
-    _run([codegen.CC, *flags, *map(str, sources), "-o", str(exe) + ".tmp", *libs],
-         f"compiling {name}")
+    run_checked([codegen.CC, *flags, *map(str, sources), "-o", str(exe) + ".tmp", *libs],
+                f"compiling {name}")
     Path(str(exe) + ".tmp").replace(exe)
     return exe
 
@@ -229,7 +211,7 @@ def check_mujoco(spec: RobotSpec, mjcf: Path, n: int = 16) -> float:
 
 def _median_round(exe: list[str], label: str) -> float:
     """Run a harness with 2 rounds; return the second (the first warms caches up)."""
-    out = _run(exe, label)
+    out = run_checked(exe, label)
     rounds = [float(line.split()[1]) for line in out.splitlines() if not
               line.startswith("checksum")]
     return rounds[-1]
@@ -290,7 +272,7 @@ def build_times() -> dict[str, float]:
             if label == "fmus_only":
                 shutil.rmtree(Path(tmp) / "fmu")
             t0 = time.perf_counter()
-            _run(cmd, f"armcosim build ({label})", env)
+            run_checked(cmd, f"armcosim build ({label})", env)
             out[f"build_all_{label}_s"] = round(time.perf_counter() - t0, 1)
     return out
 

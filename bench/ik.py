@@ -48,7 +48,6 @@ from __future__ import annotations
 import argparse
 import ctypes
 import gc
-import hashlib
 import importlib
 import importlib.metadata
 import json
@@ -71,6 +70,7 @@ from armcosim.models import codegen
 from armcosim.models.arm import Arm, load_robot
 from armcosim.models.ik import ikine, ikine_batch
 from armcosim.models.robot import RobotSpec
+from bench._harness import bench_dir, content_key, run_checked
 
 HARNESS = Path(__file__).resolve().parent / "harness"
 ROBOT = "puma560"
@@ -84,38 +84,21 @@ TARGET_IK_NS = 2000.0
 Array = NDArray[np.float64]
 
 
-def _run(cmd: list[str], what: str) -> str:
-    res = subprocess.run(cmd, capture_output=True, text=True, check=False)
-    if res.returncode != 0:
-        raise SystemExit(f"{what} failed ({' '.join(cmd)}):\n{res.stdout}\n{res.stderr}")
-    return res.stdout
 
-
-def _hash(parts: list[bytes]) -> str:
-    h = hashlib.sha256()
-    for part in parts:
-        h.update(part)
-        h.update(b"\0")
-    return h.hexdigest()[:16]
-
-
-def bench_dir() -> Path:
-    """Where the harness binary and its input go: ``<build>/bench``."""
-    return codegen.build_dir() / "bench"
 
 
 def compile_harness() -> Path:
     """The C harness (product flags, dlopen), cached under ``build/bench/`` by source hash."""
     src = HARNESS / "ik_ours.c"
     header = codegen.CSRC_DIR / "ik.h"
-    key = _hash([src.read_bytes(), header.read_bytes(), codegen.CC.encode(),
-                 " ".join(codegen.STRICT_FLAGS).encode()])
+    key = content_key([src.read_bytes(), header.read_bytes(), codegen.CC.encode(),
+                       " ".join(codegen.STRICT_FLAGS).encode()])
     exe = bench_dir() / f"ik-{key}" / "ik_ours"
     if exe.exists():
         return exe
     exe.parent.mkdir(parents=True, exist_ok=True)
-    _run([codegen.CC, *codegen.STRICT_FLAGS, "-I", str(codegen.CSRC_DIR), str(src), "-o",
-          str(exe) + ".tmp", "-ldl"], "compiling ik_ours.c")
+    run_checked([codegen.CC, *codegen.STRICT_FLAGS, "-I", str(codegen.CSRC_DIR), str(src), "-o",
+                 str(exe) + ".tmp", "-ldl"], "compiling ik_ours.c")
     Path(str(exe) + ".tmp").replace(exe)
     return exe
 
@@ -483,7 +466,7 @@ def time_rounds(exe: Path, lib: Path, inp: Path, methods: dict[str, Callable[[],
     rounds.update({name: [] for name in methods})
     names = list(methods)
     for r in range(repeats):
-        out = _run([str(exe), "time", str(lib), str(inp), str(ms)], "ik_ours time")
+        out = run_checked([str(exe), "time", str(lib), str(inp), str(ms)], "ik_ours time")
         for line in out.splitlines():
             key, val = line.split()
             if key == "ikine":
@@ -546,8 +529,8 @@ def main(argv: list[str] | None = None) -> int:
     exe = compile_harness()
     inp = bench_dir() / "ik_input.txt"
     write_input(inp, arm.k, T)
-    harness_out = parse_check(_run([str(exe), "check", str(arm.library), str(inp)],
-                                   "ik_ours check"))
+    harness_out = parse_check(run_checked([str(exe), "check", str(arm.library), str(inp)],
+                                          "ik_ours check"))
     ours_info, ours_sols, singular = check_ours(arm, qs, T, harness_out)
     log(f"ours: {ours_info['solutions']} solutions on {n} poses, fk error ≤ "
         f"{ours_info['fk_err_max']:.1e}, C = Python to {ours_info['c_vs_python_max_diff']:.1e}, "
