@@ -35,6 +35,7 @@ import html
 import io
 import json
 import math
+import os
 import re
 import warnings
 from collections.abc import Iterator, Sequence
@@ -1333,6 +1334,20 @@ break-inside:auto}figure{break-inside:avoid}}
 """
 
 
+def _generated_stamp() -> str:
+    """When the report was made: now, or ``$SOURCE_DATE_EPOCH`` (UTC) when set, the
+    reproducible-builds convention, so that the same runs render byte for byte alike."""
+    epoch = os.environ.get("SOURCE_DATE_EPOCH", "").strip()
+    if epoch:
+        try:
+            when = _dt.datetime.fromtimestamp(int(epoch), tz=_dt.UTC)
+        except (ValueError, OverflowError, OSError) as err:
+            raise GatewayError(f"SOURCE_DATE_EPOCH = {epoch!r}: expected whole seconds since "
+                               "1970-01-01 UTC") from err
+        return when.strftime("%Y-%m-%d %H:%M UTC")
+    return _dt.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
+
+
 def render_report(run_dirs: list[Path], out: Path, *, title: str | None = None) -> Path:
     """Render one self-contained HTML report for one or several run directories.
 
@@ -1373,7 +1388,7 @@ def render_report(run_dirs: list[Path], out: Path, *, title: str | None = None) 
     nav_items = ['<a href="#comparison">Comparison</a>'] if len(runs) > 1 else []
     nav_items += [f'<a href="#run-{i + 1}" style="--run:{RUN_COLOURS[i % len(RUN_COLOURS)]}">'
                   f'<span class="runmark"></span>{_esc(r.name)}</a>' for i, r in enumerate(runs)]
-    stamp = _dt.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
+    stamp = _generated_stamp()
     subtitle = (f"{len(runs)} run{'s' if len(runs) > 1 else ''} · "
                 + " · ".join(f"{_esc(r.name)} ({_esc(r.meta.get('status', '—'))})"
                              for r in runs))

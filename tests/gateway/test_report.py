@@ -18,6 +18,7 @@ import pytest
 from armcosim.gateway.backends.sim import SimBackend
 from armcosim.gateway.cli import main
 from armcosim.gateway.control import Gains, Servo, ServoConfig
+from armcosim.gateway.errors import GatewayError
 from armcosim.gateway.loop import ControlLoop
 from armcosim.gateway.record import Recorder, RunDirectoryError, read_run
 from armcosim.gateway.report import (
@@ -452,3 +453,15 @@ def test_cli_missing_directory_in_a_real_process(tmp_path: Path) -> None:
     assert "Traceback" not in proc.stderr
     with pytest.raises(RunDirectoryError, match="no such run directory"):
         load_run(missing)
+
+
+def test_source_date_epoch_makes_the_report_reproducible(
+        runs: dict[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
+    a = render_report([runs["ct"]], tmp_path / "a.html").read_bytes()
+    b = render_report([runs["ct"]], tmp_path / "b.html").read_bytes()
+    assert a == b
+    assert b"generated 2023-11-14 22:13 UTC" in a
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "yesterday")
+    with pytest.raises(GatewayError, match="SOURCE_DATE_EPOCH = 'yesterday'"):
+        render_report([runs["ct"]], tmp_path / "c.html")
