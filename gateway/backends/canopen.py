@@ -13,6 +13,11 @@ a timeout. The cyclic path is lean and has no SDO in it:
   callback fills a latest-value store; with ``pace`` the SYNC goes out on absolute
   deadlines ``t_wall0 + n·period`` (sleep, then an optional spin).
 
+The cyclic frames are :class:`~armcosim.gateway.can.frames.FastCopyMessage` s (the
+virtual bus deep-copies every frame it delivers). A paced backend runs from enable
+to shutdown inside a :class:`~armcosim.gateway.can.realtime.RealtimeSession` (short
+GIL switch interval, no full garbage collections).
+
 PDO layout per axis (node ``n``):
 
 ========  =====  ===================================================  =========
@@ -58,6 +63,8 @@ from armcosim.models.robot import N_JOINTS, RobotSpec
 
 from ..can.busload import BusLoad, check_bus_load, cia402_layout
 from ..can.faults import FaultConfig, FaultInjectingBus
+from ..can.frames import fast_message
+from ..can.realtime import RealtimeSession
 from ..can.trace import TracingBus
 from ..can.units import DriveUnits, axis_scalings
 from ..drives import cia402 as c
@@ -184,6 +191,12 @@ class CanopenBackend(ArmBackend):
     timing_capacity:
         Cycles whose SYNC send time and feedback latency are kept for
         :meth:`timing` (0: none).
+    realtime, switch_interval:
+        From enable to shutdown, run the process with a GIL switch interval of
+        ``switch_interval`` s and no full garbage collections (set-up objects frozen):
+        a :class:`~armcosim.gateway.can.realtime.RealtimeSession`. Default: on when
+        paced. The scheduling policy is the caller's
+        (:func:`~armcosim.gateway.can.realtime.set_scheduling`).
     """
 
     name = "canopen"
@@ -230,11 +243,14 @@ class CanopenBackend(ArmBackend):
         faults: FaultConfig | Mapping[str, Any] | None = None,
         fault_seed: int = 0,
         timing_capacity: int = 0,
+        realtime: bool | None = None,
+        switch_interval: float | None = 1e-4,
     ) -> None:
         super().__init__(spec, period=period, t0=t0)
         self._bus: can.BusABC | None = None
         self._drive: Any = None
         self._notifier: can.Notifier | None = None
+        self._realtime: RealtimeSession | None = None
         # ---- options
         if mode not in _RPDO1:
             raise ConfigError(f"{KEY}.mode = {mode!r}: expected one of {', '.join(_RPDO1)}")
@@ -348,6 +364,8 @@ class CanopenBackend(ArmBackend):
              "missed_deadlines",
              "unknown", "malformed", "error_frames", "emcy", "send_errors", "callback_errors",
              "quick_stops"), 0)
+        self._realtime = RealtimeSession(switch_interval=switch_interval) \
+            if (self.pace if realtime is None else realtime) else None
         self._timing_cap = int(timing_capacity)
         self._sync_times = np.zeros(self._timing_cap)
         self._latency = np.zeros(self._timing_cap)
@@ -412,13 +430,9 @@ class CanopenBackend(ArmBackend):
         self._emcy_ids = {0x80 + nid: j for j, nid in enumerate(n)}
         self._sdo_ids = {0x580 + nid for nid in n}
         codec = _RPDO1[self.mode]
-        self._rpdo1 = [can.Message(arbitration_id=0x200 + nid, data=bytes(codec.size),
-                                   is_extended_id=False) for nid in n]
-        self._rpdo2 = [can.Message(arbitration_id=0x300 + nid, data=bytes(2),
-                                   is_extended_id=False) for nid in n]
-        self._sync_msg = can.Message(arbitration_id=0x80, data=bytes(1 if self.sync_counter
-                                                                     else 0),
-                                     is_extended_id=False)
+        self._rpdo1 = [fast_message(0x200 + nid, bytes(codec.size)) for nid in n]
+        self._rpdo2 = [fast_message(0x300 + nid, bytes(2)) for nid in n]
+        self._sync_msg = fast_message(0x80, bytes(1 if self.sync_counter else 0))
         self._rpdo1_codec = codec
 
     def _sdo_var(self, j: int, index: int, sub: int) -> Any:
@@ -657,6 +671,8 @@ class CanopenBackend(ArmBackend):
         for j in range(N_JOINTS):
             self._power_up(j)
         self._start_monitoring()
+        if self._realtime is not None:
+            self._realtime.start()
 
     def _start_monitoring(self) -> None:
         now = time.monotonic()
@@ -819,8 +835,25 @@ class CanopenBackend(ArmBackend):
         q_new = self._pos_buf * self.units.inv_pos_scale
         qd_new = self._vel_buf * self.units.inv_pos_scale
         st = self.state
+        complete = all(s == cycle for s in stamps)
+        if complete and not any(self._miss):
+            # the usual cycle, vectorised: every axis answered and none is catching up
+            # (span = h); anything implausible takes the per-axis path below
+            speed = self._speed
+            if not self._monitoring or not (
+                    np.any(np.abs(q_new - self._q_meas) > speed * h + 1e-6) or
+                    np.any(np.abs(qd_new) > speed)):
+                np.subtract(qd_new, st.qd, out=st.qdd)
+                st.qdd /= h
+                self._q_meas[:] = q_new
+                self._qd_meas[:] = qd_new
+                st.q[:] = q_new
+                st.qd[:] = qd_new
+                st.t = self.t + h
+                st.age = 0
+                return
         qd_old = st.qd.copy()
-        if any(s != cycle for s in stamps):
+        if not complete:
             self.stats["cycles_incomplete"] += 1
         for j in range(N_JOINTS):
             if stamps[j] == cycle:
@@ -1077,6 +1110,8 @@ class CanopenBackend(ArmBackend):
             raise BackendIOError(f"canopen shutdown: drives not confirmed off: {text}")
 
     def _release(self) -> None:
+        if self._realtime is not None:
+            self._realtime.stop()
         if self._notifier is not None:
             self._notifier.stop(2.0)
             self._notifier = None

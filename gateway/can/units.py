@@ -165,7 +165,7 @@ class DriveUnits:
             j = int(np.argmax(~(np.abs(c) <= INT32_MAX)))
             raise SafetyLimitError(f"{what}[{j}] = {np.asarray(q)[j]!r} is {c[j]!r} counts, "
                                    f"outside INT32")
-        return [int(x) for x in c]
+        return c.astype(np.int64).tolist()  # type: ignore[no-any-return]
 
     def per_mille(self, tau: ArrayLike, what: str = "tau") -> list[int]:
         """Joint torques (N·m or N) → INT16 per mille of rated motor torque."""
@@ -174,7 +174,7 @@ class DriveUnits:
             j = int(np.argmax(~(np.abs(c) <= INT16_MAX)))
             raise SafetyLimitError(f"{what}[{j}] = {np.asarray(tau)[j]!r} is {c[j]!r} ‰, "
                                    f"outside INT16")
-        return [int(x) for x in c]
+        return c.astype(np.int64).tolist()  # type: ignore[no-any-return]
 
     def from_counts(self, counts: Sequence[int], out: NDArray[np.float64]) -> NDArray[np.float64]:
         """Counts (or counts/s) → rad or m (rad/s or m/s), into ``out``."""

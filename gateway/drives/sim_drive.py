@@ -47,6 +47,7 @@ from armcosim.models.arm import arm_from_spec
 from armcosim.models.robot import N_JOINTS, RobotSpec
 
 from ..backends.base import ArmBackend
+from ..can.frames import fast_message
 from ..can.trace import TracingBus
 from ..can.units import DriveUnits, axis_scalings
 from ..errors import BackendInitError, ConfigError
@@ -81,8 +82,22 @@ class _Pdo:
     codec: struct.Struct
     objects: tuple[int, ...]  # mapped object indices (sub-index 0)
     msg: can.Message
+    #: per mapped object: its live getter (TPDO) or setter (RPDO; None: not live),
+    #: resolved once when the PDO is compiled
+    access: tuple[Any, ...] = ()
     last: bytes = b""
     last_time: float = -math.inf
+
+    @property
+    def cyclic(self) -> bool:
+        """Synchronous (transmission type 1..240): sent every ``trans_type``-th SYNC."""
+        return 1 <= self.trans_type <= 240
+
+
+def _no_live_value(index: int) -> Callable[[], int]:
+    def get() -> int:
+        raise KeyError(f"object 0x{index:04X} mapped to a TPDO has no live value")
+    return get
 
 
 def _variable(od: Any, index: int, sub: int) -> Any:
@@ -197,6 +212,7 @@ class SimulatedDrive:
         self.vel_counts = [0] * n
         self.torque_pm = [0] * n
         self._last_counter: int | None = None
+        self._sync_overflow: int | None = None  # cache of 0x1019 (None: read it again)
         self.sync_count = 0
         self._tpdos: list[list[_Pdo]] = [[] for _ in range(n)]
         self._rpdos: list[list[_Pdo]] = [[] for _ in range(n)]
@@ -341,6 +357,8 @@ class SimulatedDrive:
 
         def write(*, index: int, subindex: int, od: Any, data: bytes) -> None:
             with self._lock:
+                if index == c.SYNC_OVERFLOW:
+                    self._sync_overflow = None  # canopen stores the value after this call
                 self._on_sdo_write(j, setters, index, subindex, od, data)
 
         return write
@@ -495,6 +513,7 @@ class SimulatedDrive:
                     self._enter(j, State.SWITCH_ON_DISABLED)
                 if cmd == 0x81:
                     node.data_store.clear()
+                    self._sync_overflow = None
                     self._init_objects(j)
                     self.state402[j] = State.SWITCH_ON_DISABLED
                     self.error_code[j] = 0
@@ -530,9 +549,13 @@ class SimulatedDrive:
             objects.append(index)
         codec = struct.Struct(fmt)
         timer = self._od_int(j, comm, 5) / 1000.0
-        msg = can.Message(arbitration_id=cob & 0x7FF, data=bytes(codec.size),
-                          is_extended_id=False)
-        return _Pdo(j, cob & 0x7FF, self._od_int(j, comm, 2), timer, codec, tuple(objects), msg)
+        msg = fast_message(cob & 0x7FF, bytes(codec.size))
+        if receive:
+            access: tuple[Any, ...] = tuple(self._set[j].get(i) for i in objects)
+        else:
+            access = tuple(self._get[j].get(i) or _no_live_value(i) for i in objects)
+        return _Pdo(j, cob & 0x7FF, self._od_int(j, comm, 2), timer, codec, tuple(objects), msg,
+                    access)
 
     def _compile(self, j: int) -> None:
         rx = [p for i in range(2) if (p := self._compile_map(j, c.RPDO_COMM + i,
@@ -551,9 +574,7 @@ class SimulatedDrive:
             self._fault(j, EMCY_PDO_LENGTH)
             return
         self.stats["rpdo"] += 1
-        setters = self._set[j]
-        for index, value in zip(pdo.objects, pdo.codec.unpack(data), strict=True):
-            set_value = setters.get(index)
+        for set_value, value in zip(pdo.access, pdo.codec.unpack(data), strict=True):
             if set_value is not None:
                 set_value(value)
 
@@ -564,7 +585,9 @@ class SimulatedDrive:
         n = 1
         if len(data) == 1:
             counter = data[0]
-            overflow = self._od_int(0, c.SYNC_OVERFLOW) or 240
+            overflow = self._sync_overflow
+            if overflow is None:  # read once per change of 0x1019 (not per SYNC)
+                overflow = self._sync_overflow = self._od_int(0, c.SYNC_OVERFLOW) or 240
             if self._last_counter is not None:
                 d = (counter - self._last_counter) % overflow
                 if d == 0:
@@ -584,6 +607,20 @@ class SimulatedDrive:
 
     def _step(self, periods: int) -> None:
         plant, h = self._plant, self.h
+        n_inner = periods * self.inner_steps
+        if self._cst_only():
+            # Every axis in CST: the torque is the setpoint, constant over the period
+            # (no integrator), so the general loop below reduces to this; same steps.
+            tau = self._tau
+            np.add(self._target_torque, self._torque_offset, out=tau)
+            limit = np.minimum(self._max_torque, self._tau_limit)
+            np.clip(tau, -limit, limit, out=tau)
+            for _ in range(n_inner):
+                plant.write_torque(tau)
+                plant.advance()
+            self._tau_sum[:] = tau
+            self._sample()
+            return
         st = plant.state
         q, qd = st.q, st.qd
         oe = [s is State.OPERATION_ENABLED for s in self.state402]
@@ -598,7 +635,6 @@ class SimulatedDrive:
         limit = np.where(hold, self._tau_limit, np.minimum(self._max_torque, self._tau_limit))
         tau = self._tau
         self._tau_sum[:] = 0.0
-        n_inner = periods * self.inner_steps
         for i in range(n_inner):
             tau[:] = 0.0
             inc[:] = 0.0
@@ -646,6 +682,11 @@ class SimulatedDrive:
             self._fault(j, code)
         self._sample()
 
+    def _cst_only(self) -> bool:
+        """Every axis enabled in cyclic synchronous torque (the fast path of ``_step``)."""
+        return all(s is State.OPERATION_ENABLED for s in self.state402) and \
+            all(m == c.MODES["cst"] for m in self.mode)
+
     def _sample(self) -> None:
         st = self._plant.state
         u = self.units
@@ -662,17 +703,20 @@ class SimulatedDrive:
             pdos = self._tpdos[j]
             if not pdos:
                 continue
-            getters = self._get[j]
             for p in pdos:
-                cyclic = 1 <= p.trans_type <= 240
-                if cyclic and not (sync and self.sync_count % p.trans_type == 0):
-                    continue
-                data = p.codec.pack(*(getters[i]() for i in p.objects))
-                if not cyclic and data == p.last and not (
-                        p.event_timer and now - p.last_time >= p.event_timer):
-                    continue
-                p.msg.data = bytearray(data)
-                p.last, p.last_time = data, now
+                if p.cyclic:
+                    if not (sync and self.sync_count % p.trans_type == 0):
+                        continue
+                    # packed in place: every bus copies (or writes out) a frame in send()
+                    p.codec.pack_into(p.msg.data, 0, *[get() for get in p.access])
+                    p.last_time = now
+                else:
+                    data = p.codec.pack(*[get() for get in p.access])
+                    if data == p.last and not (
+                            p.event_timer and now - p.last_time >= p.event_timer):
+                        continue
+                    p.msg.data[:] = data
+                    p.last, p.last_time = data, now
                 try:
                     self.bus.send(p.msg, timeout=max(self.period, 1e-3))
                     self.stats["tpdo"] += 1

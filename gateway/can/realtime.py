@@ -1,0 +1,174 @@
+"""Interpreter and scheduler settings for a paced CAN cycle, applied and undone as a pair.
+
+A paced cycle in CPython has three sources of latency a frame handler cannot fix:
+
+* the GIL: a thread that wants it waits up to ``sys.getswitchinterval()`` (5 ms by
+  default) for the running thread to let go. :class:`RealtimeSession` sets a short
+  interval (default 0.1 ms) while the cycle runs;
+* the cyclic garbage collector: a full (generation 2) collection walks every
+  object of the process, milliseconds once numpy, canopen's object dictionaries and
+  the generated model are loaded. The session freezes what exists at the start
+  (``gc.freeze()``: set-up objects are never scanned again) and holds off full
+  collections until it ends; young generations are still collected;
+* the OS scheduler: on a busy machine a waking thread of the default policy may
+  wait behind other processes for milliseconds. :func:`set_scheduling` asks for a
+  real-time policy (``SCHED_FIFO``) for the calling thread and the threads it starts
+  later; it needs the privilege (root or ``CAP_SYS_NICE``), and reports the policy it
+  got instead of failing.
+
+Settings are process-wide: sessions nest (the first one in saves, the last one out
+restores).
+"""
+
+from __future__ import annotations
+
+import gc
+import os
+import sys
+import threading
+from dataclasses import dataclass
+
+from ..errors import ConfigError
+
+#: gen-2 threshold that never triggers within a run (collections are counted per gen-1 run)
+_NO_FULL_COLLECTION = 2**30
+POLICIES = ("default", "fifo", "rr", "nice")
+
+
+@dataclass(frozen=True)
+class SchedulingResult:
+    """What :func:`set_scheduling` got: ``policy`` as applied, and why not the asked one."""
+
+    requested: str
+    policy: str  # "default", "fifo", "rr", "nice"
+    priority: int  # real-time priority (fifo, rr) or nice value (default, nice)
+    note: str = ""
+
+    def describe(self) -> str:
+        """E.g. ``"SCHED_FIFO priority 50"`` or ``"default (SCHED_OTHER, nice 0); fifo
+        refused: ..."``."""
+        if self.policy in ("fifo", "rr"):
+            text = f"SCHED_{self.policy.upper()} priority {self.priority}"
+        else:
+            text = f"{'default' if self.policy == 'default' else 'nice'} (SCHED_OTHER, " \
+                   f"nice {self.priority})"
+        return f"{text}; {self.note}" if self.note else text
+
+
+def set_scheduling(policy: str = "default", priority: int | None = None) -> SchedulingResult:
+    """Scheduling policy for the calling thread (Linux: threads started later inherit it).
+
+    Parameters
+    ----------
+    policy:
+        ``"default"`` (leave it), ``"fifo"`` / ``"rr"`` (``SCHED_FIFO`` / ``SCHED_RR``
+        at real-time ``priority``, 1..99, default 50) or ``"nice"`` (``SCHED_OTHER`` at
+        nice ``priority``, −20..19, default −10).
+
+    Returns what was applied; a refused request (no privilege, no such policy on this
+    OS) falls back to the current policy and says why in ``note``.
+    """
+    if policy not in POLICIES:
+        raise ConfigError(f"sched = {policy!r}: expected one of {', '.join(POLICIES)}")
+    if policy in ("fifo", "rr"):
+        prio = 50 if priority is None else priority
+        if not (isinstance(prio, int) and 1 <= prio <= 99):
+            raise ConfigError(f"sched priority = {prio!r}: expected 1..99 for {policy}")
+        const = getattr(os, f"SCHED_{policy.upper()}", None)
+        if const is None or not hasattr(os, "sched_setscheduler"):
+            return SchedulingResult(policy, "default", _nice(), f"{policy}: not on this OS")
+        try:
+            os.sched_setscheduler(0, const, os.sched_param(prio))
+        except OSError as err:
+            return SchedulingResult(policy, "default", _nice(), f"{policy} refused: {err}")
+        return SchedulingResult(policy, policy, prio)
+    if policy == "nice":
+        want = -10 if priority is None else priority
+        if not (isinstance(want, int) and -20 <= want <= 19):
+            raise ConfigError(f"sched priority = {want!r}: expected a nice value -20..19")
+        try:
+            os.nice(want - _nice())
+        except OSError as err:
+            return SchedulingResult(policy, "default", _nice(), f"nice {want} refused: {err}")
+        return SchedulingResult(policy, "nice", _nice())
+    return SchedulingResult(policy, "default", _nice())
+
+
+def _nice() -> int:
+    return os.nice(0) if hasattr(os, "nice") else 0
+
+
+def current_scheduling() -> str:
+    """The calling thread's policy, e.g. ``"SCHED_OTHER nice 0"`` or ``"SCHED_FIFO 50"``."""
+    if not hasattr(os, "sched_getscheduler"):
+        return "unknown"
+    pol = os.sched_getscheduler(0)
+    names = {getattr(os, n): n for n in ("SCHED_OTHER", "SCHED_FIFO", "SCHED_RR",
+                                          "SCHED_BATCH", "SCHED_IDLE") if hasattr(os, n)}
+    name = names.get(pol, str(pol))
+    if pol in (getattr(os, "SCHED_FIFO", -1), getattr(os, "SCHED_RR", -1)):
+        return f"{name} {os.sched_getparam(0).sched_priority}"
+    return f"{name} nice {_nice()}"
+
+
+class RealtimeSession:
+    """Short GIL switch interval and no full GC collections between :meth:`start` and
+    :meth:`stop` (see the module docstring).
+
+    Parameters
+    ----------
+    switch_interval:
+        ``sys.setswitchinterval`` during the session, s (None: leave it).
+    freeze_gc:
+        ``gc.freeze()`` at the start and no generation-2 collection until the end.
+    """
+
+    _lock = threading.Lock()
+    _depth = 0
+    _saved: tuple[float, tuple[int, ...], bool, bool] | None = None
+
+    def __init__(self, *, switch_interval: float | None = 1e-4, freeze_gc: bool = True) -> None:
+        if switch_interval is not None and not (
+                isinstance(switch_interval, int | float) and 1e-6 <= switch_interval <= 0.1):
+            raise ConfigError(f"switch_interval = {switch_interval!r} s: expected 1e-6..0.1 s")
+        self.switch_interval = switch_interval
+        self.freeze_gc = freeze_gc
+        self.active = False
+
+    def start(self) -> None:
+        """Apply the settings (idempotent per session)."""
+        if self.active:
+            return
+        cls = RealtimeSession
+        with cls._lock:
+            if cls._depth == 0:
+                cls._saved = (sys.getswitchinterval(), gc.get_threshold(), gc.isenabled(),
+                              gc.get_freeze_count() > 0)
+            cls._depth += 1
+            if self.switch_interval is not None:
+                sys.setswitchinterval(self.switch_interval)
+            if self.freeze_gc:
+                gc.collect()  # the set-up's garbage goes now, not during the cycle
+                gc.freeze()
+                t0, t1, *_ = gc.get_threshold()
+                gc.set_threshold(t0, t1, _NO_FULL_COLLECTION)
+        self.active = True
+
+    def stop(self) -> None:
+        """Undo :meth:`start` (the last session out restores the saved values)."""
+        if not self.active:
+            return
+        self.active = False
+        cls = RealtimeSession
+        with cls._lock:
+            cls._depth -= 1
+            if cls._depth > 0 or cls._saved is None:
+                return
+            interval, threshold, enabled, frozen_before = cls._saved
+            cls._saved = None
+            sys.setswitchinterval(interval)
+            gc.set_threshold(*threshold)
+            if not frozen_before:  # unfreeze() is all or nothing: leave someone else's
+                gc.unfreeze()
+            if enabled:
+                gc.enable()

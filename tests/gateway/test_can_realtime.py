@@ -1,0 +1,167 @@
+"""The cyclic path's speed-ups keep behaviour: cheap frame copies, the drive's CST fast
+path, and the real-time session's settings (applied, then restored)."""
+
+from __future__ import annotations
+
+import copy
+import gc
+import itertools
+import os
+import sys
+import threading
+from collections.abc import Callable
+from typing import TypeVar
+
+import can
+import numpy as np
+import pytest
+
+from armcosim.gateway.backends import open_backend
+from armcosim.gateway.backends.canopen import CanopenBackend
+from armcosim.gateway.can.frames import FastCopyMessage, fast_message
+from armcosim.gateway.can.realtime import RealtimeSession, SchedulingResult, set_scheduling
+from armcosim.gateway.errors import ConfigError
+from armcosim.models.arm import arm_from_spec
+from armcosim.models.robot import load_robot_spec
+
+SPEC = load_robot_spec("puma560")
+ARM = arm_from_spec(SPEC)
+_CH = itertools.count()
+T = TypeVar("T")
+
+
+def test_fast_copy_is_an_independent_equal_frame() -> None:
+    m = fast_message(0x181, bytes(range(8)))
+    m.timestamp, m.channel, m.is_rx = 12.5, "a", True
+    for c in (copy.deepcopy(m), copy.copy(m)):
+        assert type(c) is FastCopyMessage and c is not m
+        assert c.equals(m) and c.channel == "a" and c.is_rx
+    deep = copy.deepcopy(m)
+    deep.data[0] = 0xFF  # a deep copy owns its data
+    assert m.data[0] == 0
+    odd = FastCopyMessage(arbitration_id=0x12345, is_extended_id=True, is_remote_frame=True,
+                          dlc=3, channel=[1, 2])
+    c = copy.deepcopy(odd)
+    assert c.equals(odd) and c.channel == [1, 2] and c.channel is not odd.channel
+
+
+def test_fast_copy_through_the_virtual_bus() -> None:
+    ch = f"rt-test-{next(_CH)}"
+    with can.Bus(interface="virtual", channel=ch) as a, \
+            can.Bus(interface="virtual", channel=ch) as b:
+        m = fast_message(0x80, b"\x07")
+        a.send(m)
+        m.data[0] = 9  # the sender may reuse its frame at once
+        got = b.recv(1.0)
+    assert got is not None and got.arbitration_id == 0x80 and bytes(got.data) == b"\x07"
+    assert isinstance(got, FastCopyMessage) and got.is_rx
+
+
+def _cst_backend(fast: bool) -> CanopenBackend:
+    be = open_backend("canopen", spec=SPEC, period=2e-3, q0=np.zeros(6), interface="virtual",
+                      channel=f"rt-cst-{next(_CH)}", drive_sim=True, feedback_timeout=0.05)
+    assert isinstance(be, CanopenBackend)
+    if not fast:
+        be.drive._cst_only = lambda: False  # the general inner loop
+    return be
+
+
+def test_cst_fast_path_matches_the_general_inner_loop() -> None:
+    rng = np.random.default_rng(3)
+    tau_max = np.array([j.tau_max for j in SPEC.joints])
+    kicks = rng.uniform(-0.1, 0.1, (60, 6)) * tau_max
+    states = []
+    for fast in (True, False):
+        be = _cst_backend(fast)
+        try:
+            be.enable()
+            assert type(be.drive)._cst_only(be.drive)  # every axis in CST
+            for kick in kicks:  # gravity held, plus a random push: the arm moves
+                state = be.read_state()
+                qd_before = state.qd.copy()
+                be.write_torque(np.clip(ARM.gravload(state.q) + kick, -tau_max, tau_max))
+                be.advance()
+                # the gateway's view (vectorised feedback path): the measurement is the
+                # state, and qdd its finite difference over the period
+                assert np.array_equal(be._q_meas, state.q)
+                assert np.array_equal(be._qd_meas, state.qd)
+                np.testing.assert_allclose(state.qdd, (state.qd - qd_before) / be.period,
+                                           rtol=1e-12, atol=1e-9)
+            assert be.stats["cycles_incomplete"] == 0 and not be.fault
+            plant = be.drive.plant.state
+            states.append((plant.q.copy(), plant.qd.copy(), be.drive.torque_pm))
+        finally:
+            be.shutdown()
+    (q1, qd1, pm1), (q2, qd2, pm2) = states
+    assert np.abs(q1).max() > 1e-4  # the arm moved
+    np.testing.assert_allclose(q1, q2, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(qd1, qd2, rtol=0, atol=1e-10)
+    assert pm1 == pm2
+
+
+def test_realtime_session_applies_and_restores() -> None:
+    before = (sys.getswitchinterval(), gc.get_threshold(), gc.get_freeze_count())
+    outer = RealtimeSession(switch_interval=2e-4)
+    inner = RealtimeSession(switch_interval=1e-4)
+    outer.start()
+    try:
+        assert sys.getswitchinterval() == pytest.approx(2e-4)
+        assert gc.get_threshold()[2] >= 2**30 and gc.get_freeze_count() > 0
+        assert gc.get_threshold()[:2] == before[1][:2]  # young generations still collected
+        inner.start()
+        assert sys.getswitchinterval() == pytest.approx(1e-4)
+        inner.stop()
+        assert gc.get_threshold()[2] >= 2**30  # the outer session still holds
+    finally:
+        outer.stop()
+        outer.stop()  # idempotent
+    assert (sys.getswitchinterval(), gc.get_threshold(), gc.get_freeze_count()) == before
+
+
+@pytest.mark.parametrize("value", [0.0, -1e-4, 1.0])
+def test_realtime_session_rejects_bad_interval(value: float) -> None:
+    with pytest.raises(ConfigError, match="switch_interval"):
+        RealtimeSession(switch_interval=value)
+
+
+def test_paced_backend_runs_in_a_session_and_restores_it() -> None:
+    before = (sys.getswitchinterval(), gc.get_threshold())
+    be = open_backend("canopen", spec=SPEC, period=2e-3, q0=np.zeros(6), interface="virtual",
+                      channel=f"rt-paced-{next(_CH)}", drive_sim=True, pace=True,
+                      switch_interval=3e-4)
+    try:
+        be.enable()
+        assert sys.getswitchinterval() == pytest.approx(3e-4)
+        for _ in range(5):
+            be.read_state()
+            be.write_torque(np.zeros(6))
+            be.advance()
+    finally:
+        be.shutdown()
+    assert (sys.getswitchinterval(), gc.get_threshold()) == before
+
+
+def _in_thread(fn: Callable[[], T]) -> T:
+    """Run ``fn`` in a new thread (scheduling policy is per thread: the test's stays)."""
+    out: list[T] = []
+    t = threading.Thread(target=lambda: out.append(fn()))
+    t.start()
+    t.join()
+    return out[0]
+
+
+def test_set_scheduling_reports_what_it_got() -> None:
+    def fifo() -> tuple[SchedulingResult, int]:
+        return set_scheduling("fifo", 10), os.sched_getscheduler(0)
+
+    res, policy = _in_thread(fifo)
+    if res.policy == "fifo":
+        assert policy == os.SCHED_FIFO and "SCHED_FIFO priority 10" in res.describe()
+    else:  # no privilege: the default policy, and why
+        assert policy == os.SCHED_OTHER and "refused" in res.note
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER  # this thread's policy is untouched
+    assert set_scheduling("default").policy == "default"
+    with pytest.raises(ConfigError, match="sched"):
+        set_scheduling("deadline")
+    with pytest.raises(ConfigError, match=r"1\.\.99"):
+        set_scheduling("fifo", 0)
