@@ -10,16 +10,20 @@ Both sides run the same configuration (puma560, ``sim`` backend, PID + gravity a
 1 kHz along a back-and-forth path of ``--duration`` simulated seconds) as fast as
 possible (no pacing), so the step rate shows every cost the monitor adds to the
 loop's thread: the observer hook (a copy into the tap every 10 steps), the GIL
-taken by the server thread (25 Hz ticks, pose and tool path, JSON for each tab)
-and the CPU the tabs use to draw. *Without*: a bare
-:class:`~armcosim.gateway.loop.ControlLoop`. *With*: the monitor's own
-:class:`~armcosim.gateway.monitor.session.RunManager` and
+taken by the bridge thread (:data:`~armcosim.gateway.monitor.hub.FRAME_HZ` updates
+a second to the web-server process) and the CPU the web server and the tabs use.
+*Without*: a bare :class:`~armcosim.gateway.loop.ControlLoop`. *With*: the
+monitor's own :class:`~armcosim.gateway.monitor.session.RunManager` and
 :class:`~armcosim.gateway.monitor.server.MonitorServer`, and two tabs watching the
-run: headless Chromium pages of the real page (``--tabs chromium``, the default) or
-two WebSocket clients in their own processes that read every frame (``--tabs ws``). Rounds alternate
-(without, with, without, …); the medians (and the best rounds, which other load on
-the machine disturbs least) are reported. Target: ``steps_per_s_with``
-within 5 % of ``steps_per_s_without``.
+run: headless Chromium pages of the real page, a window each (``--tabs chromium``,
+the default), or two WebSocket clients in their own processes that read every
+frame (``--tabs ws``). A freshly started Chromium keeps both cores busy for about a
+second whatever it shows (about:blank too), so each monitored run starts once the
+browser has settled (:func:`settle_tabs`; ``settle_s`` in the JSON; ``--no-settle``
+starts at once, as an operator never could). Rounds alternate (without, with,
+without, …); the medians (and the best rounds, which other load on the machine
+disturbs least) are reported. Target: ``steps_per_s_with`` within 5 % of
+``steps_per_s_without``.
 """
 
 from __future__ import annotations
@@ -55,6 +59,10 @@ B = [0.4, -0.3, 0.3, 0.5, -0.4, 0.6]
 CHROMIUM = "/usr/bin/chromium"
 CPU_RATES: dict[str, list[float]] = {"without": [], "with": [], "neighbour": [], "warm-up": []}
 TIMEOUT = 120.0  # s for one round
+SETTLE_WINDOW = 0.25  # s over which the tabs' CPU use is measured while they settle
+SETTLE_BELOW = 0.10  # CPU seconds per second (all the browser's processes): settled
+SETTLE_TIMEOUT = 15.0  # s
+SETTLED: list[float] = []  # s each round waited for the tabs to settle
 
 
 def config(duration: float) -> dict[str, Any]:
@@ -161,6 +169,55 @@ class WsTab:
         self._thread.join(5)
 
 
+def _children_cpu() -> float | None:
+    """CPU seconds (user + system) used so far by this process's descendants (Linux
+    ``/proc``; None elsewhere)."""
+    proc = Path("/proc")
+    if not (proc / "self" / "stat").is_file():
+        return None
+    tick = os.sysconf("SC_CLK_TCK")
+    stats: dict[int, tuple[int, int]] = {}  # pid -> (parent pid, CPU ticks)
+    for entry in proc.iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue  # gone meanwhile
+            stats[int(entry.name)] = (int(fields[1]), int(fields[11]) + int(fields[12]))
+    tree, grew = {os.getpid()}, True
+    while grew:
+        new = {pid for pid, (ppid, _) in stats.items() if ppid in tree} - tree
+        tree |= new
+        grew = bool(new)
+    tree.discard(os.getpid())
+    return sum(stats[pid][1] for pid in tree) / tick
+
+
+def settle_tabs() -> float:
+    """Wait until the freshly opened browser has finished starting (s waited).
+
+    A headless Chromium that has just opened its pages keeps both cores busy for
+    about a second whatever the page is (about:blank too): its own start-up, not the
+    monitor's drawing. A run started at once would measure that burst, so the run
+    starts once the browser and worker together use less than ``SETTLE_BELOW`` of a
+    core over ``SETTLE_WINDOW`` (the tabs are open, connected and idle, as when an
+    operator presses Start), or after ``SETTLE_TIMEOUT``.
+    """
+    t0 = time.monotonic()
+    before = _children_cpu()
+    if before is None:  # no /proc: a fixed wait as long as the burst lasts here
+        time.sleep(2.0)
+        return time.monotonic() - t0
+    while time.monotonic() - t0 < SETTLE_TIMEOUT:
+        time.sleep(SETTLE_WINDOW)
+        now = _children_cpu()
+        assert now is not None
+        if now - before < SETTLE_BELOW * SETTLE_WINDOW:
+            break
+        before = now
+    return time.monotonic() - t0
+
+
 def pin(cpus: set[int] | None) -> None:
     """Run the calling thread (and what it starts from now on) on ``cpus`` (None: all)."""
     if hasattr(os, "sched_setaffinity"):
@@ -168,10 +225,12 @@ def pin(cpus: set[int] | None) -> None:
 
 
 def monitored_rate(data: dict[str, Any], tabs: str, out: Path, *,
-                   pinned: bool = False) -> tuple[float, dict[str, Any]]:
+                   pinned: bool = False, settle: bool = True) -> tuple[float, dict[str, Any]]:
     """Steps per second of the monitor's own run with two tabs watching; and what they saw.
 
     ``pinned``: the web server and the tabs on CPU 1, the control loop on CPU 0.
+    ``settle``: start the run once the tabs have settled (:func:`settle_tabs`), not
+    as soon as they are connected.
     """
     manager = RunManager(data, out_dir=out, pace=False)
     if pinned:
@@ -181,6 +240,8 @@ def monitored_rate(data: dict[str, Any], tabs: str, out: Path, *,
         if tabs == "chromium":
             with chromium_tabs(server.url, 2) as pages:
                 _wait(lambda: server.clients == 2)
+                if settle:
+                    SETTLED.append(settle_tabs())
                 if pinned:
                     pin({0})
                 run = manager.start()
@@ -254,6 +315,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--reference", action="store_true",
                    help="also run the bare loop beside a busy-looping process: what any "
                         "CPU-bound neighbour (a browser drawing, a compiler) costs it here")
+    p.add_argument("--no-settle", action="store_true",
+                   help="start each monitored run as soon as the tabs are connected, while "
+                        "the freshly started browser is still busy starting up")
     p.add_argument("--pin", action="store_true",
                    help="control loop on CPU 0, web server and tabs on CPU 1 (as on a bench "
                         "PC that keeps a core for the loop)")
@@ -273,7 +337,8 @@ def main(argv: list[str] | None = None) -> int:
     with TemporaryDirectory(prefix="armcosim-bench-monitor-") as tmp:
         for i in range(args.repeats):
             without.append(bare_rate(cfg))
-            rate, extra = monitored_rate(data, args.tabs, Path(tmp) / f"r{i}", pinned=pinned)
+            rate, extra = monitored_rate(data, args.tabs, Path(tmp) / f"r{i}", pinned=pinned,
+                                         settle=not args.no_settle)
             with_.append(rate)
             if args.reference:
                 burner.append(burner_rate(cfg, pinned=pinned))
@@ -290,6 +355,7 @@ def main(argv: list[str] | None = None) -> int:
         "cpu_slowdown_pct": 100.0 * (1.0 - c1 / c0),
         "cpu_steps_per_s_cpu_neighbour": statistics.median(burner_cpu) if burner_cpu else None,
         "rounds_without": without, "rounds_with": with_, "tabs": args.tabs, "pinned": pinned,
+        "settle_s": statistics.median(SETTLED) if SETTLED else None,
         "cpus": os.cpu_count(),
         "steps_per_s_cpu_neighbour": statistics.median(burner) if burner else None,
         "rounds_cpu_neighbour": burner,
@@ -311,6 +377,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  per CPU second of the loop's thread: {c0:.0f} vs {c1:.0f} steps "
               f"({result['cpu_slowdown_pct']:.1f} % slower; other load on the machine "
               "does not enter)")
+        if SETTLED:
+            print(f"  each monitored run started once the browser had settled "
+                  f"({statistics.median(SETTLED):.1f} s after the tabs connected)")
         if burner:
             nb = statistics.median(burner)
             print(f"  reference: one busy process beside the bare loop {nb:10.0f} steps/s "

@@ -1,14 +1,14 @@
 """What the browser tabs see (the web-server process): the run's history, cut per tab.
 
 :meth:`Hub.ingest` takes one update of the loop process's
-:class:`~armcosim.gateway.monitor.bridge.Collector` (20 per second while a tab
-is connected): new samples, to which it adds the tool positions of the actual and
-the reference pose and the latest pose (stick figure and joint frames, with the
-report's DH chain), new events, and the status, settings and backend status when
-they changed. Each tab has a :class:`Cursor`; :meth:`Hub.frame_for` returns what
-that tab has not seen yet, so a new tab gets the history, a slow tab gets
-everything when it catches up (or the newest ``history`` samples if it fell
-further behind), and a closed tab costs nothing.
+:class:`~armcosim.gateway.monitor.bridge.Collector` (:data:`FRAME_HZ` per
+second while a tab is connected): new samples, to which it adds the tool positions
+of the actual and the reference pose and the latest pose (stick figure and joint
+frames, with the report's DH chain), new events, and the status, settings and
+backend status when they changed. Each tab has a :class:`Cursor`;
+:meth:`Hub.frame_for` returns what that tab has not seen yet, so a new tab gets
+the history, a slow tab gets everything when it catches up (or the newest
+``history`` samples if it fell further behind), and a closed tab costs nothing.
 
 Data frame (JSON object, ``type = "data"``): ``run`` (number), ``reset`` (a new
 run: drop what you have), ``samples`` (columns ``seq, k, t, q, q_ref, e, tau,
@@ -35,7 +35,10 @@ from .bridge import clean
 from .kinematics import pose_message, tool_positions
 from .tap import SampleBlock
 
-FRAME_HZ = 20.0
+#: updates (and frames to every tab) per second: as often as the page draws the arm
+#: (10 Hz is plenty to follow a run); each frame has a fixed cost in every tab, the
+#: web server and the loop's process (the bridge thread takes the GIL for it)
+FRAME_HZ = 10.0
 MAX_TRAIL_PER_UPDATE = 12  # tool-path points computed per update
 MAX_EVENTS = 1000  # kept per run for new tabs (the recording has them all)
 SAMPLE_COLUMNS = ("seq", "k", "t", "q", "q_ref", "e", "tau", "sat", "stop", "tool",

@@ -65,9 +65,11 @@
 
   // ------------------------------------------------------------------ the run's data
   const D = { seq: [], k: [], t: [], q: [], qref: [], e: [], tau: [], sat: [], stop: [],
-    trail: [], trailRef: [], marks: [] };
+    trail: [], trailRef: [], marks: [], trailVersion: 0 };
   function resetRun(run) {
+    const version = D.trailVersion + 1;
     for (const key of Object.keys(D)) D[key] = [];
+    D.trailVersion = version;  // the 3-D view draws its tool paths afresh
     M.run = run; M.latest = null; M.pose = null; M.events = [];
     const body = $("events").tBodies[0];
     body.textContent = "";
@@ -91,6 +93,7 @@
     if (D.trail.length > MAX_TRAIL + 1000) {
       const drop = D.trail.length - MAX_TRAIL;
       D.trail.splice(0, drop); D.trailRef.splice(0, drop);
+      D.trailVersion++;
     }
     const i = n - 1;
     M.samples += n;
@@ -175,7 +178,7 @@
   // ------------------------------------------------------------------ data frames
   function onData(msg) {
     onDataInner(msg);
-    if (dirty3d || dirtyPlots) schedule();
+    kick();
   }
   function onDataInner(msg) {
     M.frames++;
@@ -519,7 +522,7 @@
       const v = views[name] || views.iso;
       cam.az = v[0]; cam.el = v[1]; cam.dist = 1.8 * reach;
       for (const b of document.querySelectorAll(".seg button")) b.classList.toggle("on", b.dataset.view === name);
-      dirty3d = true; schedule();
+      interact();
     }
     function basis() {
       const a = cam.az * Math.PI / 180, e = cam.el * Math.PI / 180;
@@ -548,59 +551,112 @@
       background.addColorStop(0, "#ffffff");
       background.addColorStop(0.6, "#f3f5f8");
       background.addColorStop(1, "#e9edf2");
-      dirty3d = true; schedule();
+      resized();                                     // a resized canvas is blank: draw now
     }
-    function line(a, b, colour, width, dash) {
+    function line(a, b, colour, width, dash, c) {
+      c = c || ctx;
       const p = P(a), q = P(b);
-      ctx.strokeStyle = colour; ctx.lineWidth = width; ctx.setLineDash(dash || []);
-      ctx.beginPath(); ctx.moveTo(p[0], p[1]); ctx.lineTo(q[0], q[1]); ctx.stroke();
+      c.strokeStyle = colour; c.lineWidth = width; c.setLineDash(dash || []);
+      c.beginPath(); c.moveTo(p[0], p[1]); c.lineTo(q[0], q[1]); c.stroke();
     }
     function polyline(points, colour, width, dash, alpha) {
       if (points.length < 2) return;
       ctx.strokeStyle = colour; ctx.lineWidth = width; ctx.setLineDash(dash || []);
       ctx.globalAlpha = alpha === undefined ? 1 : alpha;
       ctx.beginPath();
-      const step = Math.max(1, Math.floor(points.length / 4000));
       let p = P(points[0]);
       ctx.moveTo(p[0], p[1]);
-      for (let i = step; i < points.length; i += step) { p = P(points[i]); ctx.lineTo(p[0], p[1]); }
-      p = P(points[points.length - 1]); ctx.lineTo(p[0], p[1]);
+      for (let i = 1; i < points.length; i++) { p = P(points[i]); ctx.lineTo(p[0], p[1]); }
       ctx.stroke();
       ctx.globalAlpha = 1;
     }
-    function grid() {
+    // The scene behind the arm (background, ground grid, world axes, both tool paths) is
+    // kept in an offscreen canvas: redrawn whole only when the camera, the size or the
+    // run changes, the tool paths extended by their new points otherwise. Each drawing
+    // of the arm copies it and draws the stick figure on top: a copy costs far less
+    // than filling the gradient and stroking thousands of path points again (Chromium
+    // rasterises a 2-D canvas in software here, and shares the machine with the loop).
+    const scene = document.createElement("canvas");
+    const sctx = scene.getContext("2d", { alpha: false });
+    const TRAILS = [  // [data key, colour, width, dash]: opaque, so extensions join cleanly
+      ["trailRef", "#8a8f94", 1.4, [5, 4]],
+      ["trail", TOOL, 2.2, []],
+    ];
+    let sceneKey = "";
+    const drawnTo = { trail: 0, trailRef: 0 }, dashAt = { trail: 0, trailRef: 0 };
+    function sceneBase() {
+      if (scene.width !== canvas.width || scene.height !== canvas.height) {
+        scene.width = canvas.width; scene.height = canvas.height;
+      }
+      sctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+      sctx.fillStyle = background || "#f3f5f8";
+      sctx.fillRect(0, 0, W, H);
       const ext = 1.15 * reach;
       const step = niceStep(2 * ext, 8);
       const n = Math.ceil(ext / step);
-      ctx.lineWidth = 1; ctx.setLineDash([]);
+      sctx.lineCap = "butt";
       for (let i = -n; i <= n; i++) {
         const c = i * step;
         const major = i === 0;
-        line([c, -n * step, zGround], [c, n * step, zGround], major ? "#c3c9d1" : "#dde1e6", 1);
-        line([-n * step, c, zGround], [n * step, c, zGround], major ? "#c3c9d1" : "#dde1e6", 1);
+        line([c, -n * step, zGround], [c, n * step, zGround], major ? "#c3c9d1" : "#dde1e6", 1, null, sctx);
+        line([-n * step, c, zGround], [n * step, c, zGround], major ? "#c3c9d1" : "#dde1e6", 1, null, sctx);
       }
       // world axes at the base
       const L = 0.22 * reach;
       for (let a = 0; a < 3; a++) {
         const tip = [0, 0, zGround]; tip[a] += L;
-        line([0, 0, zGround], tip, AXIS[a], 1.5, [4, 3]);
+        line([0, 0, zGround], tip, AXIS[a], 1.5, [4, 3], sctx);
       }
-      ctx.setLineDash([]);
-      ctx.fillStyle = "#9aa0a6"; ctx.font = "11px sans-serif";
+      sctx.setLineDash([]);
+      sctx.fillStyle = "#9aa0a6"; sctx.font = "11px sans-serif";
       const lab = P([n * step, 0, zGround]);
-      ctx.fillText(step.toFixed(step < 0.1 ? 2 : 1) + " m grid", lab[0] + 4, lab[1]);
+      sctx.fillText(step.toFixed(step < 0.1 ? 2 : 1) + " m grid", lab[0] + 4, lab[1]);
+      drawnTo.trail = drawnTo.trailRef = 0;
+      dashAt.trail = dashAt.trailRef = 0;
+    }
+    function sceneTrails() {
+      sctx.lineCap = "round"; sctx.lineJoin = "round";
+      for (const [key, colour, width, dash] of TRAILS) {
+        const pts = D[key];
+        const from = Math.max(0, drawnTo[key] - 1);
+        if (pts.length - from < 2) continue;
+        // a full redraw of a long path thins it to about 4000 segments; extensions are short
+        const step = from === 0 ? Math.max(1, Math.floor(pts.length / 4000)) : 1;
+        sctx.strokeStyle = colour; sctx.lineWidth = width; sctx.setLineDash(dash);
+        sctx.lineDashOffset = dashAt[key];
+        sctx.beginPath();
+        let p = P(pts[from]), len = 0;
+        sctx.moveTo(p[0], p[1]);
+        for (let i = from + step; i < pts.length + step - 1; i += step) {
+          const q = P(pts[Math.min(i, pts.length - 1)]);
+          len += Math.hypot(q[0] - p[0], q[1] - p[1]);
+          sctx.lineTo(q[0], q[1]);
+          p = q;
+        }
+        sctx.stroke();
+        dashAt[key] += len;   // the dashes go on where the last extension ended
+        drawnTo[key] = pts.length;
+      }
+      sctx.setLineDash([]);
+    }
+    function drawScene() {
+      const key = [cam.az, cam.el, cam.dist, cam.target.join(), W, H, dpr, reach, zGround,
+        String(background !== null), D.trailVersion].join();
+      if (key !== sceneKey || D.trail.length < drawnTo.trail || D.trailRef.length < drawnTo.trailRef) {
+        sceneKey = key;
+        sceneBase();
+      }
+      sceneTrails();
+      ctx.setTransform(1, 0, 0, 1, 0, 0);
+      ctx.drawImage(scene, 0, 0);
+      ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
     }
     function draw() {
       const pose = M.pose;
-      ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
-      ctx.fillStyle = background || "#f3f5f8";
-      ctx.fillRect(0, 0, W, H);
       if (pose && !framed) frameTo(pose.points);
       basis();
-      grid();
+      drawScene();
       ctx.lineCap = "round"; ctx.lineJoin = "round";
-      polyline(D.trailRef, "#5f6368", 1.4, [5, 4], 0.75);
-      polyline(D.trail, TOOL, 2.2, [], 0.95);
       if (!pose) {
         ctx.fillStyle = "#80868b"; ctx.font = "14px sans-serif"; ctx.textAlign = "center";
         ctx.fillText("waiting for a run: press Start", W / 2, H / 2);
@@ -665,13 +721,13 @@
       cam.az -= (ev.clientX - drag[0]) * 0.4;
       cam.el = Math.max(-5, Math.min(89, cam.el + (ev.clientY - drag[1]) * 0.3));
       drag = [ev.clientX, ev.clientY];
-      dirty3d = true; schedule();
+      interact();
     });
     canvas.addEventListener("pointerup", () => { drag = null; });
     canvas.addEventListener("wheel", (ev) => {
       ev.preventDefault();
       cam.dist = Math.max(0.3 * reach, Math.min(8 * reach, cam.dist * Math.exp(ev.deltaY * 0.001)));
-      dirty3d = true; schedule();
+      interact();
     }, { passive: false });
     canvas.addEventListener("dblclick", () => setView("iso"));
     for (const b of document.querySelectorAll(".seg button")) b.addEventListener("click", () => setView(b.dataset.view));
@@ -704,17 +760,38 @@
       box.append(head, util, canvas);
       grid.append(box);
       joints.push({ box, canvas, ctx: canvas.getContext("2d", { alpha: false }), vq, ve, fill, meter, ut,
-        W: 1, H: 1, dpr: 1, text: "" });
+        W: 1, H: 1, dpr: 1, text: "", visible: true });
+      inView.observe(box);
     }
     resizePlots();
   }
+  // Plots scrolled out of the window are not drawn (nobody sees them, and each costs the
+  // machine as much as a visible one); they are drawn again as they come into view.
+  const inView = new IntersectionObserver((entries) => {
+    let back = false;
+    for (const en of entries) {
+      if (en.target === $("arm3d")) {
+        if (en.isIntersecting && !armInView) back = true;
+        armInView = en.isIntersecting;
+        continue;
+      }
+      const p = joints.find((q) => q.box === en.target);
+      if (!p) continue;
+      if (en.isIntersecting && !p.visible) back = true;
+      p.visible = en.isIntersecting;
+    }
+    if (back) resized();
+  });
+  let armInView = true;
   function resizePlots() {
     for (const p of joints) {
       p.dpr = window.devicePixelRatio || 1;
       p.W = Math.max(1, p.canvas.clientWidth); p.H = Math.max(1, p.canvas.clientHeight);
-      p.canvas.width = Math.round(p.W * p.dpr); p.canvas.height = Math.round(p.H * p.dpr);
+      const w = Math.round(p.W * p.dpr), h = Math.round(p.H * p.dpr);
+      if (p.canvas.width !== w || p.canvas.height !== h) { p.canvas.width = w; p.canvas.height = h; }
+      p.visible = true;  // until the observer says otherwise: the window may have grown
     }
-    dirtyPlots = true; schedule();
+    resized();
   }
   function lowerBound(arr, x) {
     let lo = 0, hi = arr.length;
@@ -727,9 +804,9 @@
     const t0 = n ? D.t[0] : 0, tl = n ? D.t[n - 1] : 0;
     const xa = tl - t0 < WINDOW ? t0 : tl - WINDOW, xb = xa + WINDOW;
     const i0 = Math.max(0, lowerBound(D.t, xa) - 1);
-    for (let j = 0; j < N; j++) drawJoint(j, i0, n, xa, xb);
-    M.plotT = n ? tl : null;
-    M.drawnPlots++;
+    let drawn = 0;
+    for (let j = 0; j < N; j++) if (joints[j].visible) { drawJoint(j, i0, n, xa, xb); drawn++; }
+    if (drawn) { M.plotT = n ? tl : null; M.drawnPlots++; }
     if (M.latest) {
       const text = "t = " + M.latest.t.toFixed(3) + " s";
       const now = $("now");
@@ -856,37 +933,58 @@
   }
 
   // ------------------------------------------------------------------ render loop
-  // Draw only what changed, the plots at most every PLOT_MS and the arm every ARM_MS:
-  // the browser shares the machine with the control loop.
-  // Nothing runs while nothing changed (no animation loop).
-  const PLOT_MS = 90, ARM_MS = 45;
+  // The browser shares the machine with the control loop, and in Chromium without a GPU
+  // every drawn canvas costs rasterising, copying and compositing all its pixels, and
+  // every animation frame that changes anything a fixed toll (commit, composite). So:
+  // draw only what changed, nothing while nothing changed (no animation loop), nothing
+  // while the tab is hidden or the part is scrolled away, the arm at most every ARM_MS
+  // and the plots (with the clock) at most every PLOT_MS, in the same animation frame
+  // when both are due (measured: cheaper than a frame each, although the compositor
+  // then redraws the bounding box of both).
+  const ARM_MS = 100, PLOT_MS = 200, SLACK_MS = 20;  // SLACK: animation-frame granularity
   let dirty3d = true, dirtyPlots = true, lastPlot = -1e9, last3d = -1e9, scheduled = false;
-  function schedule() {
+  let timer = 0, urgent3d = false, urgentPlots = false;
+  function schedule() {                              // draw in the next animation frame
     if (scheduled) return;
     scheduled = true;
     requestAnimationFrame(render);
   }
+  function interact() { dirty3d = urgent3d = true; schedule(); }  // the camera moved: now
+  function resized() { dirty3d = urgent3d = dirtyPlots = urgentPlots = true; schedule(); }
+  function kick() {                                  // new data: draw when due
+    if (scheduled || timer || !((dirty3d && armInView) || dirtyPlots)) return;
+    const now = performance.now();
+    const wait = Math.min(dirty3d && armInView ? last3d + ARM_MS - SLACK_MS - now : 1e9,
+      dirtyPlots ? lastPlot + PLOT_MS - SLACK_MS - now : 1e9);
+    if (wait <= 0) schedule();
+    else timer = setTimeout(() => { timer = 0; schedule(); }, wait);
+  }
   function render(now) {
     scheduled = false;
-    if (dirty3d && now - last3d >= ARM_MS) {
-      dirty3d = false; last3d = now;
+    if (document.hidden) return;                     // visibilitychange draws on return
+    const arm3d = dirty3d && armInView && (urgent3d || now - last3d >= ARM_MS - SLACK_MS);
+    // plots ride on an arm drawing when they are nearly due: one composited frame for both
+    const plots = dirtyPlots && (urgentPlots ||
+      now - lastPlot >= PLOT_MS - (arm3d ? ARM_MS / 4 : SLACK_MS));
+    if (arm3d) {
+      dirty3d = urgent3d = false; last3d = now;
       const t0 = performance.now(); arm.draw(); M.ms3d += performance.now() - t0;
     }
-    if (dirtyPlots && now - lastPlot >= PLOT_MS) {
-      dirtyPlots = false; lastPlot = now;
+    if (plots) {
+      dirtyPlots = urgentPlots = false; lastPlot = now;
       const t0 = performance.now(); drawPlots(); M.msPlots += performance.now() - t0;
     }
-    if (dirty3d || dirtyPlots) {
-      const wait = Math.max(0, Math.min(dirty3d ? last3d + ARM_MS - now : 1e9,
-        dirtyPlots ? lastPlot + PLOT_MS - now : 1e9));
-      setTimeout(schedule, wait);
-    }
+    kick();
   }
+  document.addEventListener("visibilitychange", () => {
+    if (!document.hidden) { dirty3d = dirtyPlots = true; schedule(); }
+  });
   function start() {
     wireButtons();
     emptyEvents();
     arm.resize();
-    window.addEventListener("resize", () => { arm.resize(); resizePlots(); });
+    inView.observe($("arm3d"));
+    window.addEventListener("resize", () => { armInView = true; arm.resize(); resizePlots(); });
     $("viewonly").hidden = !!token;
     setConn();
     hideBanner();
