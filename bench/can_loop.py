@@ -97,6 +97,34 @@ def run_rate(rate: float, duration: float, spin: float, channel: str,
     }
 
 
+def pacing_floor(rate: float, duration: float, spin: float) -> dict[str, Any]:
+    """The same pacing with nothing to do: how late a bare loop leaves its deadlines here.
+
+    One thread, no CAN, no threads beside it: sleep until ``spin`` s before each
+    deadline ``t0 + k/rate``, busy-wait the rest, note how late it got away. A cycle is
+    late as in :func:`run_rate` (more than 0.1 period). Whatever this loop misses, no
+    cycle with work in it can hold: it is the machine's floor under this policy.
+    """
+    h = 1.0 / rate
+    n = max(1, round(duration * rate))
+    lateness = np.empty(n)
+    t0 = time.perf_counter() + h
+    for k in range(n):
+        deadline = t0 + k * h
+        ahead = deadline - time.perf_counter() - spin
+        if ahead > 0.0:
+            time.sleep(ahead)
+        while (now := time.perf_counter()) < deadline:
+            pass
+        lateness[k] = now - deadline
+    ms = lateness * 1e3
+    return {"rate_hz": rate, "duration_s": duration, "cycles": n,
+            "late_cycles": int(np.sum(lateness > 0.1 * h)),
+            "lateness_p50_ms": float(np.percentile(ms, 50)),
+            "lateness_p99_ms": float(np.percentile(ms, 99)),
+            "lateness_max_ms": float(ms.max())}
+
+
 def pin_cpu(cpu: int | None) -> list[int]:
     """Restrict this process to ``cpu`` (None: leave it); the CPUs it may run on."""
     if not hasattr(os, "sched_setaffinity"):
@@ -132,6 +160,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--cpu", type=int, default=None,
                    help="pin the process to this CPU (the GIL serialises its threads anyway; "
                         "with fifo, hand-overs then stay on one CPU instead of waking another)")
+    p.add_argument("--floor", type=float, default=30.0,
+                   help="also pace a bare loop (no CAN) this long at --rate, s (30; 0: off): "
+                        "the deadlines this machine misses with nothing to do")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.ERROR)
@@ -143,9 +174,10 @@ def main(argv: list[str] | None = None) -> int:
                         args.switch_interval)
     fast = run_rate(args.fast_rate, args.fast_duration, args.fast_spin, f"bench-{t}-b",
                     args.switch_interval) if args.fast_duration > 0 else {}
+    floor = pacing_floor(args.rate, args.floor, args.spin) if args.floor > 0 else {}
     out = {"missed_cycles": main_run["missed_cycles"],
            "jitter_p99_ms": main_run["jitter_p99_ms"], "sched_policy": sched.describe(),
-           "cpu_affinity": affinity, **main_run, "fast": fast}
+           "cpu_affinity": affinity, **main_run, "fast": fast, "floor": floor}
     if args.json:
         print(json.dumps(out))
         return 0
@@ -163,6 +195,12 @@ def main(argv: list[str] | None = None) -> int:
               f"{run['latency_p50_ms']:.3f}/{run['latency_p99_ms']:.3f}/"
               f"{run['latency_max_ms']:.3f} ms, {run['status']}"
               f"{': ' + run['reason'] if run['reason'] else ''}", file=sys.stdout)
+    if floor:
+        print(f"floor: a bare loop paced the same way, no CAN, {floor['rate_hz']:.0f} Hz for "
+              f"{floor['duration_s']:g} s: {floor['late_cycles']} of {floor['cycles']} cycles "
+              f"late by > 0.1 period; lateness p50/p99/max {floor['lateness_p50_ms']:.3f}/"
+              f"{floor['lateness_p99_ms']:.3f}/{floor['lateness_max_ms']:.3f} ms",
+              file=sys.stdout)
     return 0
 
 
