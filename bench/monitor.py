@@ -4,7 +4,7 @@ Run from the repository root (not part of CI)::
 
     python -m bench.monitor               # a table
     python -m bench.monitor --json        # exactly one JSON object on stdout
-    python -m bench.monitor --duration 30 --repeats 5 --tabs ws
+    python -m bench.monitor --duration 10 --repeats 5 --tabs ws
 
 Both sides run the same configuration (puma560, ``sim`` backend, PID + gravity at
 1 kHz along a back-and-forth path of ``--duration`` simulated seconds) as fast as
@@ -308,8 +308,10 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit code (1 if the target is missed)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--duration", type=float, default=10.0, help="simulated s per run")
-    p.add_argument("--repeats", type=int, default=5, help="rounds of each")
+    # 30 s simulated is about 1 s of wall time per round: 10 s (0.3 s) was too short
+    # for a steady rate, and 15 rounds keep the medians stable on a shared machine
+    p.add_argument("--duration", type=float, default=30.0, help="simulated s per run (30)")
+    p.add_argument("--repeats", type=int, default=15, help="rounds of each (15)")
     p.add_argument("--tabs", choices=("chromium", "ws"), default="chromium",
                    help="what watches: headless Chromium pages or WebSocket clients")
     p.add_argument("--reference", action="store_true",
