@@ -92,6 +92,30 @@ def _timed_run(self: ControlLoop) -> RunResult:
         _THREAD_CPU[id(self)] = time.thread_time() - t0
 
 
+def hook_cost_us(every: int = 10, n: int = 20_000) -> float:
+    """µs per servo step that the observer hook costs the loop's thread (best of 3).
+
+    As :meth:`ControlLoop._observe` does every ``every`` steps: a snapshot of the
+    step's recorded rows (views), ``publish`` (the copy into the tap) and ``poll``.
+    The figure is the time of one such call divided by ``every``.
+    """
+    from armcosim.gateway.loop import LoopSnapshot
+    from armcosim.gateway.monitor.tap import LoopTap
+
+    rows = [np.random.default_rng(j).uniform(-1.0, 1.0, (n, 6)) for j in range(9)]
+    best = math.inf
+    for _ in range(3):
+        tap = LoopTap(every=every)
+        t0 = time.perf_counter()
+        for k in range(n):
+            tap.publish(LoopSnapshot(k, 0.001 * k, rows[0][k], rows[1][k], rows[3][k],
+                                     rows[4][k], rows[6][k], rows[7][k], rows[8][k], 0, False,
+                                     None))
+            tap.poll()
+        best = min(best, (time.perf_counter() - t0) / n)
+    return best * 1e6 / every
+
+
 def bare_rate(cfg: RunConfig, key: str = "without") -> float:
     """Steps per second of a loop without an observer (CPU-time rate into ``CPU_RATES[key]``)."""
     backend = make_backend(cfg)
@@ -347,6 +371,7 @@ def main(argv: list[str] | None = None) -> int:
         without.append(bare_rate(cfg))
     burner_cpu = CPU_RATES["neighbour"]
     w0, w1 = statistics.median(without), statistics.median(with_)
+    hook_us = hook_cost_us()
     c0, c1 = statistics.median(CPU_RATES["without"]), statistics.median(CPU_RATES["with"])
     b0, b1 = max(without), max(with_)
     result = {
@@ -356,6 +381,7 @@ def main(argv: list[str] | None = None) -> int:
         "cpu_steps_per_s_without": c0, "cpu_steps_per_s_with": c1,
         "cpu_slowdown_pct": 100.0 * (1.0 - c1 / c0),
         "cpu_steps_per_s_cpu_neighbour": statistics.median(burner_cpu) if burner_cpu else None,
+        "hook_us_per_step": hook_us, "hook_pct_of_step": 100.0 * hook_us * 1e-6 * w0,
         "rounds_without": without, "rounds_with": with_, "tabs": args.tabs, "pinned": pinned,
         "settle_s": statistics.median(SETTLED) if SETTLED else None,
         "cpus": os.cpu_count(),
@@ -376,6 +402,8 @@ def main(argv: list[str] | None = None) -> int:
               + ", ".join(f"{x:.0f}" for x in with_))
         print(f"  slowdown {result['slowdown_pct']:.1f} % of the medians, "
               f"{result['best_slowdown_pct']:.1f} % of the best rounds (target <= 5 %)")
+        print(f"  observer hook alone: {hook_us:.2f} µs per step "
+              f"({result['hook_pct_of_step']:.1f} % of a bare step)")
         print(f"  per CPU second of the loop's thread: {c0:.0f} vs {c1:.0f} steps "
               f"({result['cpu_slowdown_pct']:.1f} % slower; other load on the machine "
               "does not enter)")

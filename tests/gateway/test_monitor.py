@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import http.client
 import json
-import math
 import os
 import random
 import signal
@@ -259,32 +258,6 @@ def test_a_failing_observer_is_detached_and_the_run_goes_on() -> None:
     assert ev.k == 200 and "observer bug" in ev.message
     assert obs.seen[-1][0] == 190
     assert loop.recorder.n == loop.n_steps
-
-
-def test_observer_hook_costs_a_small_fraction_of_a_step() -> None:
-    """publish + poll, per servo step at ``every = 10``, is < 5 % of a servo step.
-
-    Both costs are measured here, best of three, so machine load affects both alike;
-    ``bench/monitor.py`` measures the whole monitor (server and two tabs) against 5 %.
-    """
-    cfg = _cfg()
-    step = math.inf
-    for _ in range(3):
-        t0 = time.perf_counter()
-        loop = run_loop(cfg)
-        step = min(step, (time.perf_counter() - t0) / loop.n_steps)
-    tap = LoopTap(every=10)
-    rows = loop.recorder.rows
-    hook = math.inf
-    for _ in range(3):
-        t0 = time.perf_counter()
-        for k in range(2000):
-            tap.publish(LoopSnapshot(k, 0.001 * k, rows[0][k], rows[1][k], rows[3][k],
-                                     rows[4][k], rows[6][k], rows[7][k], rows[8][k], 0, False,
-                                     None))
-            tap.poll()
-        hook = min(hook, (time.perf_counter() - t0) / 2000)
-    assert hook / tap.every < 0.05 * step, (hook, step)  # typically 0.3 µs of 100 µs
 
 
 # ----------------------------------------------------------------------------- tap

@@ -9,6 +9,7 @@ import pytest
 
 from armcosim.models.arm import Arm, load_robot
 from armcosim.models.errors import InputError, RobotFileError
+from tests.concurrency import run_together
 
 
 @pytest.fixture(scope="module")
@@ -104,31 +105,19 @@ def test_ikine_through_the_arm(puma: Arm) -> None:
 def test_calls_from_threads_do_not_mix() -> None:
     """ctypes releases the GIL during a call and the generated functions' buffers are
     shared: concurrent single and batch calls must still each get their own answer."""
-    import threading
-
     arm = load_robot("puma560")
     rng = np.random.default_rng(5)
     q, qd, qdd = (rng.uniform(-1.5, 1.5, (40, 6)) for _ in range(3))
     want_rne = arm.rne(q, qd, qdd)
     want_m = arm.inertia(q)
-    errors: list[str] = []
-    start = threading.Barrier(3)
 
-    def work(offset: int) -> None:
-        start.wait()
+    def work(offset: int) -> str | None:
         for r in range(400):
             i = (offset + 3 * r) % len(q)
             if not np.array_equal(arm.rne(q[i], qd[i], qdd[i]), want_rne[i]):
-                errors.append(f"thread {offset}: rne of sample {i} mixed up")
-                return
+                return f"thread {offset}: rne of sample {i} mixed up"
             if r % 50 == 0 and not np.array_equal(arm.inertia(q), want_m):
-                errors.append(f"thread {offset}: batch inertia mixed up")
-                return
+                return f"thread {offset}: batch inertia mixed up"
+        return None
 
-    threads = [threading.Thread(target=work, args=(o,)) for o in (0, 13, 27)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join(timeout=60)
-    assert not any(t.is_alive() for t in threads)
-    assert not errors, errors[:3]
+    run_together(work, (0, 13, 27))

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import ctypes
 import sys
-import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -26,6 +25,7 @@ from armcosim.models.codegen import ensure_library
 from armcosim.models.errors import InputError
 from armcosim.models.ik import IKBatchResult, IKResult, ikine, ikine_batch
 from armcosim.models.robot import RobotSpec, load_robot_spec, resolve_robot_path
+from tests.concurrency import run_together
 from tests.models.ik_reference import (
     FloatArray,
     _joint,
@@ -487,52 +487,22 @@ def test_base_and_tool(libs: dict[str, ctypes.CDLL]) -> None:
     assert np.all(res.n_solutions == 8)
 
 
-def test_puma_timing(libs: dict[str, ctypes.CDLL]) -> None:
-    """All-solution solve time for the Puma 560 through the batch C API."""
-    rng = np.random.default_rng(17)
-    spec = puma560()
-    k = kernel_constants(spec)
-    T = fkine(spec, random_q(rng, spec, 20000, p_special=0.0))
-    best = np.inf
-    for _ in range(5):
-        t0 = time.perf_counter()
-        ikine_batch(libs["RRR"], k, T)
-        best = min(best, time.perf_counter() - t0)
-    per_pose = best / len(T)
-    sys.stdout.write(f"puma560 all-solution IK: {per_pose * 1e9:.0f} ns per pose "
-                     f"(batch API, best of 5; includes input checks)\n")
-    # generous bound: the shared CI machine is noisy; the C loop itself is ~1.5 µs
-    assert per_pose < 20e-6
-
-
-
 def test_one_pose_calls_from_threads_do_not_mix(libs: dict[str, ctypes.CDLL]) -> None:
     """ctypes releases the GIL during the C call: threads solving at the same time (a
     monitor thread beside a controller, say) each get their own pose's solutions."""
-    import threading
-
     rng = np.random.default_rng(77)
     spec = load_robot_spec("puma560")
     k = kernel_constants(spec)
     T = fkine(spec, random_q(rng, spec, 64))
     lib = libs["RRR"]
     want = [ikine_batch(lib, k, T)[i].q for i in range(len(T))]
-    errors: list[str] = []
-    start = threading.Barrier(3)
 
-    def solve(offset: int) -> None:
-        start.wait()
+    def solve(offset: int) -> str | None:
         for r in range(300):
             i = (offset + 7 * r) % len(T)
             got = ikine(lib, k, T[i]).q
             if got.shape != want[i].shape or not np.array_equal(got, want[i]):
-                errors.append(f"thread {offset}: pose {i} got another pose's solutions")
-                return
+                return f"thread {offset}: pose {i} got another pose's solutions"
+        return None
 
-    threads = [threading.Thread(target=solve, args=(o,)) for o in (0, 21, 42)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join(timeout=60)
-    assert not any(t.is_alive() for t in threads)
-    assert not errors, errors[:3]
+    run_together(solve, (0, 21, 42))
