@@ -180,7 +180,10 @@ _COMPILER_INFO: dict[str, str] = {}
 
 
 @contextmanager
-def _locked(path: Path) -> Iterator[None]:
+def build_lock(name: str) -> Iterator[None]:
+    """Hold the file lock ``<build>/locks/<name>.lock``: one builder of a thing at a time,
+    across threads and processes (pytest workers, a CLI run, campaign workers)."""
+    path = build_dir() / "locks" / f"{name}.lock"
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("a") as fh:
         fcntl.flock(fh, fcntl.LOCK_EX)
@@ -329,7 +332,7 @@ def ensure_generated(arm_type: str) -> ArmBuild:
     info = ArmBuild(arm_type, gen_dir, root / "lib" / f"libarmcosim_{arm_type}.so")
     want = generation_hash(arm_type)
     stamp = gen_dir / "HASH"
-    with _locked(root / "locks" / f"gen_{arm_type}.lock"):
+    with build_lock(f"gen_{arm_type}"):
         if stamp.exists() and stamp.read_text() == want and info.source.exists() \
                 and info.header.exists():
             return info
@@ -370,7 +373,7 @@ def ensure_library(arm_type: str) -> ArmBuild:
     info = ensure_generated(arm_type)
     want = library_hash(info)
     stamp = info.library.with_name(info.library.name + ".hash")
-    with _locked(build_dir() / "locks" / f"lib_{arm_type}.lock"):
+    with build_lock(f"lib_{arm_type}"):
         if stamp.exists() and stamp.read_text() == want and info.library.exists():
             return info
         info.library.parent.mkdir(parents=True, exist_ok=True)

@@ -18,7 +18,6 @@ makes concurrent builds (pytest, a CLI run) safe.
 from __future__ import annotations
 
 import csv
-import fcntl
 import hashlib
 import logging
 import os
@@ -26,8 +25,7 @@ import shutil
 import subprocess
 import tempfile
 import time
-from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -81,18 +79,6 @@ def _tree_hash(root: Path, extra: Sequence[str] = ()) -> str:
     for f in files:
         parts += [f.relative_to(root).as_posix(), f.read_bytes()]
     return _sha256(parts)
-
-
-@contextmanager
-def _locked(name: str) -> Iterator[None]:
-    path = codegen.build_dir() / "locks" / f"{name}.lock"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("a") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 def _run(command: Sequence[str], what: str, cwd: Path) -> None:
@@ -191,7 +177,7 @@ def ensure_fmu_codegen(arm_type: str) -> FmuCodegen:
     want = fmu_codegen_hash(arm_type)
     info = FmuCodegen(arm_type, directory, want)
     stamp = directory / "HASH"
-    with _locked(f"gen_fmu_{arm_type}"):
+    with codegen.build_lock(f"gen_fmu_{arm_type}"):
         if stamp.is_file() and stamp.read_text() == want and all(f.is_file() for f in info.files):
             return info
         root.mkdir(parents=True, exist_ok=True)
@@ -236,7 +222,7 @@ def ensure_fmu_object(arm_type: str) -> Path:
     stamp = directory / "arm_casadi_unit.o.hash"
     want = _sha256([gen.digest, unit.read_bytes(), _compiler_version(), *CFLAGS,
                     *GENERATED_RELAXED])
-    with _locked(f"fmu_obj_{arm_type}"):
+    with codegen.build_lock(f"fmu_obj_{arm_type}"):
         if stamp.is_file() and stamp.read_text() == want and obj.is_file():
             return obj
         directory.mkdir(parents=True, exist_ok=True)
@@ -395,7 +381,7 @@ def ensure_fmu(spec: RobotSpec | str | Path, *, fmi_version: int = 3) -> Path:
         spec = load_robot_spec(spec)
     output = fmu_path(spec, version)
     work = codegen.build_dir() / "fmu_work" / spec.name / f"fmi{version}"
-    with _locked(f"fmu_{spec.name}_fmi{version}"):
+    with codegen.build_lock(f"fmu_{spec.name}_fmi{version}"):
         gen = ensure_fmu_codegen(spec.arm_type)
         table = arm_variable_table(spec)
         request = _request(spec, table, gen, work / "input")
