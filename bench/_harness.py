@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import hashlib
 import subprocess
+import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 from armcosim.models import codegen
@@ -34,3 +37,11 @@ def content_key(parts: list[bytes]) -> str:
 def bench_dir() -> Path:
     """Where the harness binaries and their inputs go: ``<build>/bench``."""
     return codegen.build_dir() / "bench"
+
+
+def exit_timed(main: Callable[[], int]) -> None:
+    """Run a benchmark's ``main``, say on stderr how long it took, exit with its code."""
+    t_start = time.perf_counter()
+    rc = main()
+    print(f"(bench took {time.perf_counter() - t_start:.0f} s)", file=sys.stderr)
+    raise SystemExit(rc)

@@ -42,7 +42,6 @@ import os
 import statistics
 import sys
 import tempfile
-import time
 from pathlib import Path
 from typing import Any
 
@@ -52,7 +51,7 @@ from numpy.typing import NDArray
 from armcosim.models import codegen
 from armcosim.models.arm import Arm, arm_from_spec, without_friction
 from armcosim.models.robot import RobotSpec, load_robot_spec
-from bench._harness import bench_dir, content_key, run_checked
+from bench._harness import bench_dir, content_key, exit_timed, run_checked
 
 REPO = Path(__file__).resolve().parent.parent
 HARNESS = Path(__file__).resolve().parent / "harness"
@@ -391,7 +390,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    t_start = time.perf_counter()
-    rc = main()
-    print(f"(bench took {time.perf_counter() - t_start:.0f} s)", file=sys.stderr)
-    raise SystemExit(rc)
+    exit_timed(main)

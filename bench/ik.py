@@ -70,7 +70,7 @@ from armcosim.models import codegen
 from armcosim.models.arm import Arm, load_robot
 from armcosim.models.ik import ikine, ikine_batch
 from armcosim.models.robot import RobotSpec
-from bench._harness import bench_dir, content_key, run_checked
+from bench._harness import bench_dir, content_key, exit_timed, run_checked
 
 HARNESS = Path(__file__).resolve().parent / "harness"
 ROBOT = "puma560"
@@ -660,7 +660,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    t_start = time.perf_counter()
-    rc = main()
-    print(f"(bench took {time.perf_counter() - t_start:.0f} s)", file=sys.stderr)
-    raise SystemExit(rc)
+    exit_timed(main)

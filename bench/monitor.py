@@ -51,7 +51,7 @@ from armcosim.gateway.control import Servo, ServoConfig
 from armcosim.gateway.experiment import make_backend, make_path
 from armcosim.gateway.loop import ControlLoop, RunResult
 from armcosim.gateway.monitor.server import MonitorServer
-from armcosim.gateway.monitor.session import RunManager
+from armcosim.gateway.monitor.session import Run, RunManager
 from armcosim.gateway.supervisor import Supervisor
 
 A = [0.0] * 6
@@ -260,31 +260,31 @@ def monitored_rate(data: dict[str, Any], tabs: str, out: Path, *,
     if pinned:
         pin({1})
     server = MonitorServer(manager).start()
+
+    def watched_run(wait_settled: bool) -> Run:
+        """Once both tabs are connected (and settled): run, and let the last frames in."""
+        _wait(lambda: server.clients == 2)
+        if wait_settled:
+            SETTLED.append(settle_tabs())
+        if pinned:
+            pin({0})
+        started = manager.start()
+        if not started.done.wait(TIMEOUT):
+            raise SystemExit("the monitored run did not finish")
+        time.sleep(0.3)
+        return started
+
     try:
         if tabs == "chromium":
             with chromium_tabs(server.url, 2) as pages:
-                _wait(lambda: server.clients == 2)
-                if settle:
-                    SETTLED.append(settle_tabs())
-                if pinned:
-                    pin({0})
-                run = manager.start()
-                if not run.done.wait(TIMEOUT):
-                    raise SystemExit("the monitored run did not finish")
-                time.sleep(0.3)
+                run = watched_run(settle)
                 seen = [p.evaluate("() => ({frames: window.armcosim.frames,"
                                    " samples: window.armcosim.samples,"
                                    " drawn: window.armcosim.drawnPlots})") for p in pages]
         else:
             clients = [WsTab(f"ws://127.0.0.1:{server.port}/ws") for _ in range(2)]
             try:
-                _wait(lambda: server.clients == 2)
-                if pinned:
-                    pin({0})
-                run = manager.start()
-                if not run.done.wait(TIMEOUT):
-                    raise SystemExit("the monitored run did not finish")
-                time.sleep(0.3)
+                run = watched_run(False)  # no browser start-up to wait out
                 seen = [c.seen() for c in clients]
             finally:
                 for c in clients:

@@ -123,29 +123,32 @@ static double time_ikine(double ms)
     return (t1 - t0) / (double)n;
 }
 
+/* reps calls of acs_ikine_batch over all poses. */
+static void run_batch(long reps)
+{
+    long r;
+    for (r = 0; r < reps; ++r) {
+        if (g_batch(g_np, &g_T[0][0], g_k, g_bq, g_bflags, g_bnsol, g_breason) != 0)
+            die("acs_ikine_batch failed");
+        sink += (double)g_bnsol[r % g_np];
+    }
+}
+
 /* ns per pose of acs_ikine_batch over all poses, repeated for about ms milliseconds. */
 static double time_batch(double ms)
 {
-    long reps = 1, r;
+    long reps = 1;
     double t0, t1;
     for (;;) {
         t0 = now_ns();
-        for (r = 0; r < reps; ++r) {
-            if (g_batch(g_np, &g_T[0][0], g_k, g_bq, g_bflags, g_bnsol, g_breason) != 0)
-                die("acs_ikine_batch failed");
-            sink += (double)g_bnsol[r % g_np];
-        }
+        run_batch(reps);
         t1 = now_ns();
         if (t1 - t0 >= ms * 1e6 / 8.0) break;
         reps *= 2;
     }
     reps = (long)((double)reps * ms * 1e6 / (t1 - t0)) + 1;
     t0 = now_ns();
-    for (r = 0; r < reps; ++r) {
-        if (g_batch(g_np, &g_T[0][0], g_k, g_bq, g_bflags, g_bnsol, g_breason) != 0)
-            die("acs_ikine_batch failed");
-        sink += (double)g_bnsol[r % g_np];
-    }
+    run_batch(reps);
     t1 = now_ns();
     return (t1 - t0) / ((double)reps * (double)g_np);
 }

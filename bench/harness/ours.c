@@ -156,25 +156,32 @@ static long windows_for(double ms, double ns_per_window)
 
 static double sink;
 
+/* One call of f per state; returns the sum of the first outputs (kept live). */
+static double pass_ours(const bench_fn *f)
+{
+    long s;
+    double acc = 0.0;
+    for (s = 0; s < g_ns; ++s) {
+        set_args(f, s);
+        if (f->fn(g_arg, g_res, g_iw, g_w, 0) != 0) die("function failed");
+        acc += g_out0[0];
+    }
+    return acc;
+}
+
 static double time_fn(const bench_fn *f, double ms)
 {
-    long i, s, nw;
-    double t0, t1, acc = 0.0;
-    for (i = 0; i < 3; ++i) /* warm up; estimate a window's length */
-        for (s = 0, t0 = now_ns(); s < g_ns; ++s) {
-            set_args(f, s);
-            if (f->fn(g_arg, g_res, g_iw, g_w, 0) != 0) die("function failed");
-            acc += g_out0[0];
-        }
+    long i, nw;
+    double t0 = 0.0, t1, acc = 0.0;
+    for (i = 0; i < 3; ++i) { /* warm up; estimate a window's length */
+        t0 = now_ns();
+        acc += pass_ours(f);
+    }
     t1 = now_ns();
     nw = windows_for(ms, t1 - t0);
     for (i = 0; i < nw; ++i) {
         t0 = now_ns();
-        for (s = 0; s < g_ns; ++s) {
-            set_args(f, s);
-            if (f->fn(g_arg, g_res, g_iw, g_w, 0) != 0) die("function failed");
-            acc += g_out0[0];
-        }
+        acc += pass_ours(f);
         t1 = now_ns();
         g_win[i] = t1 - t0;
     }
@@ -230,26 +237,18 @@ static double g_win2[MAX_WINDOWS], g_ratio[MAX_WINDOWS];
 
 static void time_pair(const bench_fn *f, int algo, pin_pass_fn pass, double ms)
 {
-    long i, s, nw;
-    double t0, t1, t2, acc = 0.0;
+    long i, nw;
+    double t0 = 0.0, t1, t2, acc = 0.0;
     for (i = 0; i < 3; ++i) {
-        for (s = 0, t0 = now_ns(); s < g_ns; ++s) {
-            set_args(f, s);
-            if (f->fn(g_arg, g_res, g_iw, g_w, 0) != 0) die("function failed");
-            acc += g_out0[0];
-        }
-        t1 = now_ns();
+        t0 = now_ns();
+        acc += pass_ours(f);
         acc += pass(algo);
     }
     t2 = now_ns();
     nw = windows_for(ms, t2 - t0);
     for (i = 0; i < nw; ++i) {
         t0 = now_ns();
-        for (s = 0; s < g_ns; ++s) {
-            set_args(f, s);
-            if (f->fn(g_arg, g_res, g_iw, g_w, 0) != 0) die("function failed");
-            acc += g_out0[0];
-        }
+        acc += pass_ours(f);
         t1 = now_ns();
         acc += pass(algo);
         t2 = now_ns();
