@@ -186,7 +186,7 @@ def _binding(lib: ctypes.CDLL) -> _Binding:
         batch = lib.acs_ikine_batch
         constants = lib.acs_ikine_constants
         reason_name = lib.acs_ikine_reason_name
-        first = _Single(lib)  # also checks the workspace layout once, here
+        first = _Single(lib)  # this thread's workspace; checks the layout against the C
     except AttributeError as err:
         raise ModelEvalError(f"{lib._name} has no inverse kinematics (acs_ikine_*): {err}") \
             from err
