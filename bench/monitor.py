@@ -9,7 +9,7 @@ Run from the repository root (not part of CI)::
 Both sides run the same configuration (puma560, ``sim`` backend, PID + gravity at
 1 kHz along a back-and-forth path of ``--duration`` simulated seconds) as fast as
 possible (no pacing), so the step rate shows every cost the monitor adds to the
-loop's thread: the observer hook (a copy into the tap every 10 steps), the GIL
+loop's thread: the observer hook (a step number into the tap every 10 steps), the GIL
 taken by the bridge thread (:data:`~armcosim.gateway.monitor.hub.FRAME_HZ` updates
 a second to the web-server process) and the CPU the web server and the tabs use.
 *Without*: a bare :class:`~armcosim.gateway.loop.ControlLoop`. *With*: the
@@ -22,8 +22,10 @@ second whatever it shows (about:blank too), so each monitored run starts once th
 browser has settled (:func:`settle_tabs`; ``settle_s`` in the JSON; ``--no-settle``
 starts at once, as an operator never could). Rounds alternate (without, with,
 without, …); the medians (and the best rounds, which other load on the machine
-disturbs least) are reported. Target: ``steps_per_s_with`` within 5 % of
-``steps_per_s_without``.
+disturbs least) are reported, and ``paired_slowdown_pct``: the median over the
+monitored rounds of each one's rate against the bare rounds either side of it (the
+machine's speed drifts over seconds; a pair sees nearly the same drift). Target:
+``steps_per_s_with`` within 5 % of ``steps_per_s_without``.
 """
 
 from __future__ import annotations
@@ -95,22 +97,20 @@ def _timed_run(self: ControlLoop) -> RunResult:
 def hook_cost_us(every: int = 10, n: int = 20_000) -> float:
     """µs per servo step that the observer hook costs the loop's thread (best of 3).
 
-    As :meth:`ControlLoop._observe` does every ``every`` steps: a snapshot of the
-    step's recorded rows (views), ``publish`` (the copy into the tap) and ``poll``.
-    The figure is the time of one such call divided by ``every``.
+    As :meth:`ControlLoop._observe` does every ``every`` steps: ``publish`` (the
+    step's number into the tap's ring) and ``poll``. The figure is the time of one
+    such call divided by ``every``.
     """
-    from armcosim.gateway.loop import LoopSnapshot
     from armcosim.gateway.monitor.tap import LoopTap
+    from armcosim.gateway.record import Recorder
 
-    rows = [np.random.default_rng(j).uniform(-1.0, 1.0, (n, 6)) for j in range(9)]
     best = math.inf
     for _ in range(3):
         tap = LoopTap(every=every)
+        tap.attach(Recorder(n))
         t0 = time.perf_counter()
         for k in range(n):
-            tap.publish(LoopSnapshot(k, 0.001 * k, rows[0][k], rows[1][k], rows[3][k],
-                                     rows[4][k], rows[6][k], rows[7][k], rows[8][k], 0, False,
-                                     None))
+            tap.publish(k, False, None)
             tap.poll()
         best = min(best, (time.perf_counter() - t0) / n)
     return best * 1e6 / every
@@ -374,10 +374,16 @@ def main(argv: list[str] | None = None) -> int:
     hook_us = hook_cost_us()
     c0, c1 = statistics.median(CPU_RATES["without"]), statistics.median(CPU_RATES["with"])
     b0, b1 = max(without), max(with_)
+    # each monitored round against the bare rounds either side of it: the machine's
+    # speed drifts over seconds (other tenants), and a pair sees nearly the same drift
+    paired = [w / math.sqrt(without[i] * without[i + 1]) for i, w in enumerate(with_)]
+    pq = statistics.quantiles(paired, n=4) if len(paired) >= 2 else [paired[0]] * 3
     result = {
         "steps_per_s_without": w0, "steps_per_s_with": w1, "ratio": w1 / w0,
         "slowdown_pct": 100.0 * (1.0 - w1 / w0), "target_pct": 5.0,
         "best_without": b0, "best_with": b1, "best_slowdown_pct": 100.0 * (1.0 - b1 / b0),
+        "paired_slowdown_pct": 100.0 * (1.0 - statistics.median(paired)),
+        "paired_slowdown_iqr_pct": [100.0 * (1.0 - pq[2]), 100.0 * (1.0 - pq[0])],
         "cpu_steps_per_s_without": c0, "cpu_steps_per_s_with": c1,
         "cpu_slowdown_pct": 100.0 * (1.0 - c1 / c0),
         "cpu_steps_per_s_cpu_neighbour": statistics.median(burner_cpu) if burner_cpu else None,
@@ -402,6 +408,9 @@ def main(argv: list[str] | None = None) -> int:
               + ", ".join(f"{x:.0f}" for x in with_))
         print(f"  slowdown {result['slowdown_pct']:.1f} % of the medians, "
               f"{result['best_slowdown_pct']:.1f} % of the best rounds (target <= 5 %)")
+        print(f"  paired (each monitored round against the bare rounds either side): "
+              f"{result['paired_slowdown_pct']:.1f} % (quartiles "
+              + ", ".join(f"{x:.1f}" for x in result["paired_slowdown_iqr_pct"]) + " %)")
         print(f"  observer hook alone: {hook_us:.2f} µs per step "
               f"({result['hook_pct_of_step']:.1f} % of a bare step)")
         print(f"  per CPU second of the loop's thread: {c0:.0f} vs {c1:.0f} steps "

@@ -8,11 +8,11 @@ reference by a deceleration ramp from the state at that moment to rest, holds,
 and ends the run. No exception escapes :meth:`ControlLoop.run`: a failure ends
 the run with its cause recorded, and Ctrl-C stops the arm the same way.
 
-An optional *observer* (the live monitor) sees every ``observer.every``-th step as
-a :class:`LoopSnapshot` and hands back :class:`LoopCommand` s (gain changes, a
-controlled stop, a fault reset), applied from the next step on and recorded as
-events. The loop never waits for it; without one, the hook costs one ``is None``
-test per step.
+An optional *observer* (the live monitor) reads the recording: it is told of
+every ``observer.every``-th step once that step is recorded, and hands back
+:class:`LoopCommand` s (gain changes, a controlled stop, a fault reset), applied
+from the next step on and recorded as events. The loop never waits for it and
+copies nothing for it; without one, the hook costs one ``is None`` test per step.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -85,29 +85,6 @@ class _StopRamp:
         return self.q, self.qd, self.qdd
 
 
-class LoopSnapshot(NamedTuple):
-    """One servo step as the loop shows it to an observer.
-
-    The arrays are *views* of the recording, valid during ``publish`` only: an
-    observer copies what it keeps. ``backend_status`` is the backend's
-    ``backend_status()`` (drive states, bus load; JSON-safe) on every
-    ``status_every``-th published step of a backend that has one, else ``None``.
-    """
-
-    k: int
-    t: float  # s
-    q: NDArray[np.float64]
-    qd: NDArray[np.float64]
-    q_ref: NDArray[np.float64]
-    qd_ref: NDArray[np.float64]
-    e: NDArray[np.float64]
-    tau: NDArray[np.float64]
-    tau_raw: NDArray[np.float64]
-    saturated: int
-    stopping: bool
-    backend_status: Mapping[str, Any] | None
-
-
 @dataclass(frozen=True)
 class LoopCommand:
     """An operator's request to a running loop, applied from the next servo step.
@@ -125,15 +102,25 @@ class LoopCommand:
 class LoopObserver(Protocol):
     """What :class:`ControlLoop` calls every ``every`` servo steps, in its own thread.
 
-    ``publish`` must not block (copy into a bounded buffer and return); ``poll``
-    returns the commands queued since the last call (usually none) without waiting.
+    The run's :class:`~armcosim.gateway.record.Recorder` is the data: ``attach``
+    hands it over once, before the first step, and ``publish`` then only says which
+    step is new (its rows are complete by then and never written again), so the
+    loop's thread copies nothing for the observer. ``publish`` must not block;
+    ``poll`` returns the commands queued since the last call (usually none) without
+    waiting. ``backend_status`` is the backend's ``backend_status()`` (drive states,
+    bus load; JSON-safe) on every ``status_every``-th published step of a backend
+    that has one, else ``None``.
     """
 
     every: int
     status_every: int  # published steps per backend_status() call
 
-    def publish(self, snapshot: LoopSnapshot) -> None:
-        """Take one step's values (copy them)."""
+    def attach(self, recording: Recorder) -> None:
+        """The run's recording (once, before the first step)."""
+
+    def publish(self, k: int, stopping: bool,
+                backend_status: Mapping[str, Any] | None) -> None:
+        """Step ``k`` is recorded (``stopping``: a controlled stop is under way)."""
 
     def poll(self) -> Sequence[LoopCommand]:
         """Commands to apply from the next step on."""
@@ -201,6 +188,7 @@ class ControlLoop:
         self.progress = progress
         self.progress_every = max(1, progress_every)
         self.observer = observer
+        self._status_fn: Callable[[], Mapping[str, Any]] | None = None
         extra = math.ceil(10.0 / self.dt)  # room for a controlled stop's ramp and hold
         self.recorder = Recorder(self.n_steps + extra)
 
@@ -215,6 +203,14 @@ class ControlLoop:
         e = np.zeros(N_JOINTS)
         obs = self.observer
         obs_every = max(1, obs.every) if obs is not None else 0
+        if obs is not None:
+            try:
+                obs.attach(rec)
+            except Exception as err:
+                self._detach(err, t0, 0)
+                obs = None
+        # looked up once: _observe runs in the loop's thread
+        self._status_fn = getattr(backend, "backend_status", None) if obs is not None else None
         wall0 = time.perf_counter()
         k = 0
         # position mode: the drives close the loop on the reference; the servo is idle
@@ -255,7 +251,7 @@ class ControlLoop:
                     backend.write_torque(servo.tau)
                 self._record(k, t, state.q, state.qd, state.qdd, q_ref, qd_ref, qdd_ref, e, sat)
                 if obs is not None and k % obs_every == 0:
-                    obs = self._observe(obs, k, t, sat, ramp is not None)
+                    obs = self._observe(obs, k, t, ramp is not None)
                 backend.advance()
                 k += 1
                 if self.pace:
@@ -286,26 +282,27 @@ class ControlLoop:
         if fault and not self.supervisor.stop_requested:
             self.supervisor.request_stop(t, k, fault)
 
-    def _observe(self, obs: LoopObserver, k: int, t: float, sat: int,
+    def _observe(self, obs: LoopObserver, k: int, t: float,
                  stopping: bool) -> LoopObserver | None:
         """Publish step ``k`` and apply the observer's commands; detach it if it fails."""
         try:
             status: Mapping[str, Any] | None = None
-            status_fn = getattr(self.backend, "backend_status", None)
+            status_fn = self._status_fn
             if status_fn is not None and k % (obs.every * max(1, obs.status_every)) == 0:
                 status = status_fn()
-            rows = self.recorder.rows
-            obs.publish(LoopSnapshot(k, t, rows[0][k], rows[1][k], rows[3][k], rows[4][k],
-                                     rows[6][k], rows[7][k], rows[8][k], sat, stopping,
-                                     status))
+            obs.publish(k, stopping, status)
             commands = obs.poll()
         except Exception as err:
-            self.supervisor.event(t, k, "observer_failed", 0, math.nan, math.nan,
-                                  f"observer detached: {type(err).__name__}: {err}")
+            self._detach(err, t, k)
             return None
         for cmd in commands:
             self._command(cmd, t + self.dt, k + 1)
         return obs
+
+    def _detach(self, err: Exception, t: float, k: int) -> None:
+        """Record that the observer failed (the run goes on without it)."""
+        self.supervisor.event(t, k, "observer_failed", 0, math.nan, math.nan,
+                              f"observer detached: {type(err).__name__}: {err}")
 
     def _command(self, cmd: LoopCommand, t: float, k: int) -> None:
         """Apply one operator command at step ``k`` (time ``t``) and record it."""

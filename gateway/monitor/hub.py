@@ -35,9 +35,10 @@ from .bridge import clean
 from .kinematics import pose_message, tool_positions
 from .tap import SampleBlock
 
-#: updates (and frames to every tab) per second: as often as the page draws the arm
-#: (10 Hz is plenty to follow a run); each frame has a fixed cost in every tab, the
-#: web server and the loop's process (the bridge thread takes the GIL for it)
+#: updates (and frames to every tab) per second: twice the page's drawing rate (it
+#: draws at most every 200 ms), so what it draws is at most 100 ms old; a frame that
+#: is not drawn costs a tab little (measured: 5 instead of 10 Hz saved nothing there),
+#: the web server and the loop's process (the bridge thread takes the GIL for it) less
 FRAME_HZ = 10.0
 MAX_TRAIL_PER_UPDATE = 12  # tool-path points computed per update
 MAX_EVENTS = 1000  # kept per run for new tabs (the recording has them all)

@@ -1,14 +1,18 @@
-"""The loop's side of the monitor: a bounded, lock-free sample ring and a command queue.
+"""The loop's side of the monitor: a bounded, lock-free ring of step numbers and a command queue.
 
-:class:`LoopTap` is a :class:`~armcosim.gateway.loop.LoopObserver`. The control
-loop's thread calls :meth:`LoopTap.publish` every ``every`` steps: it copies the
-step into preallocated arrays (slot ``seq % capacity``) and then advances the
-sequence number, so it never allocates, locks or waits. The monitor's thread
-reads with :meth:`LoopTap.read_since`, which checks afterwards that the writer
-did not lap the rows it copied (a seqlock without the lock: the loop never waits
-for the reader, a slow reader just loses old samples). Commands flow the other
-way through a ``deque`` (atomic ``append``/``popleft``); :meth:`LoopTap.poll`
-returns at once when it is empty.
+:class:`LoopTap` is a :class:`~armcosim.gateway.loop.LoopObserver`. It is handed the
+run's :class:`~armcosim.gateway.record.Recorder` before the first step; every
+``every`` steps the control loop's thread calls :meth:`LoopTap.publish`, which
+writes the step's number into a ring (slot ``seq % capacity``) and then advances
+the sequence number: two list stores, no copy, no allocation, no lock, no wait.
+The rows themselves stay where the loop recorded them: a recorded row is complete
+before it is published and never written again. The monitor's thread reads with
+:meth:`LoopTap.read_since`, which gathers the rows of the published steps from
+the recording and checks afterwards that the writer did not lap the ring slots it
+read (a seqlock without the lock: the loop never waits for the reader, a slow
+reader just loses old samples). Commands flow the other way through a ``deque``
+(atomic ``append``/``popleft``); :meth:`LoopTap.poll` returns at once when it is
+empty.
 """
 
 from __future__ import annotations
@@ -25,7 +29,8 @@ from numpy.typing import NDArray
 from armcosim.models.robot import N_JOINTS
 
 from ..errors import GatewayError
-from ..loop import LoopCommand, LoopSnapshot
+from ..loop import LoopCommand
+from ..record import Recorder
 
 #: per-joint channels the tap keeps, in this order
 CHANNELS = ("q", "qd", "q_ref", "qd_ref", "e", "tau", "tau_raw")
@@ -76,12 +81,10 @@ class LoopTap:
         self.every = int(every)
         self.status_every = int(status_every)
         self.capacity = int(capacity)
-        self._k = np.zeros(capacity, dtype=np.int64)
-        self._t = np.zeros(capacity)
-        self._data = {c: np.zeros((capacity, N_JOINTS)) for c in CHANNELS}
-        self._sat = np.zeros(capacity, dtype=np.int64)
-        self._stopping = np.zeros(capacity, dtype=np.bool_)
-        self._rows = [self._data[c] for c in CHANNELS]
+        # Python lists: a store into one costs the loop's thread less than into numpy
+        self._k: list[int] = [0] * capacity
+        self._stopping: list[bool] = [False] * capacity
+        self._rec: Recorder | None = None
         #: number of samples published so far (the next sample's sequence number)
         self.seq = 0
         #: the latest ``backend_status()`` (replaced whole, never mutated)
@@ -89,25 +92,22 @@ class LoopTap:
         self._commands: collections.deque[LoopCommand] = collections.deque(maxlen=256)
 
     # ---- the loop's thread
-    def publish(self, snapshot: LoopSnapshot) -> None:
-        """Copy one step into the ring; never blocks."""
+    def attach(self, recording: Recorder) -> None:
+        """Read the published steps from ``recording`` (before the loop's first step)."""
+        if self.seq:
+            raise GatewayError("LoopTap.attach: this tap already watched a run "
+                               f"({self.seq} samples); use a new tap per run")
+        self._rec = recording
+
+    def publish(self, k: int, stopping: bool,
+                backend_status: Mapping[str, Any] | None) -> None:
+        """Step ``k`` is recorded; never blocks."""
         seq = self.seq
         i = seq % self.capacity
-        s = snapshot
-        self._k[i] = s.k
-        self._t[i] = s.t
-        rows = self._rows
-        rows[0][i] = s.q
-        rows[1][i] = s.qd
-        rows[2][i] = s.q_ref
-        rows[3][i] = s.qd_ref
-        rows[4][i] = s.e
-        rows[5][i] = s.tau
-        rows[6][i] = s.tau_raw
-        self._sat[i] = s.saturated
-        self._stopping[i] = s.stopping
-        if s.backend_status is not None:
-            self.backend_status = s.backend_status
+        self._k[i] = k
+        self._stopping[i] = stopping
+        if backend_status is not None:
+            self.backend_status = backend_status
         self.seq = seq + 1  # publish the slot only once it is complete
 
     def poll(self) -> Sequence[LoopCommand]:
@@ -137,20 +137,34 @@ class LoopTap:
         start = max(seq, end - self.capacity + 1, 0)
         if limit is not None:
             start = max(start, end - max(0, limit))
+        rec = self._rec
+        if rec is None or start >= end:
+            return self._empty(end, seq)
+        cap = self.capacity
+        slots = [s % cap for s in range(start, end)]
+        ks, stop = self._k, self._stopping
+        k = np.array([ks[i] for i in slots], dtype=np.int64)
+        stopping = np.array([stop[i] for i in slots], dtype=np.bool_)
         idx = np.arange(start, end, dtype=np.int64)
-        slots = idx % self.capacity
-        k, t = self._k[slots], self._t[slots]
-        data = {c: v[slots] for c, v in self._data.items()}
-        sat, stopping = self._sat[slots], self._stopping[slots]
-        # the writer may have lapped the oldest rows while they were copied
-        safe = max(start, self.seq - self.capacity + 1)
+        # the writer may have lapped the oldest slots while they were read
+        safe = max(start, self.seq - cap + 1)
         keep = idx >= safe
         if not keep.all():
-            idx, k, t, sat, stopping = idx[keep], k[keep], t[keep], sat[keep], stopping[keep]
-            data = {c: v[keep] for c, v in data.items()}
+            idx, k, stopping = idx[keep], k[keep], stopping[keep]
+        # rows of published steps are complete and never written again
+        data = {c: rec.data[c][k] for c in CHANNELS}
         first = int(idx[0]) if idx.size else end
-        return SampleBlock(seq=idx, k=k, t=t, data=data, saturated=sat, stopping=stopping,
+        return SampleBlock(seq=idx, k=k, t=rec.t[k], data=data,
+                           saturated=rec.saturated[k].astype(np.int64), stopping=stopping,
                            gap=max(0, first - seq))
+
+    @staticmethod
+    def _empty(end: int, seq: int) -> SampleBlock:
+        z = np.zeros(0, dtype=np.int64)
+        return SampleBlock(seq=z, k=z, t=np.zeros(0),
+                           data={c: np.zeros((0, N_JOINTS)) for c in CHANNELS},
+                           saturated=z, stopping=np.zeros(0, dtype=np.bool_),
+                           gap=max(0, end - seq))
 
     def latest(self) -> SampleBlock:
         """The newest sample (an empty block before the first one)."""

@@ -15,7 +15,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -31,14 +31,14 @@ from armcosim.gateway.config import RunConfig
 from armcosim.gateway.control import Gains, Servo, ServoConfig
 from armcosim.gateway.errors import ConfigError, GatewayError
 from armcosim.gateway.experiment import make_path
-from armcosim.gateway.loop import ControlLoop, LoopCommand, LoopSnapshot
+from armcosim.gateway.loop import ControlLoop, LoopCommand
 from armcosim.gateway.monitor import LoopTap, MonitorError, RunManager, publish_every
 from armcosim.gateway.monitor.bridge import Collector, severity
 from armcosim.gateway.monitor.hub import Cursor, Hub
 from armcosim.gateway.monitor.kinematics import arm_frames, pose_message
 from armcosim.gateway.monitor.protocol import MAX_MESSAGE, ProtocolError, parse_request
 from armcosim.gateway.monitor.server import MonitorServer, is_loopback
-from armcosim.gateway.record import read_run
+from armcosim.gateway.record import Recorder, read_run
 from armcosim.gateway.report import arm_points
 from armcosim.gateway.supervisor import Supervisor
 from armcosim.models.robot import load_robot_spec
@@ -133,12 +133,18 @@ class Scripted:
         self.fail_at = fail_at
         self.seen: list[tuple[int, float, np.ndarray, np.ndarray]] = []
         self._k = -1
+        self.rec: Recorder | None = None
 
-    def publish(self, snapshot: LoopSnapshot) -> None:
-        if snapshot.k == self.fail_at:
+    def attach(self, recording: Recorder) -> None:
+        self.rec = recording
+
+    def publish(self, k: int, stopping: bool, backend_status: Mapping[str, Any] | None) -> None:
+        if k == self.fail_at:
             raise RuntimeError("observer bug")
-        self._k = snapshot.k
-        self.seen.append((snapshot.k, snapshot.t, snapshot.q.copy(), snapshot.tau.copy()))
+        self._k = k
+        rec = self.rec
+        assert rec is not None, "publish before attach"
+        self.seen.append((k, float(rec.t[k]), rec.data["q"][k].copy(), rec.data["tau"][k].copy()))
 
     def poll(self) -> Sequence[LoopCommand]:
         cmd = self.commands.get(self._k)
@@ -261,37 +267,56 @@ def test_a_failing_observer_is_detached_and_the_run_goes_on() -> None:
 
 
 # ----------------------------------------------------------------------------- tap
-def _snap(k: int, v: float) -> LoopSnapshot:
-    a = np.full(6, v)
-    return LoopSnapshot(k, v, a, a, a, a, a, a, a, 0, False, None)
+def _recording(n: int) -> Recorder:
+    """A recording whose step ``k`` holds ``k`` in every channel, and ``t = k``."""
+    rec = Recorder(n)
+    rec.t[:] = np.arange(n)
+    for v in rec.data.values():
+        v[:] = np.arange(n)[:, None]
+    rec.saturated[:] = np.arange(n) % 64
+    return rec
 
 
 def test_tap_keeps_the_newest_samples_and_counts_the_gap() -> None:
     tap = LoopTap(every=1, capacity=8)
     assert tap.read_since(0).n == 0 and tap.latest().n == 0
+    tap.attach(_recording(100))
+    assert tap.read_since(0).n == 0
     for k in range(20):
-        tap.publish(_snap(k, float(k)))
+        tap.publish(3 * k, k >= 18, None)
     block = tap.read_since(0)
     assert block.seq.tolist() == list(range(13, 20)) and block.gap == 13
-    assert block.t.tolist() == [float(k) for k in range(13, 20)]
+    assert block.k.tolist() == [3 * k for k in range(13, 20)]
+    assert block.t.tolist() == [3.0 * k for k in range(13, 20)]
+    assert block.stopping.tolist() == [False] * 5 + [True] * 2
+    assert block.saturated.tolist() == [3 * k % 64 for k in range(13, 20)]
     assert np.array_equal(block.data["q"][:, 0], block.t)
+    assert np.array_equal(block.data["tau_raw"], np.repeat(block.t[:, None], 6, axis=1))
     assert tap.read_since(17).seq.tolist() == [17, 18, 19]
     assert tap.read_since(5, limit=2).seq.tolist() == [18, 19]
     assert tap.latest().seq.tolist() == [19]
     assert tap.read_since(20).n == 0
     with pytest.raises(GatewayError):
         LoopTap(every=0)
+    with pytest.raises(GatewayError, match="new tap per run"):
+        tap.attach(_recording(10))
 
 
 def test_tap_reader_never_sees_a_torn_sample() -> None:
     """A writer thread publishes as fast as it can; every row read is consistent."""
     tap = LoopTap(every=1, capacity=16)
+    n = 100_000  # steps the writer records (then it stops: rows are written once)
+    rec = Recorder(n)
+    tap.attach(rec)
     done = threading.Event()
 
-    def writer() -> None:
+    def writer() -> None:  # as the loop does: record step k, then publish it
         k = 0
-        while not done.is_set():
-            tap.publish(_snap(k, float(k)))
+        while not done.is_set() and k < n:
+            rec.t[k] = k
+            for v in rec.rows:
+                v[k] = k
+            tap.publish(k, False, None)
             k += 1
 
     th = threading.Thread(target=writer, daemon=True)

@@ -28,7 +28,7 @@
   const M = window.armcosim = {
     hello: null, connected: false, control: false, run: 0, status: null, settings: null,
     latest: null, pose: null, drawnPose: null, backend: null, events: [], replies: [],
-    frames: 0, samples: 0, drawn3d: 0, drawnPlots: 0, plotT: null, connects: 0,
+    frames: 0, samples: 0, drawn3d: 0, drawnPlots: 0, plotT: null, connects: 0, renders: 0,
     ms3d: 0, msPlots: 0,  // time spent drawing, ms (script side)
     request: null,
   };
@@ -452,8 +452,12 @@
   }
 
   // ------------------------------------------------------------------ drives (backend status)
-  function setBackend(b) {
+  function setBackend(b) {            // drawn in the next drawing frame (it may come often)
     M.backend = b;
+    dirtyDrives = true;
+  }
+  function drawBackend() {
+    const b = M.backend;
     const card = $("drives");
     if (!b || typeof b !== "object") { card.hidden = true; return; }
     card.hidden = false;
@@ -934,16 +938,20 @@
 
   // ------------------------------------------------------------------ render loop
   // The browser shares the machine with the control loop, and in Chromium without a GPU
-  // every drawn canvas costs rasterising, copying and compositing all its pixels, and
-  // every animation frame that changes anything a fixed toll (commit, composite). So:
-  // draw only what changed, nothing while nothing changed (no animation loop), nothing
-  // while the tab is hidden or the part is scrolled away, the arm at most every ARM_MS
-  // and the plots (with the clock) at most every PLOT_MS, in the same animation frame
-  // when both are due (measured: cheaper than a frame each, although the compositor
-  // then redraws the bounding box of both).
-  const ARM_MS = 100, PLOT_MS = 200, SLACK_MS = 20;  // SLACK: animation-frame granularity
-  let dirty3d = true, dirtyPlots = true, lastPlot = -1e9, last3d = -1e9, scheduled = false;
-  let timer = 0, urgent3d = false, urgentPlots = false;
+  // every animation frame that changes anything costs a fixed toll (style, paint, commit,
+  // rasterising and compositing the page) that is larger than the drawing itself:
+  // measured here, a frame that draws one plot costs nearly as much as one that draws all
+  // six, and clipping the 3-D view to a corner saved a third of its cost. So the page
+  // draws in frames at most DRAW_MS apart (the arm, when its pose changed) and draws the
+  // plots (with the clock) in every other one of them, PLOT_MS apart: one frame per
+  // DRAW_MS at most, never a frame of its own for the plots (measured with two tabs:
+  // 26 % of a core before, when the arm and the plots had frames of their own at up to
+  // 10 and 5 Hz, 12 % after). Nothing is drawn while nothing changed (no animation loop),
+  // while the tab is hidden or where a part is scrolled away. Dragging the camera
+  // redraws the arm at once: it is what the operator watches move under the mouse.
+  const DRAW_MS = 200, PLOT_MS = 400, SLACK_MS = 20;  // SLACK: timer and frame granularity
+  let dirty3d = true, dirtyPlots = true, dirtyDrives = false, lastDraw = -1e9, lastPlot = -1e9;
+  let scheduled = false, timer = 0, urgent3d = false, urgentPlots = false;
   function schedule() {                              // draw in the next animation frame
     if (scheduled) return;
     scheduled = true;
@@ -952,28 +960,32 @@
   function interact() { dirty3d = urgent3d = true; schedule(); }  // the camera moved: now
   function resized() { dirty3d = urgent3d = dirtyPlots = urgentPlots = true; schedule(); }
   function kick() {                                  // new data: draw when due
-    if (scheduled || timer || !((dirty3d && armInView) || dirtyPlots)) return;
-    const now = performance.now();
-    const wait = Math.min(dirty3d && armInView ? last3d + ARM_MS - SLACK_MS - now : 1e9,
-      dirtyPlots ? lastPlot + PLOT_MS - SLACK_MS - now : 1e9);
+    if (scheduled || timer || !((dirty3d && armInView) || dirtyPlots || dirtyDrives)) return;
+    const wait = lastDraw + DRAW_MS - SLACK_MS - performance.now();
     if (wait <= 0) schedule();
     else timer = setTimeout(() => { timer = 0; schedule(); }, wait);
   }
-  function render(now) {
+  function render() {
     scheduled = false;
     if (document.hidden) return;                     // visibilitychange draws on return
-    const arm3d = dirty3d && armInView && (urgent3d || now - last3d >= ARM_MS - SLACK_MS);
-    // plots ride on an arm drawing when they are nearly due: one composited frame for both
-    const plots = dirtyPlots && (urgentPlots ||
-      now - lastPlot >= PLOT_MS - (arm3d ? ARM_MS / 4 : SLACK_MS));
+    const now = performance.now();                   // the clock kick() waited on
+    const due = now - lastDraw >= DRAW_MS - SLACK_MS;
+    const arm3d = dirty3d && armInView && (urgent3d || due);
+    // plots: in a drawing frame once PLOT_MS are nearly over (every other one), or at
+    // once in a frame without the arm (scrolled away: it would not draw anyway)
+    const plots = dirtyPlots && (urgentPlots || (due &&
+      (now - lastPlot >= PLOT_MS - DRAW_MS / 2 || !(dirty3d && armInView))));
+    if (due && (arm3d || plots || dirtyDrives)) lastDraw = now;
     if (arm3d) {
-      dirty3d = urgent3d = false; last3d = now;
+      dirty3d = urgent3d = false;
       const t0 = performance.now(); arm.draw(); M.ms3d += performance.now() - t0;
     }
     if (plots) {
       dirtyPlots = urgentPlots = false; lastPlot = now;
       const t0 = performance.now(); drawPlots(); M.msPlots += performance.now() - t0;
     }
+    if (dirtyDrives && due) { dirtyDrives = false; drawBackend(); }
+    M.renders++;
     kick();
   }
   document.addEventListener("visibilitychange", () => {
