@@ -65,6 +65,8 @@ def test_live_run_matches_the_recording_gains_edit_and_controlled_stop(tmp_path:
         page.click("#btn-start")
         _wait(s, "window.armcosim.latest !== null && window.armcosim.latest.t > 0.3")
         assert page.is_enabled("#btn-stop") and page.is_disabled("#btn-start")
+        # the plots draw every 400 ms: wait for their first drawing of this run's samples
+        _wait(s, "window.armcosim.plotT !== null && window.armcosim.drawnPose !== null")
         seen = [s.evaluate(SNAPSHOT)]
         for _ in range(3):  # the next drawing of both views, a few frames later
             time.sleep(0.15)
