@@ -17,14 +17,20 @@ monitor's own :class:`~armcosim.gateway.monitor.session.RunManager` and
 :class:`~armcosim.gateway.monitor.server.MonitorServer`, and two tabs watching the
 run: headless Chromium pages of the real page, a window each (``--tabs chromium``,
 the default), or two WebSocket clients in their own processes that read every
-frame (``--tabs ws``). A freshly started Chromium keeps both cores busy for about a
-second whatever it shows (about:blank too), so each monitored run starts once the
-browser has settled (:func:`settle_tabs`; ``settle_s`` in the JSON; ``--no-settle``
-starts at once, as an operator never could). Rounds alternate (without, with,
-without, …); the medians (and the best rounds, which other load on the machine
-disturbs least) are reported, and ``paired_slowdown_pct``: the median over the
-monitored rounds of each one's rate against the bare rounds either side of it (the
-machine's speed drifts over seconds; a pair sees nearly the same drift). Target:
+frame (``--tabs ws``). By default one browser session serves every round
+(:func:`session_rounds`): its two tabs stay connected, idle in the bare rounds (their
+CPU then is ``idle_cpu_pct``) and watching in the monitored ones, as an operator's
+tabs would; each round starts once the browser is quiet (:func:`settle_tabs`,
+``settle_s`` in the JSON). ``--fresh`` starts a new browser for every monitored
+round instead, so the bare rounds run with no browser at all; a freshly started
+Chromium keeps both cores busy for about a second whatever it shows (about:blank
+too), so those rounds too wait until it is quiet (``--no-settle``: at once), and
+several seconds of browser start-up lie between a monitored round and its bare
+neighbours. Rounds alternate (without, with, without, …); the medians (and the best
+rounds, which other load on the machine disturbs least) are reported, and
+``paired_slowdown_pct``: the median over the monitored rounds of each one's rate
+against the bare rounds either side of it (the machine's speed drifts over seconds;
+a pair sees nearly the same drift). Target:
 ``steps_per_s_with`` within 5 % of ``steps_per_s_without``.
 """
 
@@ -300,6 +306,57 @@ def monitored_rate(data: dict[str, Any], tabs: str, out: Path, *,
     return r.steps / r.wall_time, {"tabs": seen, "published": run.tap.seq}
 
 
+def session_rounds(data: dict[str, Any], cfg: RunConfig, repeats: int,
+                   out: Path) -> tuple[list[float], list[float], dict[str, Any]]:
+    """Bare and monitored rounds alternating within one browser session (``--session``).
+
+    Two Chromium tabs stay connected to one monitor throughout. Before every round
+    the browser is let settle (:func:`settle_tabs`), so the bare rounds run beside
+    idle tabs (their CPU then is reported as ``idle_cpu_pct``) and a monitored round
+    follows its bare neighbours within about a second, which the host's drift over
+    seconds hardly changes; a fresh browser per round (the default) puts several
+    seconds of start-up between them. Returns the bare rates (one more than the
+    monitored ones: a bare round either side of each), the monitored rates and facts.
+    """
+    manager = RunManager(data, out_dir=out, pace=False)
+    server = MonitorServer(manager).start()
+    without: list[float] = []
+    with_: list[float] = []
+    idle: list[float] = []
+    try:
+        with chromium_tabs(server.url, 2) as pages:
+            _wait(lambda: server.clients == 2)
+
+            def bare() -> None:
+                SETTLED.append(settle_tabs())
+                c0, t0 = _children_cpu(), time.monotonic()
+                without.append(bare_rate(cfg))
+                c1 = _children_cpu()
+                if c0 is not None and c1 is not None:
+                    idle.append(100.0 * (c1 - c0) / (time.monotonic() - t0))
+
+            for _ in range(repeats):
+                bare()
+                SETTLED.append(settle_tabs())
+                run = manager.start()
+                if not run.done.wait(TIMEOUT):
+                    raise SystemExit("the monitored run did not finish")
+                r = run.result
+                if r is None or r.status != "completed" or run.loop is None:
+                    raise SystemExit(f"the monitored run failed: {run.reason}")
+                CPU_RATES["with"].append(r.steps / _THREAD_CPU.pop(id(run.loop), math.nan))
+                with_.append(r.steps / r.wall_time)
+            bare()
+            seen = [p.evaluate("() => ({frames: window.armcosim.frames,"
+                               " samples: window.armcosim.samples,"
+                               " drawn: window.armcosim.drawnPlots})") for p in pages]
+    finally:
+        manager.shutdown()
+        server.close()
+    return without, with_, {"tabs": seen, "idle_cpu_pct": statistics.median(idle)
+                            if idle else None}
+
+
 def burner_rate(cfg: RunConfig, *, pinned: bool) -> float:
     """Steps per second of a bare loop while one busy-looping process runs beside it.
 
@@ -335,7 +392,7 @@ def main(argv: list[str] | None = None) -> int:
     # 30 s simulated is about 1 s of wall time per round: 10 s (0.3 s) was too short
     # for a steady rate, and 15 rounds keep the medians stable on a shared machine
     p.add_argument("--duration", type=float, default=30.0, help="simulated s per run (30)")
-    p.add_argument("--repeats", type=int, default=15, help="rounds of each (15)")
+    p.add_argument("--repeats", type=int, default=20, help="rounds of each (20)")
     p.add_argument("--tabs", choices=("chromium", "ws"), default="chromium",
                    help="what watches: headless Chromium pages or WebSocket clients")
     p.add_argument("--reference", action="store_true",
@@ -344,10 +401,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-settle", action="store_true",
                    help="start each monitored run as soon as the tabs are connected, while "
                         "the freshly started browser is still busy starting up")
+    p.add_argument("--fresh", action="store_true",
+                   help="a fresh browser for every monitored round (bare rounds without any "
+                        "browser), not one session whose tabs idle in the bare rounds")
     p.add_argument("--pin", action="store_true",
                    help="control loop on CPU 0, web server and tabs on CPU 1 (as on a bench "
                         "PC that keeps a core for the loop)")
     args = p.parse_args(argv)
+    args.session = args.tabs == "chromium" and not args.fresh
     logging.basicConfig(level=logging.ERROR)
     ControlLoop.run = _timed_run  # type: ignore[method-assign]
     data = config(args.duration)
@@ -361,14 +422,17 @@ def main(argv: list[str] | None = None) -> int:
     burner: list[float] = []
     extra: dict[str, Any] = {}
     with TemporaryDirectory(prefix="armcosim-bench-monitor-") as tmp:
-        for i in range(args.repeats):
+        if args.session:
+            without, with_, extra = session_rounds(data, cfg, args.repeats, Path(tmp))
+        for i in range(args.repeats if not args.session else 0):
             without.append(bare_rate(cfg))
             rate, extra = monitored_rate(data, args.tabs, Path(tmp) / f"r{i}", pinned=pinned,
                                          settle=not args.no_settle)
             with_.append(rate)
             if args.reference:
                 burner.append(burner_rate(cfg, pinned=pinned))
-        without.append(bare_rate(cfg))
+        if not args.session:
+            without.append(bare_rate(cfg))
     burner_cpu = CPU_RATES["neighbour"]
     w0, w1 = statistics.median(without), statistics.median(with_)
     hook_us = hook_cost_us()
@@ -389,6 +453,8 @@ def main(argv: list[str] | None = None) -> int:
         "cpu_steps_per_s_cpu_neighbour": statistics.median(burner_cpu) if burner_cpu else None,
         "hook_us_per_step": hook_us, "hook_pct_of_step": 100.0 * hook_us * 1e-6 * w0,
         "rounds_without": without, "rounds_with": with_, "tabs": args.tabs, "pinned": pinned,
+        "mode": "session" if args.session else "fresh per round",
+        "idle_cpu_pct": extra.get("idle_cpu_pct"),
         "settle_s": statistics.median(SETTLED) if SETTLED else None,
         "cpus": os.cpu_count(),
         "steps_per_s_cpu_neighbour": statistics.median(burner) if burner else None,
@@ -401,7 +467,7 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(result))
     else:
         print(f"control loop, sim backend, 1 kHz, {args.duration:g} s per run, "
-              f"{args.repeats} rounds (medians)")
+              f"{args.repeats} rounds (medians), {result['mode']}")
         print(f"  without the monitor      {w0:10.0f} steps/s   rounds: "
               + ", ".join(f"{x:.0f}" for x in without))
         print(f"  with monitor + 2 {args.tabs:8s}{w1:10.0f} steps/s   rounds: "
@@ -419,6 +485,9 @@ def main(argv: list[str] | None = None) -> int:
         if SETTLED:
             print(f"  each monitored run started once the browser had settled "
                   f"({statistics.median(SETTLED):.1f} s after the tabs connected)")
+        if result["idle_cpu_pct"] is not None:
+            print(f"  the idle tabs and web server during the bare rounds: "
+                  f"{result['idle_cpu_pct']:.1f} % of a core")
         if burner:
             nb = statistics.median(burner)
             print(f"  reference: one busy process beside the bare loop {nb:10.0f} steps/s "

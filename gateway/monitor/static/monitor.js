@@ -28,7 +28,8 @@
   const M = window.armcosim = {
     hello: null, connected: false, control: false, run: 0, status: null, settings: null,
     latest: null, pose: null, drawnPose: null, backend: null, events: [], replies: [],
-    frames: 0, samples: 0, drawn3d: 0, drawnPlots: 0, plotT: null, connects: 0, renders: 0,
+    frames: 0, samples: 0, drawn3d: 0, drawnPlots: 0, drawnText: 0, plotT: null, connects: 0,
+    renders: 0, readout: "",
     ms3d: 0, msPlots: 0,  // time spent drawing, ms (script side)
     request: null,
   };
@@ -103,7 +104,7 @@
     now.dataset.t = String(s.t[i]);
     now.dataset.k = String(s.k[i]);
     now.dataset.q = JSON.stringify(s.q[i]);
-    dirtyPlots = true;  // the clock and the progress bar are redrawn with the plots
+    dirtyPlots = dirtyText = true;
   }
 
   // ------------------------------------------------------------------ WebSocket
@@ -709,13 +710,26 @@
       M.drawn3d++;
       readout(pose);
     }
+    // drawn on the canvas, not in an element over it: it changes with every drawing, and
+    // a changed element would cost the frame a style, layout and paint pass
     function readout(pose) {
       const tp = pose.points[pose.points.length - 1];
       let emax = 0, jmax = 0;
       if (M.latest) for (let j = 0; j < N; j++) if (Math.abs(M.latest.e[j]) > emax) { emax = Math.abs(M.latest.e[j]); jmax = j; }
-      $("arm-readout").textContent = "t = " + fmt(pose.t, 3) + " s\n" +
-        "tool  x " + fmt(tp[0], 3) + "  y " + fmt(tp[1], 3) + "  z " + fmt(tp[2], 3) + " m\n" +
-        "max |e| " + fmt(emax * 1e3, 3) + " " + eUnit(jmax) + " (J" + (jmax + 1) + ")";
+      const lines = ["t = " + fmt(pose.t, 3) + " s",
+        "tool  x " + fmt(tp[0], 3) + "  y " + fmt(tp[1], 3) + "  z " + fmt(tp[2], 3) + " m",
+        "max |e| " + fmt(emax * 1e3, 3) + " " + eUnit(jmax) + " (J" + (jmax + 1) + ")"];
+      M.readout = lines.join("\n");
+      ctx.font = "11.5px sans-serif";
+      const w = Math.max(...lines.map((l) => ctx.measureText(l).width)) + 18, lh = 17;
+      const x = W - 10 - w, y = 8;
+      ctx.fillStyle = "rgba(255,255,255,0.85)";
+      ctx.beginPath();
+      if (ctx.roundRect) ctx.roundRect(x, y, w, lines.length * lh + 10, 6); else ctx.rect(x, y, w, lines.length * lh + 10);
+      ctx.fill();
+      ctx.fillStyle = "#3c4043"; ctx.textAlign = "right"; ctx.textBaseline = "top";
+      lines.forEach((l, i) => ctx.fillText(l, W - 19, y + 6 + i * lh));
+      ctx.textAlign = "left"; ctx.textBaseline = "alphabetic";
     }
     // interaction
     let drag = null;
@@ -756,6 +770,7 @@
       const util = el("div", "util");
       const meter = el("div", "meter");
       const fill = el("div");
+      fill.style.width = "0";
       meter.append(fill);
       const ut = el("span", null, "τ –");
       util.append(el("span", null, "torque"), meter, ut);
@@ -811,12 +826,22 @@
     let drawn = 0;
     for (let j = 0; j < N; j++) if (joints[j].visible) { drawJoint(j, i0, n, xa, xb); drawn++; }
     if (drawn) { M.plotT = n ? tl : null; M.drawnPlots++; }
+  }
+  // The numbers on the page (each joint's q, e and torque, the clock, the progress bar):
+  // written once a second, in a drawing frame. Digits that change five times a second
+  // cannot be read anyway, and every changed element costs the frame a style, layout
+  // and paint pass (measured with two tabs: 14 -> 10 % of a core without them).
+  function drawText() {
+    if (!M.hello) return;
+    const n = D.t.length;
+    for (let j = 0; j < N; j++) if (joints[j].visible) jointText(j, n);
     if (M.latest) {
       const text = "t = " + M.latest.t.toFixed(3) + " s";
       const now = $("now");
       if (now.textContent !== text) now.textContent = text;
       updateProgress();
     }
+    M.drawnText++;
   }
   function drawJoint(j, i0, n, xa, xb) {
     const p = joints[j];
@@ -916,7 +941,9 @@
     // time axis
     ctx.fillStyle = "#80868b"; ctx.font = "10px sans-serif"; ctx.textAlign = "center"; ctx.textBaseline = "top";
     for (let tt = Math.ceil(xa); tt <= xb; tt += 1) ctx.fillText(tt + " s", x(tt), p.H - bottom + 3);
-    // header values
+  }
+  function jointText(j, n) {
+    const p = joints[j];
     if (n) {                                          // header values: write only changes
       const q = D.q[n - 1][j], e = D.e[n - 1][j], tau = D.tau[n - 1][j];
       const lim = M.hello.robot.joints[j].tau_max;
@@ -949,21 +976,32 @@
   // 10 and 5 Hz, 12 % after). Nothing is drawn while nothing changed (no animation loop),
   // while the tab is hidden or where a part is scrolled away. Dragging the camera
   // redraws the arm at once: it is what the operator watches move under the mouse.
-  const DRAW_MS = 200, PLOT_MS = 400, SLACK_MS = 20;  // SLACK: timer and frame granularity
+  const DRAW_MS = 200, PLOT_MS = 400, TEXT_MS = 1000, SLACK_MS = 20;  // SLACK: timer, frame
   let dirty3d = true, dirtyPlots = true, dirtyDrives = false, lastDraw = -1e9, lastPlot = -1e9;
-  let scheduled = false, timer = 0, urgent3d = false, urgentPlots = false;
+  let dirtyText = true, urgentText = false, lastText = -1e9;
+  let scheduled = false, timer = 0, timerAt = 0, urgent3d = false, urgentPlots = false;
   function schedule() {                              // draw in the next animation frame
     if (scheduled) return;
     scheduled = true;
     requestAnimationFrame(render);
   }
   function interact() { dirty3d = urgent3d = true; schedule(); }  // the camera moved: now
-  function resized() { dirty3d = urgent3d = dirtyPlots = urgentPlots = true; schedule(); }
+  function resized() {
+    dirty3d = urgent3d = dirtyPlots = urgentPlots = dirtyText = urgentText = true;
+    schedule();
+  }
   function kick() {                                  // new data: draw when due
-    if (scheduled || timer || !((dirty3d && armInView) || dirtyPlots || dirtyDrives)) return;
-    const wait = lastDraw + DRAW_MS - SLACK_MS - performance.now();
-    if (wait <= 0) schedule();
-    else timer = setTimeout(() => { timer = 0; schedule(); }, wait);
+    if (scheduled) return;
+    const frame = lastDraw + DRAW_MS;
+    let at = (dirty3d && armInView) || dirtyPlots || dirtyDrives ? frame : Infinity;
+    if (dirtyText) at = Math.min(at, Math.max(frame, lastText + TEXT_MS - DRAW_MS / 2));
+    if (at === Infinity || (timer && timerAt <= at)) return;  // nothing new, or timed
+    if (timer) clearTimeout(timer);                  // something is due sooner now
+    timer = 0;
+    const wait = at - SLACK_MS - performance.now();
+    if (wait <= 0) { schedule(); return; }
+    timerAt = at;
+    timer = setTimeout(() => { timer = 0; schedule(); }, wait);
   }
   function render() {
     scheduled = false;
@@ -975,7 +1013,9 @@
     // once in a frame without the arm (scrolled away: it would not draw anyway)
     const plots = dirtyPlots && (urgentPlots || (due &&
       (now - lastPlot >= PLOT_MS - DRAW_MS / 2 || !(dirty3d && armInView))));
-    if (due && (arm3d || plots || dirtyDrives)) lastDraw = now;
+    const text = dirtyText &&
+      (urgentText || (due && now - lastText >= TEXT_MS - DRAW_MS / 2 - SLACK_MS));
+    if (due && (arm3d || plots || dirtyDrives || text)) lastDraw = now;
     if (arm3d) {
       dirty3d = urgent3d = false;
       const t0 = performance.now(); arm.draw(); M.ms3d += performance.now() - t0;
@@ -985,6 +1025,7 @@
       const t0 = performance.now(); drawPlots(); M.msPlots += performance.now() - t0;
     }
     if (dirtyDrives && due) { dirtyDrives = false; drawBackend(); }
+    if (text) { dirtyText = urgentText = false; lastText = now; drawText(); }
     M.renders++;
     kick();
   }
