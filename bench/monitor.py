@@ -54,6 +54,7 @@ from typing import Any
 
 import numpy as np
 
+from armcosim.gateway.can.realtime import POLICIES, set_scheduling
 from armcosim.gateway.config import RunConfig
 from armcosim.gateway.control import Servo, ServoConfig
 from armcosim.gateway.experiment import make_backend, make_path
@@ -122,8 +123,39 @@ def hook_cost_us(every: int = 10, n: int = 20_000) -> float:
     return best * 1e6 / every
 
 
+SCHED: dict[str, Any] = {"sched": "default", "sched_priority": None}  # --sched, --priority
+SCHED_GOT: list[str] = []  # what the bare rounds' threads got
+
+
 def bare_rate(cfg: RunConfig, key: str = "without") -> float:
-    """Steps per second of a loop without an observer (CPU-time rate into ``CPU_RATES[key]``)."""
+    """Steps per second of a loop without an observer (CPU-time rate into ``CPU_RATES[key]``).
+
+    With ``--sched`` the loop runs in a thread of its own with that scheduling, as the
+    monitor runs each run's loop (nothing to undo afterwards).
+    """
+    if SCHED["sched"] == "default":
+        return _bare_rate(cfg, key)
+    out: list[float] = []
+    errors: list[BaseException] = []
+
+    def work() -> None:
+        try:
+            SCHED_GOT.append(set_scheduling(SCHED["sched"], SCHED["sched_priority"]).describe())
+            out.append(_bare_rate(cfg, key))
+        except BaseException as err:  # re-raised in the caller
+            errors.append(err)
+
+    th = threading.Thread(target=work, name="bench-bare-loop")
+    th.start()
+    th.join(TIMEOUT)
+    if errors:
+        raise errors[0]
+    if not out:
+        raise SystemExit("the bare round did not finish")
+    return out[0]
+
+
+def _bare_rate(cfg: RunConfig, key: str) -> float:
     backend = make_backend(cfg)
     servo = Servo(backend.arm, ServoConfig(law=cfg.law, gains=cfg.gains, dt=cfg.servo_period,
                                            tau_max=cfg.limits.tau_max))
@@ -262,7 +294,7 @@ def monitored_rate(data: dict[str, Any], tabs: str, out: Path, *,
     ``settle``: start the run once the tabs have settled (:func:`settle_tabs`), not
     as soon as they are connected.
     """
-    manager = RunManager(data, out_dir=out, pace=False)
+    manager = RunManager(data, out_dir=out, pace=False, **SCHED)
     if pinned:
         pin({1})
     server = MonitorServer(manager).start()
@@ -306,8 +338,8 @@ def monitored_rate(data: dict[str, Any], tabs: str, out: Path, *,
     return r.steps / r.wall_time, {"tabs": seen, "published": run.tap.seq}
 
 
-def session_rounds(data: dict[str, Any], cfg: RunConfig, repeats: int,
-                   out: Path) -> tuple[list[float], list[float], dict[str, Any]]:
+def session_rounds(data: dict[str, Any], cfg: RunConfig, repeats: int, out: Path, *,
+                   pinned: bool = False) -> tuple[list[float], list[float], dict[str, Any]]:
     """Bare and monitored rounds alternating within one browser session (``--session``).
 
     Two Chromium tabs stay connected to one monitor throughout. Before every round
@@ -317,8 +349,12 @@ def session_rounds(data: dict[str, Any], cfg: RunConfig, repeats: int,
     seconds hardly changes; a fresh browser per round (the default) puts several
     seconds of start-up between them. Returns the bare rates (one more than the
     monitored ones: a bare round either side of each), the monitored rates and facts.
+    ``pinned``: the web server, the bridge thread and the tabs on CPU 1, both loops on
+    CPU 0.
     """
-    manager = RunManager(data, out_dir=out, pace=False)
+    manager = RunManager(data, out_dir=out, pace=False, **SCHED)
+    if pinned:
+        pin({1})
     server = MonitorServer(manager).start()
     without: list[float] = []
     with_: list[float] = []
@@ -326,6 +362,8 @@ def session_rounds(data: dict[str, Any], cfg: RunConfig, repeats: int,
     try:
         with chromium_tabs(server.url, 2) as pages:
             _wait(lambda: server.clients == 2)
+            if pinned:
+                pin({0})  # this thread runs the bare loops and starts the monitored ones
 
             def bare() -> None:
                 SETTLED.append(settle_tabs())
@@ -404,11 +442,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--fresh", action="store_true",
                    help="a fresh browser for every monitored round (bare rounds without any "
                         "browser), not one session whose tabs idle in the bare rounds")
+    p.add_argument("--sched", choices=POLICIES, default="default",
+                   help="scheduling of the control loop's thread in both kinds of round, as "
+                        "armcosim monitor --sched (fifo: no default-policy thread, a "
+                        "browser's included, takes its core; needs root or CAP_SYS_NICE)")
+    p.add_argument("--priority", type=int, help="with --sched: as armcosim monitor --priority")
     p.add_argument("--pin", action="store_true",
                    help="control loop on CPU 0, web server and tabs on CPU 1 (as on a bench "
                         "PC that keeps a core for the loop)")
     args = p.parse_args(argv)
     args.session = args.tabs == "chromium" and not args.fresh
+    SCHED.update(sched=args.sched, sched_priority=args.priority)
     logging.basicConfig(level=logging.ERROR)
     ControlLoop.run = _timed_run  # type: ignore[method-assign]
     data = config(args.duration)
@@ -423,7 +467,8 @@ def main(argv: list[str] | None = None) -> int:
     extra: dict[str, Any] = {}
     with TemporaryDirectory(prefix="armcosim-bench-monitor-") as tmp:
         if args.session:
-            without, with_, extra = session_rounds(data, cfg, args.repeats, Path(tmp))
+            without, with_, extra = session_rounds(data, cfg, args.repeats, Path(tmp),
+                                                   pinned=pinned)
         for i in range(args.repeats if not args.session else 0):
             without.append(bare_rate(cfg))
             rate, extra = monitored_rate(data, args.tabs, Path(tmp) / f"r{i}", pinned=pinned,
@@ -454,6 +499,7 @@ def main(argv: list[str] | None = None) -> int:
         "hook_us_per_step": hook_us, "hook_pct_of_step": 100.0 * hook_us * 1e-6 * w0,
         "rounds_without": without, "rounds_with": with_, "tabs": args.tabs, "pinned": pinned,
         "mode": "session" if args.session else "fresh per round",
+        "sched": SCHED_GOT[-1] if SCHED_GOT else "default (as started)",
         "idle_cpu_pct": extra.get("idle_cpu_pct"),
         "settle_s": statistics.median(SETTLED) if SETTLED else None,
         "cpus": os.cpu_count(),
@@ -467,7 +513,7 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(result))
     else:
         print(f"control loop, sim backend, 1 kHz, {args.duration:g} s per run, "
-              f"{args.repeats} rounds (medians), {result['mode']}")
+              f"{args.repeats} rounds (medians), {result['mode']}, loop: {result['sched']}")
         print(f"  without the monitor      {w0:10.0f} steps/s   rounds: "
               + ", ".join(f"{x:.0f}" for x in without))
         print(f"  with monitor + 2 {args.tabs:8s}{w1:10.0f} steps/s   rounds: "

@@ -55,6 +55,19 @@ class SchedulingResult:
         return f"{text}; {self.note}" if self.note else text
 
 
+def check_scheduling(policy: str, priority: int | None = None) -> None:
+    """Raise :class:`ConfigError` unless :func:`set_scheduling` would take these values."""
+    if policy not in POLICIES:
+        raise ConfigError(f"sched = {policy!r}: expected one of {', '.join(POLICIES)}")
+    if priority is None or policy == "default":
+        return
+    if policy in ("fifo", "rr"):
+        if not (isinstance(priority, int) and 1 <= priority <= 99):
+            raise ConfigError(f"sched priority = {priority!r}: expected 1..99 for {policy}")
+    elif not (isinstance(priority, int) and -20 <= priority <= 19):
+        raise ConfigError(f"sched priority = {priority!r}: expected a nice value -20..19")
+
+
 def set_scheduling(policy: str = "default", priority: int | None = None) -> SchedulingResult:
     """Scheduling policy for the calling thread (Linux: threads started later inherit it).
 
@@ -68,12 +81,9 @@ def set_scheduling(policy: str = "default", priority: int | None = None) -> Sche
     Returns what was applied; a refused request (no privilege, no such policy on this
     OS) falls back to the current policy and says why in ``note``.
     """
-    if policy not in POLICIES:
-        raise ConfigError(f"sched = {policy!r}: expected one of {', '.join(POLICIES)}")
+    check_scheduling(policy, priority)
     if policy in ("fifo", "rr"):
         prio = 50 if priority is None else priority
-        if not (isinstance(prio, int) and 1 <= prio <= 99):
-            raise ConfigError(f"sched priority = {prio!r}: expected 1..99 for {policy}")
         const = getattr(os, f"SCHED_{policy.upper()}", None)
         if const is None or not hasattr(os, "sched_setscheduler"):
             return SchedulingResult(policy, "default", _nice(), f"{policy}: not on this OS")
@@ -84,8 +94,6 @@ def set_scheduling(policy: str = "default", priority: int | None = None) -> Sche
         return SchedulingResult(policy, policy, prio)
     if policy == "nice":
         want = -10 if priority is None else priority
-        if not (isinstance(want, int) and -20 <= want <= 19):
-            raise ConfigError(f"sched priority = {want!r}: expected a nice value -20..19")
         try:
             os.nice(want - _nice())
         except OSError as err:

@@ -41,6 +41,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                                             "(default build/monitor/<name>/run-NNN)")
     p.add_argument("--fast", action="store_true",
                    help="run as fast as possible instead of in real time")
+    p.add_argument("--sched", choices=("default", "fifo", "rr", "nice"), default="default",
+                   help="scheduling of the control loop's thread: fifo keeps its core from "
+                        "every default-policy thread, a browser's too (needs root or "
+                        "CAP_SYS_NICE; refused: the run says so and goes on)")
+    p.add_argument("--priority", type=int,
+                   help="with --sched: real-time priority 1..99 (fifo, rr; 50) or nice "
+                        "value -20..19 (nice; -10)")
     p.add_argument("--start", action="store_true", help="start a run at once")
     p.add_argument("--once", action="store_true",
                    help="start a run at once and exit when it has ended (exit code 0 if it "
@@ -78,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
 
     data, name, source = _config_data(args)
     manager = RunManager(data, default_name=name, source=source, out_dir=args.out,
-                         pace=not args.fast)
+                         pace=not args.fast, sched=args.sched, sched_priority=args.priority)
     server = MonitorServer(manager, host=args.host, port=args.port,
                            allow_remote=args.allow_remote)
     if not is_loopback(args.host):

@@ -29,6 +29,7 @@ from armcosim.models.arm import Arm, arm_from_spec
 from armcosim.models.errors import ArmcosimError
 
 from ..backends.base import ArmBackend
+from ..can.realtime import check_scheduling, set_scheduling
 from ..config import RunConfig, parse_run_config
 from ..control.servo import LAWS, Gains, Servo, ServoConfig
 from ..errors import GatewayError
@@ -169,11 +170,19 @@ class RunManager:
         Samples per simulated second the loop publishes to the monitor.
     backend_factory:
         Opens a run's backend (default: the configured backend, as ``armcosim run``).
+    sched, sched_priority:
+        Scheduling of each run's control-loop thread, as
+        :func:`~armcosim.gateway.can.realtime.set_scheduling` (``"fifo"``: no thread of
+        the default policy, a browser's included, can take the loop's core while it
+        runs; needs root or ``CAP_SYS_NICE``, else the run goes on with the default
+        policy and says so in an event). ``"default"`` leaves the thread alone.
     """
 
     def __init__(self, data: Mapping[str, Any], *, default_name: str = "run", source: str = "",
                  out_dir: Path | None = None, pace: bool = True, sample_hz: float = 100.0,
-                 backend_factory: BackendFactory | None = None) -> None:
+                 backend_factory: BackendFactory | None = None, sched: str = "default",
+                 sched_priority: int | None = None) -> None:
+        check_scheduling(sched, sched_priority)
         self._data = copy.deepcopy(dict(data))
         self._default_name = default_name
         self._source = source
@@ -193,6 +202,7 @@ class RunManager:
         self._last: Run | None = None
         self._numbers = itertools.count(1)
         self._pending_reset = False
+        self.sched, self.sched_priority = sched, sched_priority
 
     # ---- queries (any thread)
     @property
@@ -413,6 +423,10 @@ class RunManager:
                     sup.event(t0, 0, "fault_reset", 0, math.nan, math.nan,
                               "faults reset before the run (monitor)")
         run.supervisor, run.loop = sup, loop
+        if self.sched != "default":  # this thread runs only this run: nothing to restore
+            got = set_scheduling(self.sched, self.sched_priority)
+            sup.event(t0, 0, "scheduling", 0, math.nan, math.nan,
+                      f"control loop thread: {got.describe()}")
         run.state = "running"
         result = loop.run()
         run.result = result

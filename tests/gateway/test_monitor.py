@@ -10,6 +10,7 @@ import http.client
 import json
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -458,6 +459,31 @@ def test_manager_rejects_invalid_settings_naming_the_key(change: dict[str, float
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
         m.configure(**change)  # type: ignore[arg-type]
     assert m.settings == before and m.settings_version == 0
+
+
+def test_manager_schedules_the_loop_thread_of_each_run_only(tmp_path: Path) -> None:
+    """A raised nice value needs no privilege: the run's loop thread gets it, and says so;
+    the thread that made the manager keeps its own."""
+    before = os.nice(0)
+    m = RunManager(sim_config(), out_dir=tmp_path, pace=False, sched="nice",
+                   sched_priority=min(19, before + 3))
+    run = m.start()
+    assert m.wait(TIMEOUT) and run.state == "completed", run.reason
+    _, events, _ = read_run(run.directory)
+    sched = [e["message"] for e in events if e["kind"] == "scheduling"]
+    assert sched == [f"control loop thread: nice (SCHED_OTHER, nice {min(19, before + 3)})"]
+    assert os.nice(0) == before
+
+
+@pytest.mark.parametrize(("sched", "prio", "match"), [
+    ("realtime", None, "sched = 'realtime': expected one of default, fifo, rr, nice"),
+    ("fifo", 0, "sched priority = 0: expected 1..99 for fifo"),
+    ("nice", -21, "sched priority = -21: expected a nice value -20..19"),
+])
+def test_manager_rejects_bad_scheduling_naming_the_value(sched: str, prio: int | None,
+                                                         match: str) -> None:
+    with pytest.raises(ConfigError, match=re.escape(match)):
+        RunManager(sim_config(), sched=sched, sched_priority=prio)
 
 
 def test_a_run_that_cannot_open_its_backend_fails_cleanly(tmp_path: Path) -> None:
