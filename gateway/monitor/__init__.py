@@ -4,7 +4,8 @@ The paper's third part (a 3-D and 2-D graphical monitoring system and the
 interface window of the PID controller), as a browser page served from this
 machine: ``armcosim monitor --config RUN.toml`` or ``--demo``.
 
-* :mod:`.tap` — the control loop's observer: a lock-free sample ring and a command queue;
+* :mod:`.tap` — the control loop's observer: a lock-free ring of published step numbers
+  (the rows stay in the run's recording) and a command queue;
 * :mod:`.session` — runs (settings between runs, one run at a time, recorded);
 * :mod:`.bridge` — what changed since the last frame, collected in the loop's process;
 * :mod:`.server` — starts the web-server process and runs the bridge thread;
