@@ -43,6 +43,11 @@ SNAPSHOT = """() => {
 }"""
 
 
+BUDGET = """() => ({ms: performance.now(), renders: window.armcosim.renders,
+  arm: window.armcosim.drawn3d, plots: window.armcosim.drawnPlots,
+  text: window.armcosim.drawnText})"""
+
+
 def _wait(s: PageSession, expr: str) -> None:
     """Wait for a JavaScript condition (a function: the page's CSP forbids eval)."""
     s.page.wait_for_function(f"() => {expr}", timeout=MS)
@@ -173,11 +178,23 @@ def test_two_tabs_a_view_only_tab_and_a_tab_that_leaves(tmp_path: Path) -> None:
             p.wait_for_function("() => window.armcosim.latest && window.armcosim.latest.t > 0.3",
                                 timeout=MS)
         assert b.text_content("#viewers") == "2 tabs watching"
+        budget = a.evaluate(BUDGET)
         b.close()
         wait_for(lambda: srv.clients == 1, what="the second tab to leave")
         t1 = a.evaluate("() => window.armcosim.latest.t")
         a.page.wait_for_function(f"() => window.armcosim.latest.t > {t1} + 0.2", timeout=MS)
         _wait(a, "window.armcosim.status.state === 'completed'")
+        # the page's drawing budget (what keeps two tabs from slowing the loop): one frame
+        # per 200 ms at most, the plots in every other one, the numbers once a second,
+        # and no frame that draws nothing
+        end = a.evaluate(BUDGET)
+        s = (end["ms"] - budget["ms"]) / 1e3
+        frames, arm = end["renders"] - budget["renders"], end["arm"] - budget["arm"]
+        plots, text = end["plots"] - budget["plots"], end["text"] - budget["text"]
+        assert s > 0.5 and arm >= 2 and plots >= 1, (s, end, budget)
+        assert frames <= s / 0.18 + 2 and plots <= s / 0.38 + 2 and text <= s / 0.88 + 2, \
+            (s, end, budget)
+        assert frames <= arm + plots + text, (s, end, budget)
         assert not a.errors and not b_errors, (a.errors, b_errors)
         run = srv.manager.current
         assert run is not None and run.result is not None and run.loop is not None

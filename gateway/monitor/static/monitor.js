@@ -1030,7 +1030,7 @@
     kick();
   }
   document.addEventListener("visibilitychange", () => {
-    if (!document.hidden) { dirty3d = dirtyPlots = true; schedule(); }
+    if (!document.hidden) { dirty3d = dirtyPlots = dirtyText = true; schedule(); }
   });
   function start() {
     wireButtons();
