@@ -5,6 +5,8 @@ Run from the repository root (not part of CI)::
     python -m bench.monitor               # a table
     python -m bench.monitor --json        # exactly one JSON object on stdout
     python -m bench.monitor --duration 10 --repeats 5 --tabs ws
+    python -m bench.monitor --pool run1.json run2.json …   # the paired rounds of several
+                                                            # --json outputs, pooled
 
 Both sides run the same configuration (puma560, ``sim`` backend, PID + gravity at
 1 kHz along a back-and-forth path of ``--duration`` simulated seconds) as fast as
@@ -415,6 +417,48 @@ def burner_rate(cfg: RunConfig, *, pinned: bool) -> float:
         proc.wait(10)
 
 
+def paired_ratios(without: list[float], with_: list[float]) -> list[float]:
+    """Each monitored round's rate over the geometric mean of the bare rounds either side."""
+    return [w / math.sqrt(without[i] * without[i + 1]) for i, w in enumerate(with_)]
+
+
+def median_ci95(values: list[float], *, seed: int = 1, n: int = 4000) -> tuple[float, float]:
+    """Bootstrap 95 % interval of the median (seeded: the same figures on every call)."""
+    rng = np.random.default_rng(seed)
+    v = np.asarray(values)
+    meds = np.sort(np.median(rng.choice(v, size=(n, v.size)), axis=1))
+    return float(meds[int(0.025 * n)]), float(meds[int(0.975 * n) - 1])
+
+
+def pool(paths: list[Path]) -> dict[str, Any]:
+    """The paired estimate over several runs' ``--json`` outputs, with its A/A control.
+
+    Every monitored round of every run against its two bare neighbours; and, as a
+    control that the estimator itself has no bias, every inner bare round against its
+    two bare neighbours (the same arithmetic on rounds that all ran without the
+    monitor: its median should be about 0).
+    """
+    ratios: list[float] = []
+    control: list[float] = []
+    modes = set()
+    for path in paths:
+        d = json.loads(path.read_text())
+        w, m = d["rounds_without"], d["rounds_with"]
+        if len(w) != len(m) + 1:
+            raise SystemExit(f"{path}: expected one bare round more than monitored ones")
+        ratios += paired_ratios(w, m)
+        control += [w[i] / math.sqrt(w[i - 1] * w[i + 1]) for i in range(1, len(w) - 1)]
+        modes.add((d.get("mode"), d.get("sched"), d.get("tabs")))
+    lo, hi = median_ci95(ratios)
+    clo, chi = median_ci95(control)
+    return {"runs": len(paths), "pairs": len(ratios),
+            "paired_slowdown_pct": 100.0 * (1.0 - statistics.median(ratios)),
+            "paired_slowdown_ci95_pct": [100.0 * (1.0 - hi), 100.0 * (1.0 - lo)],
+            "control_slowdown_pct": 100.0 * (1.0 - statistics.median(control)),
+            "control_slowdown_ci95_pct": [100.0 * (1.0 - chi), 100.0 * (1.0 - clo)],
+            "target_pct": 5.0, "conditions": sorted(str(x) for x in modes)}
+
+
 def _wait(cond: Any, timeout: float = 30.0) -> None:
     deadline = time.monotonic() + timeout
     while not cond():
@@ -447,10 +491,27 @@ def main(argv: list[str] | None = None) -> int:
                         "armcosim monitor --sched (fifo: no default-policy thread, a "
                         "browser's included, takes its core; needs root or CAP_SYS_NICE)")
     p.add_argument("--priority", type=int, help="with --sched: as armcosim monitor --priority")
+    p.add_argument("--pool", type=Path, nargs="+", metavar="JSON",
+                   help="no measuring: pool the paired rounds of earlier --json outputs "
+                        "(one per file) into one estimate with its 95 %% interval")
     p.add_argument("--pin", action="store_true",
                    help="control loop on CPU 0, web server and tabs on CPU 1 (as on a bench "
                         "PC that keeps a core for the loop)")
     args = p.parse_args(argv)
+    if args.pool:
+        pooled = pool(args.pool)
+        if args.json:
+            print(json.dumps(pooled))
+        else:
+            lo, hi = pooled["paired_slowdown_ci95_pct"]
+            clo, chi = pooled["control_slowdown_ci95_pct"]
+            print(f"{pooled['runs']} runs, {pooled['pairs']} monitored rounds, each against "
+                  f"its bare neighbours: slowdown {pooled['paired_slowdown_pct']:.2f} % "
+                  f"(95 % interval {lo:.2f} … {hi:.2f} %; target <= 5 %)")
+            print(f"  control, bare rounds against theirs: {pooled['control_slowdown_pct']:.2f} "
+                  f"% ({clo:.2f} … {chi:.2f} %)")
+            print("  conditions: " + "; ".join(pooled["conditions"]))
+        return 0 if pooled["paired_slowdown_ci95_pct"][1] <= 5.0 else 1
     args.session = args.tabs == "chromium" and not args.fresh
     SCHED.update(sched=args.sched, sched_priority=args.priority)
     logging.basicConfig(level=logging.ERROR)
@@ -485,14 +546,16 @@ def main(argv: list[str] | None = None) -> int:
     b0, b1 = max(without), max(with_)
     # each monitored round against the bare rounds either side of it: the machine's
     # speed drifts over seconds (other tenants), and a pair sees nearly the same drift
-    paired = [w / math.sqrt(without[i] * without[i + 1]) for i, w in enumerate(with_)]
+    paired = paired_ratios(without, with_)
     pq = statistics.quantiles(paired, n=4) if len(paired) >= 2 else [paired[0]] * 3
+    plo, phi = median_ci95(paired)
     result = {
         "steps_per_s_without": w0, "steps_per_s_with": w1, "ratio": w1 / w0,
         "slowdown_pct": 100.0 * (1.0 - w1 / w0), "target_pct": 5.0,
         "best_without": b0, "best_with": b1, "best_slowdown_pct": 100.0 * (1.0 - b1 / b0),
         "paired_slowdown_pct": 100.0 * (1.0 - statistics.median(paired)),
         "paired_slowdown_iqr_pct": [100.0 * (1.0 - pq[2]), 100.0 * (1.0 - pq[0])],
+        "paired_slowdown_ci95_pct": [100.0 * (1.0 - phi), 100.0 * (1.0 - plo)],
         "cpu_steps_per_s_without": c0, "cpu_steps_per_s_with": c1,
         "cpu_slowdown_pct": 100.0 * (1.0 - c1 / c0),
         "cpu_steps_per_s_cpu_neighbour": statistics.median(burner_cpu) if burner_cpu else None,
@@ -522,7 +585,9 @@ def main(argv: list[str] | None = None) -> int:
               f"{result['best_slowdown_pct']:.1f} % of the best rounds (target <= 5 %)")
         print(f"  paired (each monitored round against the bare rounds either side): "
               f"{result['paired_slowdown_pct']:.1f} % (quartiles "
-              + ", ".join(f"{x:.1f}" for x in result["paired_slowdown_iqr_pct"]) + " %)")
+              + ", ".join(f"{x:.1f}" for x in result["paired_slowdown_iqr_pct"])
+              + " %; 95 % interval of the median "
+              + " … ".join(f"{x:.1f}" for x in result["paired_slowdown_ci95_pct"]) + " %)")
         print(f"  observer hook alone: {hook_us:.2f} µs per step "
               f"({result['hook_pct_of_step']:.1f} % of a bare step)")
         print(f"  per CPU second of the loop's thread: {c0:.0f} vs {c1:.0f} steps "
