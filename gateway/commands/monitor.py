@@ -83,6 +83,10 @@ def run(args: argparse.Namespace) -> int:
     from armcosim.gateway.monitor.server import MonitorServer, is_loopback
     from armcosim.gateway.monitor.session import RunManager
 
+    if args.priority is not None and args.sched == "default":
+        from armcosim.gateway.errors import ConfigError
+
+        raise ConfigError(f"--priority {args.priority}: needs --sched fifo, rr or nice")
     data, name, source = _config_data(args)
     manager = RunManager(data, default_name=name, source=source, out_dir=args.out,
                          pace=not args.fast, sched=args.sched, sched_priority=args.priority)

@@ -702,6 +702,16 @@ def test_cli_refuses_a_network_address_without_the_flag(capsys: pytest.CaptureFi
     assert "--allow-remote" in capsys.readouterr().err
 
 
+def test_cli_refuses_a_priority_without_a_policy(capsys: pytest.CaptureFixture[str],
+                                                 tmp_path: Path) -> None:
+    cfg = tmp_path / "RUN.toml"
+    cfg.write_text(_toml(sim_config()))
+    assert main(["monitor", "--config", str(cfg), "--priority", "60"]) == 2
+    assert "--priority 60: needs --sched fifo, rr or nice" in capsys.readouterr().err
+    assert main(["monitor", "--config", str(cfg), "--sched", "fifo", "--priority", "0"]) == 2
+    assert "sched priority = 0: expected 1..99 for fifo" in capsys.readouterr().err
+
+
 def _toml(data: dict[str, Any]) -> str:
     """A tiny TOML writer for the test configs (tables of scalars and lists)."""
     def val(v: Any) -> str:
