@@ -288,6 +288,23 @@ def pin(cpus: set[int] | None) -> None:
         os.sched_setaffinity(0, cpus if cpus is not None else set(range(os.cpu_count() or 1)))
 
 
+TAB_COUNTS = ("() => ({frames: window.armcosim.frames, samples: window.armcosim.samples,"
+              " drawn: window.armcosim.drawnPlots})")  # what a Chromium tab saw
+
+
+def run_watched(manager: RunManager) -> tuple[Run, float]:
+    """Start the manager's next run and wait for it to complete: the run and its step
+    rate (its loop thread's CPU-time rate goes into ``CPU_RATES["with"]``)."""
+    run = manager.start()
+    if not run.done.wait(TIMEOUT):
+        raise SystemExit("the monitored run did not finish")
+    r = run.result
+    if r is None or r.status != "completed" or run.loop is None:
+        raise SystemExit(f"the monitored run failed: {run.reason}")
+    CPU_RATES["with"].append(r.steps / _THREAD_CPU.pop(id(run.loop), math.nan))
+    return run, r.steps / r.wall_time
+
+
 def monitored_rate(data: dict[str, Any], tabs: str, out: Path, *,
                    pinned: bool = False, settle: bool = True) -> tuple[float, dict[str, Any]]:
     """Steps per second of the monitor's own run with two tabs watching; and what they saw.
@@ -301,30 +318,26 @@ def monitored_rate(data: dict[str, Any], tabs: str, out: Path, *,
         pin({1})
     server = MonitorServer(manager).start()
 
-    def watched_run(wait_settled: bool) -> Run:
+    def watched_run(wait_settled: bool) -> tuple[Run, float]:
         """Once both tabs are connected (and settled): run, and let the last frames in."""
         _wait(lambda: server.clients == 2)
         if wait_settled:
             SETTLED.append(settle_tabs())
         if pinned:
             pin({0})
-        started = manager.start()
-        if not started.done.wait(TIMEOUT):
-            raise SystemExit("the monitored run did not finish")
+        done = run_watched(manager)
         time.sleep(0.3)
-        return started
+        return done
 
     try:
         if tabs == "chromium":
             with chromium_tabs(server.url, 2) as pages:
-                run = watched_run(settle)
-                seen = [p.evaluate("() => ({frames: window.armcosim.frames,"
-                                   " samples: window.armcosim.samples,"
-                                   " drawn: window.armcosim.drawnPlots})") for p in pages]
+                run, rate = watched_run(settle)
+                seen = [p.evaluate(TAB_COUNTS) for p in pages]
         else:
             clients = [WsTab(f"ws://127.0.0.1:{server.port}/ws") for _ in range(2)]
             try:
-                run = watched_run(False)  # no browser start-up to wait out
+                run, rate = watched_run(False)  # no browser start-up to wait out
                 seen = [c.seen() for c in clients]
             finally:
                 for c in clients:
@@ -332,23 +345,18 @@ def monitored_rate(data: dict[str, Any], tabs: str, out: Path, *,
     finally:
         manager.shutdown()
         server.close()
-    r = run.result
-    if r is None or r.status != "completed":
-        raise SystemExit(f"the monitored run failed: {run.reason}")
-    assert run.loop is not None
-    CPU_RATES["with"].append(r.steps / _THREAD_CPU.pop(id(run.loop), math.nan))
-    return r.steps / r.wall_time, {"tabs": seen, "published": run.tap.seq}
+    return rate, {"tabs": seen, "published": run.tap.seq}
 
 
 def session_rounds(data: dict[str, Any], cfg: RunConfig, repeats: int, out: Path, *,
                    pinned: bool = False) -> tuple[list[float], list[float], dict[str, Any]]:
-    """Bare and monitored rounds alternating within one browser session (``--session``).
+    """Bare and monitored rounds alternating within one browser session (the default).
 
     Two Chromium tabs stay connected to one monitor throughout. Before every round
     the browser is let settle (:func:`settle_tabs`), so the bare rounds run beside
     idle tabs (their CPU then is reported as ``idle_cpu_pct``) and a monitored round
     follows its bare neighbours within about a second, which the host's drift over
-    seconds hardly changes; a fresh browser per round (the default) puts several
+    seconds hardly changes; a fresh browser per round (``--fresh``) puts several
     seconds of start-up between them. Returns the bare rates (one more than the
     monitored ones: a bare round either side of each), the monitored rates and facts.
     ``pinned``: the web server, the bridge thread and the tabs on CPU 1, both loops on
@@ -378,18 +386,9 @@ def session_rounds(data: dict[str, Any], cfg: RunConfig, repeats: int, out: Path
             for _ in range(repeats):
                 bare()
                 SETTLED.append(settle_tabs())
-                run = manager.start()
-                if not run.done.wait(TIMEOUT):
-                    raise SystemExit("the monitored run did not finish")
-                r = run.result
-                if r is None or r.status != "completed" or run.loop is None:
-                    raise SystemExit(f"the monitored run failed: {run.reason}")
-                CPU_RATES["with"].append(r.steps / _THREAD_CPU.pop(id(run.loop), math.nan))
-                with_.append(r.steps / r.wall_time)
+                with_.append(run_watched(manager)[1])
             bare()
-            seen = [p.evaluate("() => ({frames: window.armcosim.frames,"
-                               " samples: window.armcosim.samples,"
-                               " drawn: window.armcosim.drawnPlots})") for p in pages]
+            seen = [p.evaluate(TAB_COUNTS) for p in pages]
     finally:
         manager.shutdown()
         server.close()
@@ -472,7 +471,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--json", action="store_true", help="print one JSON object")
     # 30 s simulated is about 1 s of wall time per round: 10 s (0.3 s) was too short
-    # for a steady rate, and 15 rounds keep the medians stable on a shared machine
+    # for a steady rate, and 20 rounds keep the medians steadier on a shared machine
     p.add_argument("--duration", type=float, default=30.0, help="simulated s per run (30)")
     p.add_argument("--repeats", type=int, default=20, help="rounds of each (20)")
     p.add_argument("--tabs", choices=("chromium", "ws"), default="chromium",
@@ -513,6 +512,9 @@ def main(argv: list[str] | None = None) -> int:
             print("  conditions: " + "; ".join(pooled["conditions"]))
         return 0 if pooled["paired_slowdown_ci95_pct"][1] <= 5.0 else 1
     args.session = args.tabs == "chromium" and not args.fresh
+    if args.session and (args.reference or args.no_settle):
+        p.error("--reference and --no-settle apply to rounds with a fresh browser or "
+                "WebSocket tabs: add --fresh")
     SCHED.update(sched=args.sched, sched_priority=args.priority)
     logging.basicConfig(level=logging.ERROR)
     ControlLoop.run = _timed_run  # type: ignore[method-assign]
@@ -530,14 +532,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.session:
             without, with_, extra = session_rounds(data, cfg, args.repeats, Path(tmp),
                                                    pinned=pinned)
-        for i in range(args.repeats if not args.session else 0):
-            without.append(bare_rate(cfg))
-            rate, extra = monitored_rate(data, args.tabs, Path(tmp) / f"r{i}", pinned=pinned,
-                                         settle=not args.no_settle)
-            with_.append(rate)
-            if args.reference:
-                burner.append(burner_rate(cfg, pinned=pinned))
-        if not args.session:
+        else:
+            for i in range(args.repeats):
+                without.append(bare_rate(cfg))
+                rate, extra = monitored_rate(data, args.tabs, Path(tmp) / f"r{i}",
+                                             pinned=pinned, settle=not args.no_settle)
+                with_.append(rate)
+                if args.reference:
+                    burner.append(burner_rate(cfg, pinned=pinned))
             without.append(bare_rate(cfg))
     burner_cpu = CPU_RATES["neighbour"]
     w0, w1 = statistics.median(without), statistics.median(with_)
