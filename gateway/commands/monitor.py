@@ -41,6 +41,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                                             "(default build/monitor/<name>/run-NNN)")
     p.add_argument("--fast", action="store_true",
                    help="run as fast as possible instead of in real time")
+    # gateway.can.realtime.POLICIES, spelled out: importing it loads python-can (0.3 s)
+    # for every command's --help
     p.add_argument("--sched", choices=("default", "fifo", "rr", "nice"), default="default",
                    help="scheduling of the control loop's thread: fifo keeps its core from "
                         "every default-policy thread, a browser's too (needs root or "

@@ -696,20 +696,25 @@ def test_fuzzed_messages_are_rejected_and_the_run_goes_on(tmp_path: Path) -> Non
 # ----------------------------------------------------------------------------- CLI
 def test_cli_refuses_a_network_address_without_the_flag(capsys: pytest.CaptureFixture[str],
                                                          tmp_path: Path) -> None:
-    cfg = tmp_path / "RUN.toml"
-    cfg.write_text(_toml(sim_config()))
+    cfg = _run_toml(tmp_path, sim_config())
     assert main(["monitor", "--config", str(cfg), "--host", "0.0.0.0"]) == 2
     assert "--allow-remote" in capsys.readouterr().err
 
 
 def test_cli_refuses_a_priority_without_a_policy(capsys: pytest.CaptureFixture[str],
                                                  tmp_path: Path) -> None:
-    cfg = tmp_path / "RUN.toml"
-    cfg.write_text(_toml(sim_config()))
+    cfg = _run_toml(tmp_path, sim_config())
     assert main(["monitor", "--config", str(cfg), "--priority", "60"]) == 2
     assert "--priority 60: needs --sched fifo, rr or nice" in capsys.readouterr().err
     assert main(["monitor", "--config", str(cfg), "--sched", "fifo", "--priority", "0"]) == 2
     assert "sched priority = 0: expected 1..99 for fifo" in capsys.readouterr().err
+
+
+def _run_toml(tmp_path: Path, data: dict[str, Any]) -> Path:
+    """``data`` written as ``tmp_path/RUN.toml`` (its path)."""
+    cfg = tmp_path / "RUN.toml"
+    cfg.write_text(_toml(data))
+    return cfg
 
 
 def _toml(data: dict[str, Any]) -> str:
@@ -726,8 +731,7 @@ def _toml(data: dict[str, Any]) -> str:
 
 
 def test_cli_prints_the_url_serves_and_stops_under_control_on_ctrl_c(tmp_path: Path) -> None:
-    cfg = tmp_path / "RUN.toml"
-    cfg.write_text(_toml(sim_config(durations=(3.0, 3.0))))
+    cfg = _run_toml(tmp_path, sim_config(durations=(3.0, 3.0)))
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(
         [sys.executable, "-m", "armcosim.gateway", "monitor", "--config", str(cfg),
@@ -765,8 +769,7 @@ def test_cli_prints_the_url_serves_and_stops_under_control_on_ctrl_c(tmp_path: P
 
 
 def test_cli_once_runs_one_run_and_exits(tmp_path: Path) -> None:
-    cfg = tmp_path / "RUN.toml"
-    cfg.write_text(_toml(sim_config()))
+    cfg = _run_toml(tmp_path, sim_config())
     proc = subprocess.run(
         [sys.executable, "-m", "armcosim.gateway", "monitor", "--config", str(cfg),
          "--out", str(tmp_path / "runs"), "--once", "--fast"],
