@@ -35,12 +35,15 @@ def _package_data(package: str) -> list[str]:
 @pytest.mark.parametrize(("package", "folder"), [("armcosim.fmu_src", "fmu_src"),
                                                  ("armcosim.models.csrc", "models/csrc")])
 def test_every_c_source_is_package_data(package: str, folder: str) -> None:
-    files = [p.relative_to(REPO / folder).as_posix() for p in (REPO / folder).rglob("*")
+    files = [p.relative_to(REPO / folder) for p in (REPO / folder).rglob("*")
              if p.suffix in (".c", ".h")]
     assert files
-    globs = _package_data(package)
-    missing = [f for f in files if not any(fnmatch(f, g) and f.count("/") == g.count("/")
-                                           for g in globs)]
+    packages = PYPROJECT["tool"]["setuptools"]["packages"]
+    missing = []
+    for f in files:
+        owner = ".".join([package, *f.parent.parts])  # each folder is its own package
+        if owner not in packages or not any(fnmatch(f.name, g) for g in _package_data(owner)):
+            missing.append(f.as_posix())
     assert not missing, f"{package}: not shipped in a wheel: {missing}"
 
 
