@@ -42,9 +42,8 @@ ARM_TYPE_OF = {"puma560": "RRR", "stanford": "RRP"} | {
 # Robot name -> paths that must warn (and nothing else may). The classic Puma 560
 # tensors of links 1 and 3 and the Stanford arm's link 5 violate the triangle
 # inequality; the examples are built from boxes and must be clean.
-WARNINGS: dict[str, set[str]] = {"puma560": {"joint[1].I", "joint[3].I"}, "stanford": {"joint[5].I"}} | {
-    name: set() for name in EXAMPLES
-}
+WARNINGS: dict[str, set[str]] = {"puma560": {"joint[1].I", "joint[3].I"},
+                                 "stanford": {"joint[5].I"}} | {name: set() for name in EXAMPLES}
 
 # Malformed file (tests/robots_bad/<name>.toml) -> every field path it must report.
 BAD_FILES: dict[str, set[str]] = {
