@@ -65,8 +65,8 @@ def run_rate(rate: float, duration: float, spin: float, channel: str,
     points = np.array([A if i % 2 == 0 else B for i in range(n_seg + 1)])
     path = MultiSegmentPath(points, durations=[duration / n_seg] * n_seg, degree=5).sample(100.0)
     n_cycles = math.ceil(duration / period) + 10
-    be = open_backend("canopen", spec=spec, period=period, q0=A, interface="virtual",
-                      channel=channel, drive_sim=True, pace=True, spin=spin,
+    be = open_backend("canopen-sim", spec=spec, period=period, q0=A,
+                      channel=channel, pace=True, spin=spin,
                       timing_capacity=n_cycles + 1000, switch_interval=switch_interval)
     limits = Limits.from_robot(spec)
     gains = Gains(kp=(400.0,) * 6, ki=(0.0,) * 6, kd=(40.0,) * 6)

@@ -17,6 +17,7 @@ BACKENDS: dict[str, tuple[str, str]] = {
     "sim": ("armcosim.gateway.backends.sim", "SimBackend"),
     "fmu": ("armcosim.gateway.backends.fmu", "FmuBackend"),
     "canopen": ("armcosim.gateway.backends.canopen", "CanopenBackend"),
+    "canopen-sim": ("armcosim.gateway.backends.canopen_sim", "CanopenSimBackend"),
 }
 
 __all__ = ["BACKENDS", "ArmBackend", "JointState", "backend_class", "open_backend"]

@@ -1,41 +1,39 @@
 """``canopen``: CiA 402 servo drives over any python-can interface, one node per joint.
 
-Set-up uses the canopen library: SDO (device type, scaling check, cycle period,
-SYNC counter, heartbeat producer time, mode of operation, an optional DCF's
-values), PDO mapping through canopen's PDO maps, NMT start, and the CiA 402 power
-sequence shutdown → switch on → enable operation over SDO, each transition with
-a timeout. The cyclic path is lean and has no SDO in it:
+The drives are configured from their description, not from assumptions about them.
+Set-up (over SDO, each step with a timeout) reads and writes what the user's EDS/DCF
+describes, and asks the drive where the EDS is silent:
 
-* ``write_torque`` / ``write_position`` pack the setpoints with pre-built
-  ``struct.Struct`` codecs into pre-built messages (RPDO 1 of each axis);
-* ``advance`` sends SYNC (with a counter) and waits, with a timeout, for TPDO 1
-  (position and velocity actual values) of every axis for that cycle. A receive
-  callback fills a latest-value store; with ``pace`` the SYNC goes out on absolute
-  deadlines ``t_wall0 + n·period`` (sleep, then an optional spin).
+* mandatory: device type 0x1000 (profile 402), controlword/statusword, 0x6060/0x6061,
+  position and velocity actual values and the mode's target; absent ones are errors
+  that name the node and the object;
+* optional, used when present and skipped (logged) when absent: unit checks (0x6076,
+  0x608F, 0x6091, 0x607E), quick stop option 0x605A, the SYNC counter 0x1019 (only with
+  ``sync_counter > 0``), interpolation time period 0x60C2, velocity/torque offsets
+  0x60B1/0x60B2 (only where mappable), supported modes 0x6502 (checked), heartbeat
+  consumer 0x1016 (the gateway's own heartbeat);
+* PDOs (:mod:`armcosim.gateway.can.pdo`): written by the CiA 301 procedure and read
+  back, or, where the mapping is static (read-only in the EDS, or refused as read-only
+  by the drive), read from the drive; frames are decoded from what was read back, so
+  COB-IDs and lengths never come from constants;
+* before enabling: 0x6061 must show the mode written to 0x6060.
 
-The cyclic frames are :class:`~armcosim.gateway.can.frames.FastCopyMessage` s (the
-virtual bus deep-copies every frame it delivers). A paced backend runs from enable
-to shutdown inside a :class:`~armcosim.gateway.can.realtime.RealtimeSession` (short
-GIL switch interval, no full garbage collections).
+The cyclic path has no SDO in it: setpoints are packed with pre-built codecs into
+pre-built RPDO frames; ``advance`` sends SYNC on absolute deadlines (a late cycle skips
+the missed slots: SYNC intervals are never shorter than the period) and waits, with a
+timeout, for every axis's synchronous TPDOs of that cycle.
 
-PDO layout per axis (node ``n``):
+Faults (feedback watchdog, heartbeat loss, a boot-up or any NMT state change, an EMCY by
+the ``emcy`` policy, a drive in FAULT or out of OPERATION ENABLED, a mode display that
+changed, implausible feedback, unknown or malformed frames, error frames, failed sends)
+latch the backend: every axis is stopped by a path that works in its NMT state (the
+controlword RPDO when OPERATIONAL, otherwise the controlword by SDO and, failing that,
+NMT stop) and each stop is confirmed from that drive's statusword. Only
+:meth:`CanopenBackend.fault_reset` clears the latch; it runs the whole set-up again
+(NMT, configuration, PDOs) before re-enabling. Receive callbacks never raise.
 
-========  =====  ===================================================  =========
-PDO       COB    mapping                                              type
-========  =====  ===================================================  =========
-RPDO 1    200+n  cst: target torque (‰); csv: target velocity +        SYNC
-                 torque offset; csp: target position + velocity offset
-RPDO 2    300+n  controlword                                          event
-TPDO 1    180+n  position actual + velocity actual (8 bytes)          SYNC
-TPDO 2    280+n  statusword + modes of operation display              on change
-========  =====  ===================================================  =========
-
-Faults (feedback watchdog, heartbeat loss or an NMT state change, EMCY, a drive
-in FAULT or out of OPERATION ENABLED, implausible feedback, unknown or malformed
-frames, error frames, failed sends) latch the backend: it sends quick stop to all
-axes at once, repeats it each cycle until every drive confirms, records an event
-with the cause, and stops taking setpoints. Only :meth:`CanopenBackend.fault_reset`
-clears it. Receive callbacks never raise: errors are counted and reported.
+The simulated drives are a backend of their own, ``canopen-sim``
+(:mod:`armcosim.gateway.backends.canopen_sim`): ``canopen`` always needs a bus.
 """
 
 from __future__ import annotations
@@ -46,6 +44,7 @@ import math
 import struct
 import threading
 import time
+from array import array
 from collections.abc import Mapping, Sequence
 from fractions import Fraction
 from pathlib import Path
@@ -55,8 +54,6 @@ import can
 import canopen
 import numpy as np
 from canopen.emcy import EmcyError
-from canopen.objectdictionary import ODVariable
-from canopen.sdo.exceptions import SdoAbortedError, SdoCommunicationError
 from numpy.typing import ArrayLike, NDArray
 
 from armcosim.models.robot import N_JOINTS, RobotSpec
@@ -64,6 +61,21 @@ from armcosim.models.robot import N_JOINTS, RobotSpec
 from ..can.busload import BusLoad, check_bus_load, cia402_layout
 from ..can.faults import FaultConfig, FaultInjectingBus
 from ..can.frames import fast_message
+from ..can.pdo import (
+    ABORT_READ_ONLY,
+    ObjectMissingError,
+    Pdo,
+    SdoPort,
+    describe,
+    disable_pdo,
+    entry_for,
+    find,
+    mappable,
+    obj,
+    read_pdos,
+    static_mapping,
+    write_pdo,
+)
 from ..can.realtime import RealtimeSession
 from ..can.trace import TracingBus
 from ..can.units import DriveUnits, axis_scalings
@@ -84,20 +96,29 @@ log = logging.getLogger("armcosim.backends.canopen")
 
 KEY = "backend_options"
 UNKNOWN_REACTIONS = ("stop", "warn", "ignore")
+PDO_MAPPINGS = ("auto", "write", "read")
+#: EMCY policies: "fault": an EMCY is recorded, and the axes stop when a drive reports
+#: FAULT in its statusword (a warning EMCY, the drive still enabled, stops nothing);
+#: "stop": any EMCY with an error code stops every axis
+EMCY_POLICIES = ("fault", "stop")
+INTERPOLATION_PERIOD = 0x60C2
+HEARTBEAT_CONSUMER = 0x1016
+COB_ID_EMCY = 0x1014
+SYNC_COB = 0x80
 NMT_OPERATIONAL = 5
 NMT_NAMES = {0: "BOOT-UP", 4: "STOPPED", 5: "OPERATIONAL", 127: "PRE-OPERATIONAL"}
 
-_TPDO1 = struct.Struct("<ii")  # position actual (counts), velocity actual (counts/s)
-_TPDO2 = struct.Struct("<Hb")  # statusword, modes of operation display
-_CONTROLWORD = struct.Struct("<H")
-_RPDO1 = {"cst": struct.Struct("<h"), "csv": struct.Struct("<ih"), "csp": struct.Struct("<ii")}
-_RPDO1_MAP = {
-    "cst": ((c.TARGET_TORQUE, 16),),
-    "csv": ((c.TARGET_VELOCITY, 32), (c.TORQUE_OFFSET, 16)),
-    "csp": ((c.TARGET_POSITION, 32), (c.VELOCITY_OFFSET, 32)),
-}
+#: the target each mode needs, and the offset sent with it where the drive maps it
+_TARGET = {"cst": c.TARGET_TORQUE, "csv": c.TARGET_VELOCITY, "csp": c.TARGET_POSITION}
+_OFFSET = {"cst": None, "csv": c.TORQUE_OFFSET, "csp": c.VELOCITY_OFFSET}
+_FEEDBACK = (c.POSITION_ACTUAL, c.VELOCITY_ACTUAL, c.STATUSWORD)
+#: default frame sizes of the layout the gateway writes, for the bus-load check
+_RPDO_BYTES = {"cst": 2, "csv": 6, "csp": 8}
+_TPDO_BYTES, _STATUS_BYTES = 8, 3
+#: states that confirm a stop: anything but OPERATION ENABLED (and an unknown pattern)
 _CONFIRMED = frozenset({State.QUICK_STOP_ACTIVE, State.SWITCH_ON_DISABLED, State.FAULT,
-                        State.FAULT_REACTION_ACTIVE})
+                        State.FAULT_REACTION_ACTIVE, State.READY_TO_SWITCH_ON,
+                        State.SWITCHED_ON})
 
 
 def _number(key: str, value: Any, *, minimum: float = 0.0, allow_zero: bool = False) -> float:
@@ -106,6 +127,16 @@ def _number(key: str, value: Any, *, minimum: float = 0.0, allow_zero: bool = Fa
         rel = ">=" if allow_zero else ">"
         raise ConfigError(f"{KEY}.{key} = {value!r}: expected a finite number {rel} {minimum}")
     return float(value)
+
+
+def check_node_ids(node_ids: Sequence[int]) -> list[int]:
+    """The drives' node ids: one per joint, distinct, 1..127."""
+    ids = list(node_ids)
+    if len(ids) != N_JOINTS or len(set(ids)) != N_JOINTS or \
+            not all(isinstance(n, int) and 1 <= n <= 127 for n in ids):
+        raise ConfigError(f"{KEY}.node_ids = {node_ids!r}: expected {N_JOINTS} distinct "
+                          "node ids in 1..127")
+    return ids
 
 
 def _python_can_configured() -> bool:
@@ -126,13 +157,12 @@ class CanopenBackend(ArmBackend):
         See :class:`ArmBackend`; ``period`` is the SYNC period, s.
     q0, qd0:
         Where the run expects the arm to start: the measured position must be
-        within ``q0_tolerance`` of ``q0``. With ``drive_sim`` the simulated arm
-        starts there.
+        within ``q0_tolerance`` of ``q0``.
     interface, channel, bitrate, bus_options:
         The python-can bus (``can.Bus(interface=..., channel=..., bitrate=...,
-        **bus_options)``); ``interface`` None uses python-can's configuration
-        files and environment, and if they name none, the virtual bus with
-        simulated drives (a warning says so).
+        **bus_options)``); ``interface`` None uses python-can's configuration files
+        and environment, and is an error if they name none (simulated drives are the
+        ``canopen-sim`` backend).
     data_bitrate, fd:
         CAN FD data-phase bit rate (bit/s), for the bus-load check only.
     node_ids:
@@ -146,9 +176,12 @@ class CanopenBackend(ArmBackend):
     axes:
         Per-axis unit overrides: ``counts_per_rev``, ``counts_per_metre``,
         ``gear_ratio``, ``rated_torque`` (defaults from the robot file).
+    pdo_mapping:
+        ``"auto"`` (write the gateway's mapping where the EDS lets it, else use the
+        drive's), ``"write"`` or ``"read"`` (use the drive's mapping as it is).
     pace:
-        Send SYNC on absolute wall-clock deadlines (default: True for real
-        drives, False with ``drive_sim``, which then runs as fast as it can).
+        Send SYNC on absolute wall-clock deadlines (default True; ``canopen-sim``
+        runs unpaced by default, as fast as it can).
     spin:
         With ``pace``: busy-wait this long (s) before each deadline instead of
         sleeping (less jitter, more CPU).
@@ -158,15 +191,26 @@ class CanopenBackend(ArmBackend):
     watchdog_cycles:
         Consecutive cycles an axis may miss its feedback before quick stop.
     heartbeat_period, heartbeat_timeout:
-        Drives' heartbeat producer time and the consumer timeout, s.
+        The drives' heartbeat producer time (0x1017) and how long the gateway waits
+        for one, s. Defaults derive from the cycle: ``max(10 ms, 10·period)`` rounded
+        to ms, and 5 heartbeat periods. 0: no heartbeats (no node monitoring).
+    master_heartbeat, master_node_id, consumer_timeout:
+        The gateway's own heartbeat (producer time, s; default ``heartbeat_period``;
+        0: off) under node id ``master_node_id`` (default 127), and the consumer time
+        written to each drive's 0x1016 where it has one (default 5 of the gateway's
+        heartbeat periods): a drive that loses the gateway stops by itself.
     sdo_timeout, state_timeout:
         SDO response timeout and CiA 402 / NMT transition timeout, s.
     q0_tolerance:
         Largest allowed distance of the measured start from ``q0`` (rad or m).
     sync_counter:
-        SYNC counter overflow value (2..240), 0 for a SYNC without counter.
+        SYNC counter overflow value (2..240), 0 for a SYNC without counter (then
+        0x1019 is not written).
     quick_stop_option:
-        0x605A written to the drives (6: brake on the quick stop ramp and hold).
+        0x605A written to the drives where they have it (6: brake on the quick stop
+        ramp and hold).
+    emcy:
+        EMCY policy, ``"fault"`` (default) or ``"stop"``: see :data:`EMCY_POLICIES`.
     unknown_frames:
         Reaction to a frame no configured node should send: ``"stop"``,
         ``"warn"`` (one event per identifier) or ``"ignore"``.
@@ -175,13 +219,6 @@ class CanopenBackend(ArmBackend):
         (default: twice ``qd_max``, or 20 rad/s and 5 m/s).
     csv_kp:
         CSV only: gain of the gateway's outer position loop, 1/s.
-    drive_sim:
-        Start a :class:`~armcosim.gateway.drives.sim_drive.SimulatedDrive` on the
-        same channel in this process (True, or a table of its options; default
-        True on the ``virtual`` interface).
-    plant, plant_options, inner_steps:
-        The simulated drive's plant (a backend name: ``sim``, ``fmu``), its
-        options, and its inner steps per SYNC.
     trace:
         Log every frame on the wire (as this backend sees it) to an ASC/BLF file.
     faults, fault_seed:
@@ -190,7 +227,7 @@ class CanopenBackend(ArmBackend):
         is :attr:`fault_bus`.
     timing_capacity:
         Cycles whose SYNC send time and feedback latency are kept for
-        :meth:`timing` (0: none).
+        :meth:`timing` (0: none). :meth:`cycle_timing` keeps every SYNC interval.
     realtime, switch_interval:
         From enable to shutdown, run the process with a GIL switch interval of
         ``switch_interval`` s and no full garbage collections (set-up objects frozen):
@@ -221,24 +258,25 @@ class CanopenBackend(ArmBackend):
         eds: str | Path | None = None,
         dcf: str | Path | None = None,
         axes: Sequence[Mapping[str, Any]] | None = None,
+        pdo_mapping: str = "auto",
         pace: bool | None = None,
         spin: float = 0.0,
         feedback_timeout: float | None = None,
         watchdog_cycles: int = 3,
-        heartbeat_period: float = 0.02,
-        heartbeat_timeout: float = 0.1,
+        heartbeat_period: float | None = None,
+        heartbeat_timeout: float | None = None,
+        master_heartbeat: float | None = None,
+        master_node_id: int = 127,
+        consumer_timeout: float | None = None,
         sdo_timeout: float = 0.3,
         state_timeout: float = 1.0,
         q0_tolerance: float = 0.05,
         sync_counter: int = 240,
         quick_stop_option: int = 6,
+        emcy: str = "fault",
         unknown_frames: str = "stop",
         plausible_speed: Sequence[float] | None = None,
         csv_kp: float = 20.0,
-        drive_sim: bool | Mapping[str, Any] | None = None,
-        plant: str = "sim",
-        plant_options: Mapping[str, Any] | None = None,
-        inner_steps: int = 4,
         trace: str | Path | None = None,
         faults: FaultConfig | Mapping[str, Any] | None = None,
         fault_seed: int = 0,
@@ -248,57 +286,78 @@ class CanopenBackend(ArmBackend):
     ) -> None:
         super().__init__(spec, period=period, t0=t0)
         self._bus: can.BusABC | None = None
-        self._drive: Any = None
         self._notifier: can.Notifier | None = None
         self._realtime: RealtimeSession | None = None
-        # ---- options
-        if mode not in _RPDO1:
-            raise ConfigError(f"{KEY}.mode = {mode!r}: expected one of {', '.join(_RPDO1)}")
-        ids = list(node_ids)
-        if len(ids) != N_JOINTS or len(set(ids)) != N_JOINTS or \
-                not all(isinstance(n, int) and 1 <= n <= 127 for n in ids):
-            raise ConfigError(f"{KEY}.node_ids = {node_ids!r}: expected {N_JOINTS} distinct "
-                              "node ids in 1..127")
-        if unknown_frames not in UNKNOWN_REACTIONS:
-            raise ConfigError(f"{KEY}.unknown_frames = {unknown_frames!r}: expected one of "
-                              f"{UNKNOWN_REACTIONS}")
+        self._heartbeat: _HeartbeatProducer | None = None
+        # ---- options: every one checked before anything is opened
+        if mode not in _TARGET:
+            raise ConfigError(f"{KEY}.mode = {mode!r}: expected one of {', '.join(_TARGET)}")
+        ids = check_node_ids(node_ids)
+        for key, value, allowed in (("unknown_frames", unknown_frames, UNKNOWN_REACTIONS),
+                                    ("pdo_mapping", pdo_mapping, PDO_MAPPINGS),
+                                    ("emcy", emcy, EMCY_POLICIES)):
+            if value not in allowed:
+                raise ConfigError(f"{KEY}.{key} = {value!r}: expected one of "
+                                  f"{', '.join(allowed)}")
         if not (isinstance(watchdog_cycles, int) and 1 <= watchdog_cycles <= 1000):
             raise ConfigError(f"{KEY}.watchdog_cycles = {watchdog_cycles!r}: expected 1..1000")
         if not (isinstance(sync_counter, int) and (sync_counter == 0 or
                                                    2 <= sync_counter <= 240)):
             raise ConfigError(f"{KEY}.sync_counter = {sync_counter!r}: expected 0 or 2..240")
-        self.heartbeat_period = (0.0 if heartbeat_period == 0 else
-                                 _number("heartbeat_period", heartbeat_period, minimum=1e-3))
-        self.heartbeat_timeout = _number("heartbeat_timeout", heartbeat_timeout)
+        if not (isinstance(master_node_id, int) and 1 <= master_node_id <= 127) or \
+                master_node_id in ids:
+            raise ConfigError(f"{KEY}.master_node_id = {master_node_id!r}: expected a node id "
+                              f"in 1..127 that no drive uses (node_ids = {ids})")
+        if round(self.period * 1e6) < 1 or abs(self.period * 1e6 - round(self.period * 1e6)) > \
+                1e-6 * self.period * 1e6:
+            raise ConfigError(f"period = {self.period!r} s: expected a whole number of µs "
+                              "(CiA 301 object 0x1006)")
+        derived_hb = max(10, round(10e3 * self.period)) / 1000.0  # s, whole ms
+        self.heartbeat_period = derived_hb if heartbeat_period is None else (
+            0.0 if heartbeat_period == 0 else
+            _number("heartbeat_period", heartbeat_period, minimum=1e-3))
+        self.heartbeat_timeout = (5.0 * (self.heartbeat_period or derived_hb)
+                                  if heartbeat_timeout is None else
+                                  _number("heartbeat_timeout", heartbeat_timeout))
         if self.heartbeat_timeout <= self.heartbeat_period:
             raise ConfigError(f"{KEY}.heartbeat_timeout = {heartbeat_timeout!r} s: expected "
-                              f"more than heartbeat_period = {heartbeat_period!r} s")
+                              f"more than heartbeat_period = {self.heartbeat_period!r} s")
+        self.master_heartbeat = (self.heartbeat_period or derived_hb) if master_heartbeat \
+            is None else (0.0 if master_heartbeat == 0 else
+                          _number("master_heartbeat", master_heartbeat, minimum=1e-3))
+        self.consumer_timeout = 5.0 * self.master_heartbeat if consumer_timeout is None \
+            else _number("consumer_timeout", consumer_timeout)
+        if self.master_heartbeat and self.consumer_timeout <= self.master_heartbeat:
+            raise ConfigError(f"{KEY}.consumer_timeout = {consumer_timeout!r} s: expected "
+                              f"more than master_heartbeat = {self.master_heartbeat!r} s")
+        for name, seconds in (("heartbeat_period", self.heartbeat_period),
+                              ("master_heartbeat", self.master_heartbeat),
+                              ("consumer_timeout", self.consumer_timeout)):
+            if seconds > 65.535:
+                raise ConfigError(f"{KEY}.{name} = {seconds!r} s: expected at most 65.535 s "
+                                  "(a 16-bit count of ms)")
+        self.master_node_id = master_node_id
         self.sdo_timeout = _number("sdo_timeout", sdo_timeout)
         self.state_timeout = _number("state_timeout", state_timeout)
         self.q0_tolerance = _number("q0_tolerance", q0_tolerance)
         self.spin = _number("spin", spin, allow_zero=True)
         self.csv_kp = _number("csv_kp", csv_kp, allow_zero=True)
-        if round(self.period * 1e6) < 1 or abs(self.period * 1e6 - round(self.period * 1e6)) > \
-                1e-6 * self.period * 1e6:
-            raise ConfigError(f"period = {self.period!r} s: expected a whole number of µs "
-                              "(CiA 301 object 0x1006)")
         self.mode = mode
         self.node_ids = tuple(ids)
         self.watchdog_cycles = watchdog_cycles
         self.sync_counter = sync_counter
         self.quick_stop_option = quick_stop_option
         self.unknown_frames = unknown_frames
-        sim_options: dict[str, Any] = {}
+        self.pdo_mapping = pdo_mapping
+        self.emcy_policy = emcy
         if interface is None and not _python_can_configured():
-            log.warning("canopen: no CAN interface given or configured for python-can: "
-                        "using six simulated drives on python-can's virtual bus")
-            interface = "virtual"
-        if drive_sim is None:
-            drive_sim = interface == "virtual"
-        elif isinstance(drive_sim, Mapping):
-            sim_options, drive_sim = dict(drive_sim), True
-        self.simulated = bool(drive_sim)
-        self.pace = (not self.simulated) if pace is None else bool(pace)
+            raise ConfigError(
+                f"{KEY}.interface is not set and python-can's configuration names no "
+                "interface: backend 'canopen' drives real (or separately simulated) drives "
+                "and needs a CAN bus (interface = 'socketcan', 'pcan', 'socketcand', "
+                "'udp_multicast', ...); for simulated drives in this process use backend "
+                "'canopen-sim'")
+        self.pace = True if pace is None else bool(pace)
         if feedback_timeout is None:
             feedback_timeout = 0.6 * self.period if self.pace else 0.02
         self.feedback_timeout = _number("feedback_timeout", feedback_timeout)
@@ -315,16 +374,19 @@ class CanopenBackend(ArmBackend):
         q_expect = spec.qlim.mean(axis=1) if q0 is None else np.asarray(q0, dtype=float)
         if q_expect.shape != (N_JOINTS,) or not np.all(np.isfinite(q_expect)):
             raise ConfigError(f"q0 = {q0!r}: expected {N_JOINTS} finite numbers")
+        for key, path in (("eds", eds), ("dcf", dcf)):
+            if path is not None and not Path(path).is_file():
+                raise ConfigError(f"{KEY}.{key} = {str(path)!r}: no such file")
         fault_cfg = (faults if isinstance(faults, FaultConfig) or faults is None
                      else FaultConfig.from_mapping(faults, key=f"{KEY}.faults"))
-        # ---- bus load of the layout
+        # ---- bus load of the layout the gateway writes
         self.bus_load: BusLoad | None = None
         if bitrate is not None:
             layout = cia402_layout(
-                N_JOINTS, rpdo_bytes=_RPDO1[mode].size, tpdo_bytes=_TPDO1.size,
+                N_JOINTS, rpdo_bytes=_RPDO_BYTES[mode], tpdo_bytes=_TPDO_BYTES,
                 sync_bytes=1 if sync_counter else 0,
                 heartbeat_period=self.heartbeat_period or None,
-                event_pdos=[(_TPDO2.size, 10.0)])
+                event_pdos=[(_STATUS_BYTES, 10.0)])
             self.bus_load = check_bus_load(layout, 1.0 / self.period, bitrate=bitrate,
                                            data_bitrate=data_bitrate, fd=fd)
         # ---- state of the cyclic path
@@ -336,10 +398,13 @@ class CanopenBackend(ArmBackend):
         self._pos_raw = [0] * n
         self._vel_raw = [0] * n
         self._stamp = [-1] * n
+        self._got = [0] * n
         self._sw = [c.STATUSWORD_OF[State.SWITCH_ON_DISABLED]] * n
+        self._mode_disp = [c.MODES[mode]] * n
         self._hb_time = [0.0] * n
         self._hb_state = [-1] * n
         self._hb_lost = [False] * n
+        self._last_emcy = [""] * n  # the latest EMCY of each node, named by its stop
         self._miss = [0] * n
         self._q_meas = np.zeros(n)
         self._qd_meas = np.zeros(n)
@@ -352,6 +417,8 @@ class CanopenBackend(ArmBackend):
         self._fault = ""
         self._fault_k = -1
         self._qs_confirmed = True
+        self._stopped = [True] * n  # each axis's stop confirmed from its statusword
+        self._stop_tries = [0] * n
         self._monitoring = False
         self._warned_ids: set[int] = set()
         self._wall0: float | None = None
@@ -361,7 +428,7 @@ class CanopenBackend(ArmBackend):
         self._counter = 0
         self.stats: dict[str, int] = dict.fromkeys(
             ("sync", "rx", "tpdo", "tpdo_extra", "feedback_missed", "cycles_incomplete",
-             "missed_deadlines",
+             "missed_deadlines", "skipped_slots",
              "unknown", "malformed", "error_frames", "emcy", "send_errors", "callback_errors",
              "quick_stops"), 0)
         self._realtime = RealtimeSession(switch_interval=switch_interval) \
@@ -370,24 +437,29 @@ class CanopenBackend(ArmBackend):
         self._sync_times = np.zeros(self._timing_cap)
         self._latency = np.zeros(self._timing_cap)
         self._n_timed = 0
+        self._sync_log = array("d")  # perf_counter of every SYNC sent while enabled
         self.fault_bus: FaultInjectingBus | None = None
+        #: what set-up found per node: objects used, skipped, the PDO layout (for run.json)
+        self.configuration: dict[int, dict[str, Any]] = {}
+        self._rpdos: list[list[Pdo]] = [[] for _ in range(n)]
+        self._tpdos: list[list[Pdo]] = [[] for _ in range(n)]
+        self._eds, self._dcf = eds, dcf
+        self._tpdo_decode: dict[int, tuple[int, struct.Struct, tuple[int, ...], bool]] = {}
+        self._hb_ids = {0x700 + nid: j for j, nid in enumerate(self.node_ids)}
+        self._emcy_ids = {0x80 + nid: j for j, nid in enumerate(self.node_ids)}
+        self._sdo_ids = {0x580 + nid for nid in self.node_ids}
+        self._sync_msg = fast_message(SYNC_COB, bytes(1 if self.sync_counter else 0))
+        self._cyclic: list[tuple[can.Message, struct.Struct, tuple[int, ...], int]] = []
+        self._cw_msgs: list[list[tuple[can.Message, struct.Struct, tuple[int, ...]]]] = \
+            [[] for _ in range(n)]
+        self._values: list[dict[int, int]] = [{} for _ in range(n)]
+        self._target = _TARGET[mode]
+        self._offset: int | None = None
+        self._need = [0] * n  # synchronous feedback TPDOs per node and cycle
+        self._n_need = 0
+        self.ports: list[SdoPort] = []
         # ---- open everything; undo on failure
         try:
-            if self.simulated:
-                from ..drives.sim_drive import SimulatedDrive
-
-                sim: dict[str, Any] = {
-                    "interface": interface or "virtual", "channel": channel or "armcosim",
-                    "bitrate": bitrate, "bus_options": bus_options, "node_ids": self.node_ids,
-                    "period": self.period, "inner_steps": inner_steps, "plant": plant,
-                    "plant_options": plant_options, "q0": q_expect, "qd0": qd0, "axes": axes,
-                    "eds": eds}
-                try:
-                    self._drive = SimulatedDrive(spec, **(sim | sim_options))
-                except TypeError as err:
-                    raise ConfigError(f"{KEY}.drive_sim: {err}") from err
-                interface = interface or "virtual"
-                channel = channel or "armcosim"
             self._bus = self._open_bus(interface, channel, bitrate, bus_options, trace)
             if fault_cfg is not None:
                 self.fault_bus = FaultInjectingBus(self._bus, fault_cfg, seed=fault_seed)
@@ -396,13 +468,14 @@ class CanopenBackend(ArmBackend):
             self.nodes: list[Any] = []  # canopen.RemoteNode (partly untyped)
             for nid in self.node_ids:
                 node = canopen.RemoteNode(nid, load_od(dcf or eds, nid))
-                node.sdo.RESPONSE_TIMEOUT = self.sdo_timeout
                 self.network.add_node(node)
                 self.nodes.append(node)
-            self._build_tables()
+            self.ports = [SdoPort(node, self.sdo_timeout) for node in self.nodes]
             self._notifier = can.Notifier(self._bus, [_GatewayListener(self)], timeout=0.1)
             self.network.notifier = self._notifier
-            self._configure(dcf is not None)
+            if self.master_heartbeat:
+                self._heartbeat = _HeartbeatProducer(self, self.master_heartbeat)
+            self._setup()
             self._check_start(q_expect)
         except Exception:
             self._release()
@@ -422,50 +495,11 @@ class CanopenBackend(ArmBackend):
                                    f"cannot open the CAN bus: {err}") from err
         return TracingBus(bus, trace) if trace is not None else bus
 
-    def _build_tables(self) -> None:
-        n = self.node_ids
-        self._tpdo1_ids = {0x180 + nid: j for j, nid in enumerate(n)}
-        self._tpdo2_ids = {0x280 + nid: j for j, nid in enumerate(n)}
-        self._hb_ids = {0x700 + nid: j for j, nid in enumerate(n)}
-        self._emcy_ids = {0x80 + nid: j for j, nid in enumerate(n)}
-        self._sdo_ids = {0x580 + nid for nid in n}
-        codec = _RPDO1[self.mode]
-        self._rpdo1 = [fast_message(0x200 + nid, bytes(codec.size)) for nid in n]
-        self._rpdo2 = [fast_message(0x300 + nid, bytes(2)) for nid in n]
-        self._sync_msg = fast_message(0x80, bytes(1 if self.sync_counter else 0))
-        self._rpdo1_codec = codec
-
-    def _sdo_var(self, j: int, index: int, sub: int) -> Any:
-        node = self.nodes[j]
-        if isinstance(node.object_dictionary[index], ODVariable):
-            return node.sdo[index]
-        return node.sdo[index][sub]
-
-    def _sdo_read(self, j: int, index: int, sub: int = 0) -> Any:
-        node = self.nodes[j]
-        try:
-            return self._sdo_var(j, index, sub).raw
-        except (SdoAbortedError, KeyError) as err:
-            raise BackendInitError(f"node {node.id}: reading 0x{index:04X}:{sub:02X} was "
-                                   f"aborted: {err}") from err
-        except SdoCommunicationError as err:
-            raise BackendTimeoutError(f"node {node.id}: no SDO answer for 0x{index:04X}:"
-                                      f"{sub:02X} within {self.sdo_timeout} s ({err})") from err
-        except can.CanError as err:
-            raise BackendIOError(f"node {node.id}: SDO read of 0x{index:04X}: {err}") from err
+    def _sdo_read(self, j: int, index: int, sub: int = 0) -> int:
+        return self.ports[j].read(index, sub)
 
     def _sdo_write(self, j: int, index: int, value: int, sub: int = 0) -> None:
-        node = self.nodes[j]
-        try:
-            self._sdo_var(j, index, sub).raw = value
-        except (SdoAbortedError, KeyError) as err:
-            raise BackendInitError(f"node {node.id}: writing {value!r} to 0x{index:04X}:"
-                                   f"{sub:02X} was aborted: {err}") from err
-        except SdoCommunicationError as err:
-            raise BackendTimeoutError(f"node {node.id}: no SDO answer writing 0x{index:04X}:"
-                                      f"{sub:02X} within {self.sdo_timeout} s ({err})") from err
-        except can.CanError as err:
-            raise BackendIOError(f"node {node.id}: SDO write of 0x{index:04X}: {err}") from err
+        self.ports[j].write(index, sub, value)
 
     def _nmt(self, j: int, command: int) -> None:
         try:
@@ -474,35 +508,35 @@ class CanopenBackend(ArmBackend):
             raise BackendIOError(f"node {self.node_ids[j]}: NMT command 0x{command:02X}: "
                                  f"{err}") from err
 
-    def _configure(self, with_dcf: bool) -> None:
-        period_us = round(self.period * 1e6)
-        for j, node in enumerate(self.nodes):
+    def _note(self, j: int, kind: str, text: str) -> None:
+        """Record what set-up used or skipped on node ``j`` (run.json, the log)."""
+        self.configuration.setdefault(self.node_ids[j], {}).setdefault(kind, []).append(text)
+        log.info("canopen: node %d: %s: %s", self.node_ids[j], kind, text)
+
+    def _setup(self) -> None:
+        """The whole set-up: every node configured and mapped, NMT start, OPERATIONAL.
+
+        Run at start and again by :meth:`fault_reset` (a drive that rebooted has lost
+        its configuration and mapping).
+        """
+        self._monitoring = False
+        with self._lock:
+            self._tpdo_decode = {}
+        self.configuration = {}
+        for j in range(N_JOINTS):
             self._nmt(j, 0x80)  # PRE-OPERATIONAL: PDOs off while they are mapped
-            try:
-                device = int(self._sdo_read(j, c.DEVICE_TYPE))
-            except BackendTimeoutError as err:
-                raise BackendInitError(f"node {node.id} does not answer (SDO read of 0x1000 "
-                                       f"timed out after {self.sdo_timeout} s): is it on this "
-                                       "bus, with this node id?") from err
-            if device & 0xFFFF != 402:
-                raise BackendInitError(f"node {node.id}: device type 0x{device:08X} is not a "
-                                       "CiA 402 drive (expected profile 402 in the low word)")
-            if with_dcf:
-                try:
-                    node.load_configuration()
-                except (SdoAbortedError, SdoCommunicationError, can.CanError) as err:
-                    raise BackendInitError(f"node {node.id}: downloading the DCF failed: "
-                                           f"{err}") from err
-            self._verify_scaling(j)
-            self._sdo_write(j, c.CYCLE_PERIOD, 0)
-            self._sdo_write(j, c.SYNC_OVERFLOW, self.sync_counter)
-            self._sdo_write(j, c.CYCLE_PERIOD, period_us)
-            self._sdo_write(j, c.HEARTBEAT_TIME, round(self.heartbeat_period * 1000))
-            self._sdo_write(j, c.QUICK_STOP_OPTION, self.quick_stop_option)
-            self._sdo_write(j, c.MODES_OF_OPERATION, c.MODES[self.mode])
-            self._map_pdos(j)
+        for j in range(N_JOINTS):
+            self._configure_node(j)
+        self._build_cyclic()
+        if self._heartbeat is not None:
+            self._heartbeat.start()
+        with self._lock:
+            self._hb_state = [-1] * N_JOINTS
         for j in range(N_JOINTS):
             self._nmt(j, 0x01)  # OPERATIONAL
+        self._wait_operational()
+
+    def _wait_operational(self) -> None:
         if not self.heartbeat_period:
             log.info("canopen: heartbeat off: NMT states and node loss are not monitored")
             return
@@ -510,7 +544,7 @@ class CanopenBackend(ArmBackend):
         while True:
             states = list(self._hb_state)
             if all(s == NMT_OPERATIONAL for s in states):
-                break
+                return
             if time.monotonic() > deadline:
                 bad = [f"node {self.node_ids[j]}: {NMT_NAMES.get(s, s)}"
                        for j, s in enumerate(states) if s != NMT_OPERATIONAL]
@@ -519,78 +553,319 @@ class CanopenBackend(ArmBackend):
                     f"{self.state_timeout} s ({'; '.join(bad)}; -1 = no heartbeat)")
             time.sleep(1e-3)
 
-    def _verify_scaling(self, j: int) -> None:
-        """Check the drive's units against the configured ones (objects it does not have
-        are skipped)."""
-        s, nid = self.units.scalings[j], self.node_ids[j]
-        checks: list[tuple[str, float, Any]] = [
-            ("0x6076 motor rated torque (mN·m)", 1000.0 * s.rated_torque,
-             lambda: self._sdo_read(j, c.RATED_TORQUE))]
-        if s.counts_per_metre is None:
-            checks.append(("0x608F encoder increments per motor revolution",
-                           float(s.counts_per_rev or 0),
-                           lambda: self._sdo_read(j, c.ENCODER_RESOLUTION, 1)
-                           / self._sdo_read(j, c.ENCODER_RESOLUTION, 2)))
+    def _required(self, j: int, index: int, why: str) -> None:
+        port = self.ports[j]
+        if port.in_eds(index) or port.try_read(index) is not None:
+            return
+        raise BackendInitError(f"node {self.node_ids[j]} has no {obj(index)}, which {why}")
+
+    def _optional_write(self, j: int, index: int, sub: int, value: int, what: str) -> bool:
+        """Write an object the profile marks optional; skip (noted) where the drive has none.
+
+        Where the EDS describes the drive and is silent, the object is taken as absent;
+        a drive-side "object does not exist" abort counts as absent too.
+        """
+        port = self.ports[j]
+        if self._eds is not None and not port.in_eds(index, sub):
+            self._note(j, "skipped", f"{obj(index, sub)}: not in the EDS ({what})")
+            return False
+        try:
+            port.write(index, sub, value)
+        except ObjectMissingError as err:
+            self._note(j, "skipped", f"{obj(index, sub)}: the drive has none ({what}: {err})")
+            return False
+        self._note(j, "written", f"{obj(index, sub)} = {value}")
+        return True
+
+    def _configure_node(self, j: int) -> None:
+        node, port, nid = self.nodes[j], self.ports[j], self.node_ids[j]
+        try:
+            device = port.read(c.DEVICE_TYPE)
+        except BackendTimeoutError as err:
+            raise BackendInitError(f"node {nid} does not answer (SDO read of 0x1000 timed out "
+                                   f"after {self.sdo_timeout} s): is it on this bus, with this "
+                                   "node id?") from err
+        if device & 0xFFFF != 402:
+            raise BackendInitError(f"node {nid}: device type 0x{device:08X} is not a CiA 402 "
+                                   "drive (expected profile 402 in the low word)")
+        for index, why in ((c.CONTROLWORD, "the CiA 402 state machine needs"),
+                           (c.STATUSWORD, "the CiA 402 state machine needs"),
+                           (c.MODES_OF_OPERATION, f"selects mode {self.mode}"),
+                           (c.MODES_DISPLAY, "confirms the mode"),
+                           (c.POSITION_ACTUAL, "the feedback needs"),
+                           (c.VELOCITY_ACTUAL, "the feedback needs"),
+                           (self._target, f"mode {self.mode} commands")):
+            self._required(j, index, why)
+        if self._dcf is not None:
+            try:
+                node.load_configuration()
+            except Exception as err:  # canopen raises SDO and CAN errors here
+                raise BackendInitError(f"node {nid}: downloading the DCF failed: {err}") from err
+        self._verify_scaling(j)
+        self._check_modes(j)
+        period_us = round(self.period * 1e6)
+        cycle = self._optional_write(j, c.CYCLE_PERIOD, 0, 0, "communication cycle period")
+        if self.sync_counter:
+            self._optional_write(j, c.SYNC_OVERFLOW, 0, self.sync_counter,
+                                 "the drive then ignores the SYNC counter")
+        if cycle:
+            port.write(c.CYCLE_PERIOD, 0, period_us)
+        self._interpolation_period(j)
+        sync_cob = port.try_read(c.COB_ID_SYNC, size=4, signed=False)
+        if sync_cob is not None and sync_cob & 0x7FF != SYNC_COB:
+            port.write(c.COB_ID_SYNC, 0, SYNC_COB, size=4, signed=False)
+            self._note(j, "written", f"{obj(c.COB_ID_SYNC)} = 0x{SYNC_COB:X}")
+        emcy_cob = port.try_read(COB_ID_EMCY, size=4, signed=False)
+        emcy_id = (emcy_cob & 0x7FF) if emcy_cob is not None and not emcy_cob >> 31 \
+            else 0x80 + nid
+        with self._lock:
+            self._emcy_ids = {k: v for k, v in self._emcy_ids.items() if v != j}
+            self._emcy_ids[emcy_id] = j
+        if self.heartbeat_period:
+            if not self._optional_write(j, c.HEARTBEAT_TIME, 0,
+                                        round(self.heartbeat_period * 1000),
+                                        "heartbeat producer"):
+                raise BackendInitError(
+                    f"node {nid} has no {obj(c.HEARTBEAT_TIME)}: the gateway cannot monitor it "
+                    f"({KEY}.heartbeat_period = 0 runs without node monitoring)")
         else:
-            checks.append(("0x2001 counts per metre", s.counts_per_metre,
-                           lambda: self._sdo_read(j, c.COUNTS_PER_METRE)))
+            self._optional_write(j, c.HEARTBEAT_TIME, 0, 0, "heartbeat producer off")
+        self._heartbeat_consumer(j)
+        self._optional_write(j, c.QUICK_STOP_OPTION, 0, self.quick_stop_option,
+                             "quick stop option")
+        port.write(c.MODES_OF_OPERATION, 0, c.MODES[self.mode])
+        self._map_pdos(j)
+        self._wait_mode(j)
+
+    def _check_modes(self, j: int) -> None:
+        port = self.ports[j]
+        supported = port.try_read(c.SUPPORTED_MODES, size=4, signed=False)
+        if supported is None:
+            self._note(j, "skipped", f"{obj(c.SUPPORTED_MODES)}: the drive has none")
+            return
+        bit = c.MODES[self.mode] - 1
+        if not supported >> bit & 1:
+            have = [name for name, m in c.MODES.items() if supported >> (m - 1) & 1]
+            raise BackendInitError(
+                f"node {self.node_ids[j]}: {obj(c.SUPPORTED_MODES)} = 0x{supported:08X} does "
+                f"not include mode {self.mode} (bit {bit}); the drive supports "
+                f"{', '.join(have) or 'none of csp, csv, cst'}")
+
+    def _wait_mode(self, j: int) -> None:
+        """0x6061 must show the mode written to 0x6060 (a drive may refuse to switch)."""
+        want = c.MODES[self.mode]
+        deadline = time.monotonic() + self.state_timeout
+        while True:
+            shown = self.ports[j].read(c.MODES_DISPLAY, size=1, signed=True)
+            if shown == want:
+                self._mode_disp[j] = shown
+                return
+            if time.monotonic() > deadline:
+                name = c.MODE_NAMES.get(shown, "unknown")
+                raise BackendInitError(
+                    f"node {self.node_ids[j]}: {obj(c.MODES_DISPLAY)} = {shown} ({name}) "
+                    f"{self.state_timeout} s after {obj(c.MODES_OF_OPERATION)} = {want} "
+                    f"({self.mode}) was written: the drive did not switch modes")
+            time.sleep(2e-3)
+
+    def _interpolation_period(self, j: int) -> None:
+        """0x60C2: the interpolation time period, ``value · 10^index`` s, = the SYNC period."""
+        us = round(self.period * 1e6)
+        for exponent in (-6, -5, -4, -3, -2, -1, 0):
+            scale = 10 ** (exponent + 6)  # µs per unit
+            if us % scale == 0 and us // scale <= 255:
+                value = us // scale
+                break
+        else:
+            self._note(j, "skipped", f"{obj(INTERPOLATION_PERIOD, 1)}: {us} µs is not a "
+                       "whole 8-bit multiple of a power of ten")
+            return
+        if self._optional_write(j, INTERPOLATION_PERIOD, 1, value, "interpolation period"):
+            self.ports[j].write(INTERPOLATION_PERIOD, 2, exponent, size=1, signed=True)
+
+    def _heartbeat_consumer(self, j: int) -> None:
+        """Make the drive watch the gateway's heartbeat (0x1016 sub 1) where it can."""
+        port = self.ports[j]
+        if self._eds is not None and not port.in_eds(HEARTBEAT_CONSUMER, 1):
+            self._note(j, "skipped", f"{obj(HEARTBEAT_CONSUMER, 1)}: not in the EDS (the drive "
+                       "cannot tell that the gateway is gone)")
+            return
+        value = 0
+        if self.master_heartbeat:
+            value = (self.master_node_id << 16) | round(self.consumer_timeout * 1000)
+        try:
+            port.write(HEARTBEAT_CONSUMER, 1, value, size=4, signed=False)
+        except ObjectMissingError:
+            self._note(j, "skipped", f"{obj(HEARTBEAT_CONSUMER, 1)}: the drive has none")
+            return
+        self._note(j, "written", f"{obj(HEARTBEAT_CONSUMER, 1)} = 0x{value:08X}")
+
+    def _verify_scaling(self, j: int) -> None:
+        """Check the drive's units against the configured ones (absent objects: skipped)."""
+        s, nid, port = self.units.scalings[j], self.node_ids[j], self.ports[j]
+
+        def ratio(index: int) -> float:
+            return port.read(index, 1, size=4) / port.read(index, 2, size=4)
+
+        checks: list[tuple[int, str, float, Any]] = [
+            (c.RATED_TORQUE, "0x6076 motor rated torque (mN·m)", 1000.0 * s.rated_torque,
+             lambda: port.read(c.RATED_TORQUE, size=4))]
+        if s.counts_per_metre is None:
+            checks.append((c.ENCODER_RESOLUTION, "0x608F encoder increments per motor "
+                           "revolution", float(s.counts_per_rev or 0),
+                           lambda: ratio(c.ENCODER_RESOLUTION)))
+        else:
+            checks.append((c.COUNTS_PER_METRE, "0x2001 counts per metre", s.counts_per_metre,
+                           lambda: port.read(c.COUNTS_PER_METRE, size=4)))
         g = Fraction(abs(s.gear_ratio)).limit_denominator(1_000_000)
-        checks.append(("0x6091 gear ratio", float(g),
-                       lambda: self._sdo_read(j, c.GEAR_RATIO, 1)
-                       / self._sdo_read(j, c.GEAR_RATIO, 2)))
-        checks.append(("0x607E polarity", 0xC0 if s.gear_ratio < 0 else 0,
-                       lambda: self._sdo_read(j, c.POLARITY) & 0xC0))
-        for what, want, read in checks:
+        checks.append((c.GEAR_RATIO, "0x6091 gear ratio", float(g),
+                       lambda: ratio(c.GEAR_RATIO)))
+        checks.append((c.POLARITY, "0x607E polarity", 0xC0 if s.gear_ratio < 0 else 0,
+                       lambda: port.read(c.POLARITY, size=1) & 0xC0))
+        for index, what, want, read in checks:
+            sub = 1 if index in (c.ENCODER_RESOLUTION, c.GEAR_RATIO) else 0
+            if self._eds is not None and not port.in_eds(index, sub):
+                self._note(j, "skipped", f"{what}: not in the EDS, not verified")
+                continue
             try:
                 have = float(read())
-            except BackendInitError as err:
-                if "0x0602" in str(err) or "0x0609" in str(err):  # object does not exist
-                    log.info("node %d: %s not verified (%s)", nid, what, err)
-                    continue
-                raise
+            except ObjectMissingError as err:
+                self._note(j, "skipped", f"{what}: the drive has none, not verified ({err})")
+                continue
             if abs(have - want) > max(0.5, 1e-6 * abs(want)):
                 raise BackendInitError(
                     f"node {nid}: the drive has {what} = {have:g}, the configuration "
                     f"{KEY}.axes[{j}] gives {want:g}: correct the axis scaling")
+            self._note(j, "verified", f"{what} = {have:g}")
+
+    def _layout(self, j: int) -> tuple[list[Pdo], list[Pdo]]:
+        """The mapping the gateway writes on a drive whose mapping is writable."""
+        port = self.ports[j]
+        nid = self.node_ids[j]
+        rx = [entry_for(port, self._target)]
+        offset = _OFFSET[self.mode]
+        if offset is not None:
+            if mappable(port, offset) and port.in_eds(offset):
+                rx.append(entry_for(port, offset))
+            else:
+                self._note(j, "skipped", f"{obj(offset)}: not mappable or not in the EDS")
+        status = [entry_for(port, c.STATUSWORD)]
+        if mappable(port, c.MODES_DISPLAY) is not False:
+            status.append(entry_for(port, c.MODES_DISPLAY))
+
+        def cob(tx: bool, number: int, default: int) -> int:
+            have = port.try_read((0x1800 if tx else 0x1400) + number - 1, 1, size=4)
+            return (have & 0x7FF) if have else default + nid
+
+        rpdos = [Pdo(False, 1, cob(False, 1, 0x200), 1, tuple(rx)),
+                 Pdo(False, 2, cob(False, 2, 0x300), 255, (entry_for(port, c.CONTROLWORD),))]
+        tpdos = [Pdo(True, 1, cob(True, 1, 0x180), 1,
+                     (entry_for(port, c.POSITION_ACTUAL), entry_for(port, c.VELOCITY_ACTUAL))),
+                 Pdo(True, 2, cob(True, 2, 0x280), 255, tuple(status))]
+        return rpdos, tpdos
 
     def _map_pdos(self, j: int) -> None:
-        node, nid = self.nodes[j], self.node_ids[j]
-        try:
-            node.rpdo.read(from_od=True)
-            node.tpdo.read(from_od=True)
-            layout = (
-                (node.rpdo, 1, 0x200 + nid, _RPDO1_MAP[self.mode], 1, None),
-                (node.rpdo, 2, 0x300 + nid, ((c.CONTROLWORD, 16),), 255, None),
-                (node.tpdo, 1, 0x180 + nid, ((c.POSITION_ACTUAL, 32),
-                                             (c.VELOCITY_ACTUAL, 32)), 1, None),
-                (node.tpdo, 2, 0x280 + nid, ((c.STATUSWORD, 16), (c.MODES_DISPLAY, 8)), 255,
-                 100),
-            )
-            used = {(id(maps), number) for maps, number, *_ in layout}
-            for maps in (node.rpdo, node.tpdo):
-                for number, pdo_map in maps.items():
-                    if (id(maps), number) not in used:
-                        pdo_map.enabled = False
-            for maps, number, cob, objects, trans, timer in layout:
-                pdo_map = maps[number]
-                pdo_map.clear()
-                for index, bits in objects:
-                    if pdo_map.add_variable(index, 0, bits) is None:
-                        raise BackendInitError(f"node {nid}: object 0x{index:04X} is not in "
-                                               "its object dictionary (EDS)")
-                pdo_map.cob_id = cob
-                pdo_map.trans_type = trans
-                if timer is not None:
-                    pdo_map.event_timer = timer
-                    pdo_map.inhibit_time = 0
-                pdo_map.enabled = True
-            node.rpdo.save()
-            node.tpdo.save()
-        except (SdoAbortedError, SdoCommunicationError, can.CanError, KeyError) as err:
-            raise BackendInitError(f"node {nid}: PDO mapping failed: {err}") from err
-        # the cyclic path decodes these itself
-        for cob in (0x180 + nid, 0x280 + nid):
-            self.network.subscribers.pop(cob, None)
+        port, nid = self.ports[j], self.node_ids[j]
+        numbers = [(tx, n) for tx in (False, True) for n in (1, 2)]
+        how = self.pdo_mapping
+        if how == "auto":
+            how = "read" if static_mapping(port, numbers) else "write"
+        if how == "write":
+            rpdos, tpdos = self._layout(j)
+            try:
+                for tx in (False, True):
+                    for number in range(3, 5):
+                        disable_pdo(port, tx, number)
+                for pdo in (*rpdos, *tpdos):
+                    write_pdo(port, pdo, event_timer_ms=100 if pdo.tx and
+                              pdo.trans_type == 255 else None)
+            except BackendInitError as err:
+                if self.pdo_mapping != "auto" or f"0x{ABORT_READ_ONLY:08X}" not in str(err):
+                    raise BackendInitError(f"node {nid}: PDO mapping failed: {err}") from err
+                self._note(j, "pdo", f"the drive refused a mapping write as read-only ({err}): "
+                           "using the drive's mapping")
+                how = "read"
+        self._rpdos[j] = read_pdos(port, False)
+        self._tpdos[j] = read_pdos(port, True)
+        self._check_mapping(j)
+        self._note(j, "pdo", f"mapping {'written and read back' if how == 'write' else 'read'}"
+                   f": " + "; ".join(f"{p.name}: {describe(p)}"
+                                     for p in (*self._rpdos[j], *self._tpdos[j])))
+
+    def _check_mapping(self, j: int) -> None:
+        nid, rp, tp = self.node_ids[j], self._rpdos[j], self._tpdos[j]
+        problems = []
+        for index in _FEEDBACK:
+            found = find(tp, index)
+            if not found:
+                problems.append(f"no TPDO maps {obj(index)}")
+            elif index != c.STATUSWORD and not any(p.synchronous for p in found):
+                problems.append(f"{obj(index)} is in {found[0].name} with transmission type "
+                                f"{found[0].trans_type}: expected 1 (every SYNC)")
+        for index in (c.CONTROLWORD, self._target):
+            if not find(rp, index):
+                problems.append(f"no RPDO maps {obj(index)}")
+        for p in rp:
+            if not p.synchronous and self._target in p.indices():
+                problems.append(f"{p.name} carries {obj(self._target)} with transmission type "
+                                f"{p.trans_type}: expected 0..240 (applied on SYNC)")
+        cobs = [p.cob_id for other in range(N_JOINTS) if other != j
+                for p in (*self._rpdos[other], *self._tpdos[other])]
+        for p in (*rp, *tp):
+            if p.cob_id in cobs or p.cob_id in (SYNC_COB, 0x700 + nid) or p.cob_id == 0:
+                problems.append(f"{p.name}: COB-ID 0x{p.cob_id:03X} is used by another node "
+                                "or by SYNC/heartbeat")
+        if problems:
+            raise BackendInitError(f"node {nid}: the PDO mapping does not serve mode "
+                                   f"{self.mode}: " + "; ".join(problems))
+
+    def _build_cyclic(self) -> None:
+        """Codecs and frames from the mappings read back (never from constants)."""
+        decode: dict[int, tuple[int, struct.Struct, tuple[int, ...], bool]] = {}
+        cyclic: list[tuple[can.Message, struct.Struct, tuple[int, ...], int]] = []
+        cw_msgs: list[list[tuple[can.Message, struct.Struct, tuple[int, ...]]]] = []
+        self._need = [0] * N_JOINTS
+        offset = _OFFSET[self.mode]
+        self._offset = offset if offset is not None and all(
+            find(rp, offset) for rp in self._rpdos) else None
+        for j in range(N_JOINTS):
+            values = self._values[j]
+            values.clear()
+            for p in self._rpdos[j]:
+                for e in p.entries:
+                    if e.index not in values and e.index not in (c.CONTROLWORD, self._target,
+                                                                 offset):
+                        # an object the gateway does not command: keep the drive's value
+                        values[e.index] = self.ports[j].read(e.index, e.sub)
+            values[c.CONTROLWORD] = c.CW_DISABLE_VOLTAGE
+            values[self._target] = 0
+            if offset is not None:
+                values[offset] = 0
+            mine: list[tuple[can.Message, struct.Struct, tuple[int, ...]]] = []
+            for p in self._rpdos[j]:
+                msg = fast_message(p.cob_id, bytes(p.size))
+                item = (msg, p.codec(), p.decoded())
+                if self._target in p.indices():
+                    cyclic.append((*item, j))
+                if c.CONTROLWORD in p.indices():
+                    mine.append(item)
+            cw_msgs.append(mine)
+            for p in self._tpdos[j]:
+                sync = p.synchronous and bool(set(p.indices()) & {c.POSITION_ACTUAL,
+                                                                 c.VELOCITY_ACTUAL})
+                decode[p.cob_id] = (j, p.codec(), p.decoded(), sync)
+                self._need[j] += sync
+        self._cyclic, self._cw_msgs = cyclic, cw_msgs
+        with self._lock:
+            self._tpdo_decode = decode
+        self._n_need = sum(self._need)
+        for j in range(N_JOINTS):  # the cyclic path decodes these itself
+            for p in self._tpdos[j]:
+                self.network.subscribers.pop(p.cob_id, None)
+
+    def _pack(self, msg: can.Message, codec: struct.Struct, indices: tuple[int, ...],
+              values: dict[int, int]) -> None:
+        codec.pack_into(msg.data, 0, *[values[i] for i in indices])
 
     def _check_start(self, q_expect: NDArray[np.float64]) -> None:
         for j in range(N_JOINTS):
@@ -636,24 +911,29 @@ class CanopenBackend(ArmBackend):
 
     def _preset_targets(self, j: int) -> None:
         """Setpoints that do not move the arm when power comes on."""
-        if self.mode == "cst":
-            self._sdo_write(j, c.TARGET_TORQUE, 0)
-            values: tuple[int, ...] = (0,)
-        elif self.mode == "csv":
-            self._sdo_write(j, c.TARGET_VELOCITY, 0)
-            self._sdo_write(j, c.TORQUE_OFFSET, 0)
-            values = (0, 0)
+        values = self._values[j]
+        if self.mode == "csp":
+            values[self._target] = int(self._sdo_read(j, c.POSITION_ACTUAL))
         else:
-            pos = int(self._sdo_read(j, c.POSITION_ACTUAL))
-            self._sdo_write(j, c.TARGET_POSITION, pos)
-            self._sdo_write(j, c.VELOCITY_OFFSET, 0)
-            values = (pos, 0)
-        self._rpdo1_codec.pack_into(self._rpdo1[j].data, 0, *values)
+            values[self._target] = 0
+        if self._offset is not None:
+            values[self._offset] = 0
+        self._sdo_write(j, self._target, values[self._target])
+        for msg, codec, indices, k in self._cyclic:
+            if k == j:
+                self._pack(msg, codec, indices, values)
+
+    def _set_controlword(self, j: int, cw: int) -> None:
+        """The controlword every RPDO of node ``j`` that maps it carries from now on."""
+        self._values[j][c.CONTROLWORD] = cw
+        for msg, codec, indices in self._cw_msgs[j]:
+            self._pack(msg, codec, indices, self._values[j])
 
     def _power_up(self, j: int) -> None:
         sw = int(self._sdo_read(j, c.STATUSWORD))
         state = c.decode_statusword(sw)
         if state is State.OPERATION_ENABLED:
+            self._set_controlword(j, c.CW_ENABLE_OPERATION)
             return
         if state in (State.FAULT, State.FAULT_REACTION_ACTIVE):
             raise BackendIOError(f"node {self.node_ids[j]} is in {state.value} (statusword "
@@ -663,7 +943,11 @@ class CanopenBackend(ArmBackend):
         self._preset_targets(j)
         self._command(j, c.CW_SHUTDOWN, State.READY_TO_SWITCH_ON)
         self._command(j, c.CW_SWITCH_ON, State.SWITCHED_ON)
+        # RPDOs that carry the controlword must say "enable operation" before the SDO
+        # does, or the next cyclic frame would switch the drive off again
+        self._set_controlword(j, c.CW_ENABLE_OPERATION)
         self._command(j, c.CW_ENABLE_OPERATION, State.OPERATION_ENABLED)
+        self._stopped[j] = False
 
     def _enable_internal(self) -> None:
         if self._fault:
@@ -682,16 +966,34 @@ class CanopenBackend(ArmBackend):
                 self._hb_lost[j] = False
                 self._miss[j] = 0
         self._faults_in.clear()
+        self._wall0 = None
         self._monitoring = True
 
     def fault_reset(self) -> None:
-        """Clear a latched fault: CiA 402 fault reset, then enable the drives again.
+        """Clear a latched fault: the whole set-up again, CiA 402 fault reset, re-enable.
 
-        The only way out of a quick stop. Raises ``BackendIOError`` or
-        ``BackendTimeoutError`` if a drive does not come back (the cause persists).
+        The only way out of a quick stop. A drive may have rebooted (and lost its
+        configuration and mapping) or left OPERATIONAL, so NMT, configuration and PDO
+        mapping run again before any drive is enabled. Raises ``BackendInitError``,
+        ``BackendIOError`` or ``BackendTimeoutError`` if a drive does not come back (the
+        cause persists); the latch then stays.
         """
         self._check_open("fault_reset")
         self._monitoring = False
+        cause = self._fault
+        # power off every stopped axis while its node still takes commands: a drive
+        # that leaves OPERATIONAL while powered faults (CiA 402 communication loss)
+        for j in range(N_JOINTS):
+            try:
+                state = c.decode_statusword(int(self._sdo_read(j, c.STATUSWORD)))
+                if state in (State.QUICK_STOP_ACTIVE, State.OPERATION_ENABLED,
+                             State.SWITCHED_ON, State.READY_TO_SWITCH_ON):
+                    self._set_controlword(j, c.CW_DISABLE_VOLTAGE)
+                    self._command(j, c.CW_DISABLE_VOLTAGE, State.SWITCH_ON_DISABLED)
+            except (BackendInitError, BackendIOError, BackendTimeoutError) as err:
+                log.info("canopen: node %d: not powered off before set-up: %s",
+                         self.node_ids[j], err)
+        self._setup()
         for j in range(N_JOINTS):
             state = c.decode_statusword(int(self._sdo_read(j, c.STATUSWORD)))
             if state in (State.FAULT, State.FAULT_REACTION_ACTIVE):
@@ -701,8 +1003,10 @@ class CanopenBackend(ArmBackend):
                 self._command(j, c.CW_FAULT_RESET, State.SWITCH_ON_DISABLED)
             elif state is not State.SWITCH_ON_DISABLED:
                 self._command(j, c.CW_DISABLE_VOLTAGE, State.SWITCH_ON_DISABLED)
-        cause = self._fault
+            self._set_controlword(j, c.CW_DISABLE_VOLTAGE)
         self._fault, self._fault_k, self._qs_confirmed = "", -1, True
+        self._stopped = [True] * N_JOINTS
+        self._last_emcy = [""] * N_JOINTS
         self._warned_ids.clear()
         with self._lock:
             for j in range(N_JOINTS):
@@ -713,7 +1017,7 @@ class CanopenBackend(ArmBackend):
         self.state.q[:] = self._q_meas
         self.state.qd[:] = self._qd_meas
         self._event("can_fault_reset", 0, math.nan, math.nan,
-                    f"fault reset after: {cause or 'no latched fault'}")
+                    f"fault reset (set-up run again) after: {cause or 'no latched fault'}")
         if self._enabled:
             for j in range(N_JOINTS):
                 self._power_up(j)
@@ -753,11 +1057,16 @@ class CanopenBackend(ArmBackend):
                                            "use write_position")
         if self._fault:
             return
-        pm = self.units.per_mille(tau)
-        codec = self._rpdo1_codec
-        for j in range(N_JOINTS):
-            msg = self._rpdo1[j]
-            codec.pack_into(msg.data, 0, pm[j])
+        self._write_targets(self.units.per_mille(tau), None)
+
+    def _write_targets(self, target: Any, offset: Any) -> None:
+        values, tgt, off = self._values, self._target, self._offset
+        for msg, codec, indices, j in self._cyclic:
+            v = values[j]
+            v[tgt] = int(target[j])
+            if off is not None and offset is not None:
+                v[off] = int(offset[j])
+            codec.pack_into(msg.data, 0, *[v[i] for i in indices])
             self._send(msg)
 
     def _write_position_internal(self, q: NDArray[np.float64], qd: NDArray[np.float64]) -> None:
@@ -765,35 +1074,36 @@ class CanopenBackend(ArmBackend):
             raise BackendNotAvailableError("canopen: the drives run mode cst; use write_torque")
         if self._fault:
             return
-        codec = self._rpdo1_codec
         if self.mode == "csp":
-            pos = self.units.counts(q, "q")
-            vel = self.units.counts(qd, "qd")
-            for j in range(N_JOINTS):
-                msg = self._rpdo1[j]
-                codec.pack_into(msg.data, 0, pos[j], vel[j])
-                self._send(msg)
+            self._write_targets(self.units.counts(q, "q"), self.units.counts(qd, "qd"))
         else:
             v = self.units.counts(qd + self.csv_kp * (q - self.state.q), "qd")
-            for j in range(N_JOINTS):
-                msg = self._rpdo1[j]
-                codec.pack_into(msg.data, 0, v[j], 0)
-                self._send(msg)
+            self._write_targets(v, [0] * N_JOINTS)
 
     def _read_state_internal(self, timeout: float | None) -> None:
         return None
 
     def _wait_deadline(self) -> None:
+        """Sleep to the next SYNC slot ``t_wall0 + n·period``.
+
+        A late cycle (more than a tenth of a period past its slot) skips the slots it
+        missed and waits for the next one: SYNCs never go out back to back to catch up,
+        so no drive sees an interval shorter than the period.
+        """
         now = time.perf_counter()
         if self._wall0 is None:
             self._wall0 = now
+            self._n_sync = 0
             return
         deadline = self._wall0 + self._n_sync * self.period
         if now > deadline + 0.1 * self.period:
             self.stats["missed_deadlines"] += 1
-            return
+            slots = math.ceil((now - self._wall0) / self.period - 1e-9)
+            self.stats["skipped_slots"] += slots - self._n_sync
+            self._n_sync = slots
+            deadline = self._wall0 + slots * self.period
         if deadline - now > self.spin:
-            time.sleep(deadline - now - self.spin)
+            time.sleep(max(0.0, deadline - time.perf_counter() - self.spin))
         while time.perf_counter() < deadline:
             time.sleep(0)  # spin, but let the receive threads have the GIL
 
@@ -809,13 +1119,16 @@ class CanopenBackend(ArmBackend):
             self._wait_deadline()
         with self._lock:
             self._cycle += 1
-            self._pending = N_JOINTS
+            self._pending = self._n_need
+            self._got = [0] * N_JOINTS
             self._fresh.clear()
         if self.sync_counter:
             self._counter = self._counter % self.sync_counter + 1
             self._sync_msg.data[0] = self._counter
         t_sync = time.perf_counter()
         self._send(self._sync_msg)
+        if self._monitoring:
+            self._sync_log.append(t_sync)
         self._n_sync += 1
         self.stats["sync"] += 1
         self._fresh.wait(self.feedback_timeout)
@@ -878,8 +1191,9 @@ class CanopenBackend(ArmBackend):
                     self._faults_in.append((
                         "can_feedback_timeout", j + 1, float(self._miss[j]),
                         float(self.watchdog_cycles),
-                        f"node {self.node_ids[j]}: no feedback (TPDO 0x"
-                        f"{0x180 + self.node_ids[j]:03X}) for {self._miss[j]} cycles"))
+                        f"node {self.node_ids[j]}: no feedback ("
+                        + ", ".join(p.name for p in self._tpdos[j] if p.synchronous)
+                        + f") for {self._miss[j]} cycles"))
         st.q[:] = self._q_meas
         st.qd[:] = self._qd_meas
         st.t = self.t + h
@@ -910,31 +1224,63 @@ class CanopenBackend(ArmBackend):
                     kind = ("can_drive_fault" if state in (State.FAULT,
                                                            State.FAULT_REACTION_ACTIVE)
                             else "can_drive_state")
+                    emcy = self._last_emcy[j]
                     self._faults_in.append((
                         kind, j + 1, float(self._sw[j]), math.nan,
                         f"node {self.node_ids[j]} reports {state.value} (statusword "
-                        f"0x{self._sw[j]:04X})"))
+                        f"0x{self._sw[j]:04X})" + (f" after {emcy}" if emcy else "")))
+                shown = self._mode_disp[j]
+                if not self._fault and shown != c.MODES[self.mode]:
+                    self._faults_in.append((
+                        "can_mode_changed", j + 1, float(shown), float(c.MODES[self.mode]),
+                        f"node {self.node_ids[j]}: {obj(c.MODES_DISPLAY)} = {shown} "
+                        f"({c.MODE_NAMES.get(shown, 'unknown')}), expected "
+                        f"{c.MODES[self.mode]} ({self.mode})"))
         while self._faults_in:
             kind, joint, value, limit, message = self._faults_in.popleft()
             self._event(kind, joint, value, limit, message)
             if kind == "can_unknown_frame" and self.unknown_frames != "stop":
                 continue
+            if kind == "can_emcy_warning":
+                continue  # recorded; the statusword says whether the drive faulted
             if not self._fault:
                 self._latch(message)
         if self._fault and not self._qs_confirmed:
-            states = [c.decode_statusword(sw) for sw in self._sw]
-            if all(s in _CONFIRMED for s in states):
-                self._qs_confirmed = True
-                self._event("can_quick_stop_confirmed", 0, float(self.k + 1 - self._fault_k),
-                            math.nan, f"every drive confirmed the quick stop "
-                            f"{self.k + 1 - self._fault_k} cycle(s) after it was sent")
+            self._confirm_stops()
+
+    def _pdo_reachable(self, j: int) -> bool:
+        """The node takes RPDOs: OPERATIONAL by its heartbeat (or heartbeats off)."""
+        return self._hb_state[j] in (NMT_OPERATIONAL, -1) and not self._hb_lost[j]
+
+    def _confirm_stops(self) -> None:
+        """Each axis's stop confirmed from its own statusword; unconfirmed ones again."""
+        for j in range(N_JOINTS):
+            if self._stopped[j]:
+                continue
+            if self._pdo_reachable(j):
+                sw: int | None = self._sw[j]
             else:
-                self._quick_stop_all()  # again: a lost frame must not leave an axis running
+                try:
+                    sw = self._sw[j] = self._sdo_read(j, c.STATUSWORD)
+                except (BackendInitError, BackendIOError, BackendTimeoutError):
+                    sw = None
+            if sw is not None and c.decode_statusword(sw) in _CONFIRMED:
+                self._stopped[j] = True
+        if all(self._stopped):
+            self._qs_confirmed = True
+            n = self.k + 1 - self._fault_k
+            self._event("can_quick_stop_confirmed", 0, float(n), math.nan,
+                        f"every drive confirmed the stop by its statusword {n} cycle(s) "
+                        "after it was sent")
+        else:
+            self._quick_stop_all()  # again: a lost frame must not leave an axis running
 
     def _latch(self, cause: str) -> None:
         self._fault = cause
         self._fault_k = self.k + 1
         self._qs_confirmed = False
+        self._stopped = [False] * N_JOINTS
+        self._stop_tries = [0] * N_JOINTS
         self.stats["quick_stops"] += 1
         self._quick_stop_all()
         self._event("can_quick_stop", 0, math.nan, math.nan,
@@ -942,10 +1288,36 @@ class CanopenBackend(ArmBackend):
         log.error("canopen: quick stop of all axes: %s", cause)
 
     def _quick_stop_all(self) -> None:
+        """Quick stop to every axis not yet confirmed, by a path that works in its state."""
         for j in range(N_JOINTS):
-            msg = self._rpdo2[j]
-            _CONTROLWORD.pack_into(msg.data, 0, c.CW_QUICK_STOP)
-            self._send(msg)
+            if self._stopped[j]:
+                continue
+            self._set_controlword(j, c.CW_QUICK_STOP)
+            if self._pdo_reachable(j):
+                for msg, _, _ in self._cw_msgs[j]:
+                    self._send(msg)
+            else:
+                self._stop_by_sdo(j)
+
+    def _stop_by_sdo(self, j: int) -> None:
+        """A node that takes no RPDO (not OPERATIONAL): controlword by SDO, else NMT stop."""
+        nid = self.node_ids[j]
+        if self._stop_tries[j] >= 3:
+            return
+        self._stop_tries[j] += 1
+        try:
+            self._sdo_write(j, c.CONTROLWORD, c.CW_QUICK_STOP)
+            self._sw[j] = self._sdo_read(j, c.STATUSWORD)
+            return
+        except (BackendInitError, BackendIOError, BackendTimeoutError) as err:
+            why = str(err)
+        try:
+            self._nmt(j, 0x02)  # STOPPED: the last command a node without SDO may still take
+        except BackendIOError as err:
+            why += f"; NMT stop failed too: {err}"
+        self._event("can_stop_by_nmt", j + 1, float(self._stop_tries[j]), 3.0,
+                    f"node {nid} takes no RPDO and its controlword could not be written by "
+                    f"SDO ({why}): NMT stop sent")
 
     def _event(self, kind: str, joint: int, value: float, limit: float, message: str) -> None:
         # inside advance() the event belongs to the step being completed (k + 1)
@@ -969,32 +1341,38 @@ class CanopenBackend(ArmBackend):
             self._unknown(msg, "extended, remote or FD frame")
             return
         data = msg.data
-        j = self._tpdo1_ids.get(cid)
-        if j is not None:
-            if len(data) != _TPDO1.size:
-                self._malformed(msg, j, _TPDO1.size)
+        dec = self._tpdo_decode.get(cid)
+        if dec is not None:
+            j, codec, indices, sync = dec
+            if len(data) != codec.size:
+                self._malformed(msg, j, codec.size)
                 return
-            p, v = _TPDO1.unpack(data)
+            values = codec.unpack(data)
             with self._lock:
-                self._pos_raw[j], self._vel_raw[j] = p, v
-                if self._stamp[j] != self._cycle:
-                    self._stamp[j] = self._cycle
-                    self._pending -= 1
-                    if self._pending <= 0:
-                        self._fresh.set()
-                else:
-                    self.stats["tpdo_extra"] += 1
+                for index, value in zip(indices, values, strict=True):
+                    if index == c.POSITION_ACTUAL:
+                        self._pos_raw[j] = value
+                    elif index == c.VELOCITY_ACTUAL:
+                        self._vel_raw[j] = value
+                    elif index == c.STATUSWORD:
+                        self._sw[j] = value
+                    elif index == c.MODES_DISPLAY:
+                        self._mode_disp[j] = value
+                if sync:
+                    if self._stamp[j] != self._cycle:
+                        self._got[j] += 1
+                        self._pending -= 1
+                        if self._got[j] >= self._need[j]:
+                            self._stamp[j] = self._cycle
+                        if self._pending <= 0:
+                            self._fresh.set()
+                    else:
+                        self.stats["tpdo_extra"] += 1
             self.stats["tpdo"] += 1
             return
-        j = self._tpdo2_ids.get(cid)
-        if j is not None:
-            if len(data) != _TPDO2.size:
-                self._malformed(msg, j, _TPDO2.size)
-                return
-            self._sw[j] = _TPDO2.unpack(data)[0]
-            return
-        j = self._hb_ids.get(cid)
-        if j is not None:
+        jh = self._hb_ids.get(cid)
+        if jh is not None:
+            j = jh
             if len(data) != 1:
                 self._malformed(msg, j, 1)
                 return
@@ -1009,8 +1387,9 @@ class CanopenBackend(ArmBackend):
                                         f"node {self.node_ids[j]} {what}"))
             self.network.notify(cid, data, msg.timestamp)
             return
-        j = self._emcy_ids.get(cid)
-        if j is not None:
+        je = self._emcy_ids.get(cid)
+        if je is not None:
+            j = je
             if len(data) != 8:
                 self._malformed(msg, j, 8)
                 return
@@ -1018,10 +1397,14 @@ class CanopenBackend(ArmBackend):
             self.stats["emcy"] += 1
             if code & 0xFF00:
                 desc = EmcyError(code, register, bytes(data[3:]), 0.0).get_desc()
+                stop = self.emcy_policy == "stop"
+                self._last_emcy[j] = f"EMCY 0x{code:04X} ({desc or 'unknown'})"
                 self._faults_in.append((
-                    "can_emcy", j + 1, float(code), math.nan,
+                    "can_emcy" if stop else "can_emcy_warning", j + 1, float(code), math.nan,
                     f"EMCY 0x{code:04X} ({desc or 'unknown'}) from node {self.node_ids[j]}, "
-                    f"error register 0x{register:02X}"))
+                    f"error register 0x{register:02X}" + (
+                        "" if stop else ": recorded (emcy = 'fault': the axes stop if the "
+                        "drive reports FAULT)")))
             self.network.notify(cid, data, msg.timestamp)
             return
         if cid in self._sdo_ids:
@@ -1053,7 +1436,7 @@ class CanopenBackend(ArmBackend):
                                 f"{self.node_ids[j]}: {len(msg.data)} bytes, expected "
                                 f"{expected}"))
 
-    # ---- timing (bench)
+    # ---- timing
     def timing(self) -> dict[str, float]:
         """Cycle-period jitter and feedback latency of the recorded cycles, ms.
 
@@ -1074,30 +1457,60 @@ class CanopenBackend(ArmBackend):
                     "latency_max_ms": float(lat.max())}
         return out
 
-    @property
-    def drive(self) -> Any:
-        """The in-process :class:`SimulatedDrive` (None for real drives)."""
-        return self._drive
+    def cycle_timing(self) -> dict[str, float]:
+        """The SYNC intervals as the drives saw them, over every enabled cycle.
+
+        ``missed_cycles`` counts what a drive would call missed: an interval longer
+        than 1.5 periods, or a cycle without every axis's feedback. Intervals in ms.
+        """
+        t = np.frombuffer(self._sync_log, dtype=float) if len(self._sync_log) else np.zeros(0)
+        out: dict[str, float] = {
+            "period_ms": self.period * 1e3, "syncs": float(len(t)),
+            "late_cycles": float(self.stats["missed_deadlines"]),
+            "skipped_slots": float(self.stats["skipped_slots"]),
+            "cycles_incomplete": float(self.stats["cycles_incomplete"])}
+        long = 0
+        if len(t) >= 2:
+            d = np.diff(t)
+            long = int(np.count_nonzero(d > 1.5 * self.period))
+            out |= {"interval_min_ms": float(d.min() * 1e3),
+                    "interval_p50_ms": float(np.percentile(d, 50) * 1e3),
+                    "interval_p99_ms": float(np.percentile(d, 99) * 1e3),
+                    "interval_max_ms": float(d.max() * 1e3)}
+        out["intervals_over_1.5T"] = float(long)
+        out["missed_cycles"] = float(long + self.stats["cycles_incomplete"]) if self.pace \
+            else float(self.stats["cycles_incomplete"])
+        return out
 
     # ---- shutdown: drives off first, then the bus
     def _shutdown_internal(self) -> None:
         problems: list[str] = []
         self._monitoring = False
-        if self._bus is not None and self._notifier is not None:
+        if self._bus is not None and self._notifier is not None and self.ports:
             for j in range(N_JOINTS):
-                msg = self._rpdo2[j]
-                _CONTROLWORD.pack_into(msg.data, 0, c.CW_DISABLE_VOLTAGE)
-                self._send(msg)
-            if self._enabled:
-                for j in range(N_JOINTS):
-                    try:
-                        self._sdo_write(j, c.CONTROLWORD, c.CW_DISABLE_VOLTAGE)
-                        state = c.decode_statusword(int(self._sdo_read(j, c.STATUSWORD)))
-                        if state in c.POWERED:
-                            problems.append(f"node {self.node_ids[j]} is still {state.value}")
-                    except (BackendInitError, BackendIOError, BackendTimeoutError) as err:
+                if self._cw_msgs[j]:
+                    self._set_controlword(j, c.CW_DISABLE_VOLTAGE)
+                    if self._pdo_reachable(j):
+                        for msg, _, _ in self._cw_msgs[j]:
+                            self._send(msg)
+            for j in range(N_JOINTS):
+                try:
+                    self._sdo_write(j, c.CONTROLWORD, c.CW_DISABLE_VOLTAGE)
+                    state = c.decode_statusword(int(self._sdo_read(j, c.STATUSWORD)))
+                    if state in c.POWERED:
+                        problems.append(f"node {self.node_ids[j]} is still {state.value}")
+                except (BackendInitError, BackendIOError, BackendTimeoutError) as err:
+                    if self._enabled:
                         problems.append(str(err))
             for j in range(N_JOINTS):
+                if self.master_heartbeat and any(
+                        "0x1016:01" in s for s in self.configuration.get(
+                            self.node_ids[j], {}).get("written", [])):
+                    try:  # the gateway's heartbeat ends now: the drive must not fault on it
+                        self.ports[j].write(HEARTBEAT_CONSUMER, 1, 0, size=4, signed=False)
+                    except (BackendInitError, BackendIOError, BackendTimeoutError) as err:
+                        log.info("canopen: node %d: heartbeat consumer left on: %s",
+                                 self.node_ids[j], err)
                 try:
                     self._nmt(j, 0x80)
                 except BackendIOError as err:
@@ -1112,6 +1525,8 @@ class CanopenBackend(ArmBackend):
     def _release(self) -> None:
         if self._realtime is not None:
             self._realtime.stop()
+        if self._heartbeat is not None:
+            self._heartbeat.stop()
         if self._notifier is not None:
             self._notifier.stop(2.0)
             self._notifier = None
@@ -1120,9 +1535,43 @@ class CanopenBackend(ArmBackend):
                 self._bus.shutdown()
             finally:
                 self._bus = None
-        if self._drive is not None:
-            self._drive.shutdown()
-            self._drive = None
+
+
+class _HeartbeatProducer:
+    """The gateway's heartbeat (0x700 + master node id, state OPERATIONAL), in a thread.
+
+    Sent at ``t0 + k·period`` (never accumulated); a drive whose 0x1016 consumer
+    watches it stops by itself when the gateway is gone.
+    """
+
+    def __init__(self, backend: CanopenBackend, period: float) -> None:
+        self.backend = backend
+        self.period = period
+        self.msg = fast_message(0x700 + backend.master_node_id, bytes([NMT_OPERATIONAL]))
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> None:
+        if self._thread is not None and self._thread.is_alive():
+            return
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="canopen-heartbeat",
+                                        daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        t0 = time.monotonic()
+        k = 0
+        while not self._stop.is_set():
+            self.backend._send(self.msg)
+            k += 1
+            self._stop.wait(max(0.0, t0 + k * self.period - time.monotonic()))
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
 
 
 class _GatewayListener(can.Listener):

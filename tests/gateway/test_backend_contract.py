@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from armcosim.gateway.backends import BACKENDS, ArmBackend, backend_class, open_backend
+from armcosim.gateway.drives.sim_drive import SimulatedDrive
 from armcosim.gateway.errors import BackendIOError, BackendNotAvailableError, SafetyLimitError
 from armcosim.models.robot import RobotSpec, load_robot_spec
 
@@ -26,10 +27,24 @@ def _sim(spec: RobotSpec) -> ArmBackend:
 _CHANNELS = itertools.count()
 
 
-def _canopen(spec: RobotSpec) -> ArmBackend:
+def _canopen_sim(spec: RobotSpec) -> ArmBackend:
     # six simulated CiA 402 drives on python-can's virtual bus, in lockstep with SYNC
+    return open_backend("canopen-sim", spec=spec, period=PERIOD,
+                        channel=f"contract-{next(_CHANNELS)}")
+
+
+#: what a factory started beside its backend, stopped after the backend
+_PEERS: list[Callable[[], None]] = []
+
+
+def _canopen(spec: RobotSpec) -> ArmBackend:
+    # the hardware backend, against drives that are not part of it: a drive simulator
+    # started separately on the same virtual bus, as a bench would have real drives
+    channel = f"contract-hw-{next(_CHANNELS)}"
+    drive = SimulatedDrive(spec, interface="virtual", channel=channel, period=PERIOD)
+    _PEERS.append(drive.shutdown)
     return open_backend("canopen", spec=spec, period=PERIOD, interface="virtual",
-                        channel=f"contract-{next(_CHANNELS)}", drive_sim=True)
+                        channel=channel, pace=False)
 
 
 def _fmu(spec: RobotSpec) -> ArmBackend:
@@ -37,8 +52,8 @@ def _fmu(spec: RobotSpec) -> ArmBackend:
     return open_backend("fmu", spec=spec, period=PERIOD, h_internal=1e-3)
 
 
-FACTORIES: dict[str, Callable[[RobotSpec], ArmBackend]] = {"sim": _sim, "fmu": _fmu,
-                                                            "canopen": _canopen}
+FACTORIES: dict[str, Callable[[RobotSpec], ArmBackend]] = {
+    "sim": _sim, "fmu": _fmu, "canopen": _canopen, "canopen-sim": _canopen_sim}
 
 
 def test_every_backend_has_a_factory() -> None:
@@ -48,11 +63,15 @@ def test_every_backend_has_a_factory() -> None:
 @pytest.fixture(params=sorted(BACKENDS))
 def backend(request: pytest.FixtureRequest) -> Iterator[ArmBackend]:
     spec = load_robot_spec("puma560")
-    be = FACTORIES[request.param](spec)
     try:
-        yield be
+        be = FACTORIES[request.param](spec)
+        try:
+            yield be
+        finally:
+            be.shutdown()
     finally:
-        be.shutdown()
+        while _PEERS:
+            _PEERS.pop()()
 
 
 def test_state_shapes_and_time(backend: ArmBackend) -> None:

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from armcosim.gateway.backends import ArmBackend, open_backend
-from armcosim.gateway.backends.canopen import CanopenBackend
+from armcosim.gateway.backends.canopen_sim import CanopenSimBackend
 from armcosim.gateway.can.faults import FaultConfig, FaultInjectingBus, junk_frames
 from armcosim.gateway.can.trace import read_trace
 from armcosim.gateway.control import Gains, Servo, ServoConfig
@@ -43,13 +43,13 @@ CT = Gains(kp=(400.0,) * 6, ki=(0.0,) * 6, kd=(40.0,) * 6)
 _CH = itertools.count()
 
 
-def _backend(period: float = 5e-3, **options: Any) -> CanopenBackend:
+def _backend(period: float = 5e-3, **options: Any) -> CanopenSimBackend:
     options.setdefault("faults", FaultConfig())  # a transparent wrapper, to inject into
     # generous: a late TPDO on a loaded machine must not look like a lost one
     options.setdefault("feedback_timeout", 0.05)
-    be = open_backend("canopen", spec=SPEC, period=period, q0=POINTS[0], interface="virtual",
-                      channel=f"can-test-{next(_CH)}", drive_sim=True, **options)
-    assert isinstance(be, CanopenBackend)
+    be = open_backend("canopen-sim", spec=SPEC, period=period, q0=POINTS[0],
+                      channel=f"can-test-{next(_CH)}", **options)
+    assert isinstance(be, CanopenSimBackend)
     return be
 
 
@@ -62,7 +62,7 @@ def _loop(be: ArmBackend, *, durations: tuple[float, float] = (0.4, 0.4),
     return ControlLoop(be, servo, path, Supervisor(limits), settle=0.1, stop_hold=0.05)
 
 
-def _hook(be: CanopenBackend, at: dict[int, Callable[[], None]]) -> list[float]:
+def _hook(be: CanopenSimBackend, at: dict[int, Callable[[], None]]) -> list[float]:
     """Run ``at[k]`` just before the advance of loop step k; returns wall times of advances."""
     original = be.advance
     walls: list[float] = []
@@ -117,21 +117,21 @@ def test_position_commands_are_checked_before_sending() -> None:
             be.write_torque(np.zeros(6))
 
 
-def _inject_emcy(be: CanopenBackend) -> None:
+def _inject_emcy(be: CanopenSimBackend) -> None:
     assert be.fault_bus is not None
     be.fault_bus.raise_emcy(3, 0x2310)
 
 
-def _inject_drive_fault(be: CanopenBackend) -> None:
+def _inject_drive_fault(be: CanopenSimBackend) -> None:
     be.drive.inject_fault(4, 0x4310)
 
 
-def _silence_feedback(be: CanopenBackend) -> None:
+def _silence_feedback(be: CanopenSimBackend) -> None:
     assert be.fault_bus is not None
     be.fault_bus.silence(0x182)
 
 
-def _implausible(be: CanopenBackend) -> None:
+def _implausible(be: CanopenSimBackend) -> None:
     def jump(m: can.Message) -> can.Message:
         p, v = struct.unpack("<ii", m.data)
         m.data = bytearray(struct.pack("<ii", p + 50_000_000, v))  # ~5 rad in one cycle
@@ -141,7 +141,7 @@ def _implausible(be: CanopenBackend) -> None:
     be.fault_bus.tamper(0x185, jump)
 
 
-def _malformed(be: CanopenBackend) -> None:
+def _malformed(be: CanopenSimBackend) -> None:
     def cut(m: can.Message) -> can.Message:
         m.data, m.dlc = m.data[:3], 3
         return m
@@ -150,26 +150,27 @@ def _malformed(be: CanopenBackend) -> None:
     be.fault_bus.tamper(0x186, cut)
 
 
-def _unknown(be: CanopenBackend) -> None:
+def _unknown(be: CanopenSimBackend) -> None:
     assert be.fault_bus is not None
     be.fault_bus.inject(can.Message(arbitration_id=0x123, data=b"\x01\x02",
                                     is_extended_id=False))
 
 
-def _error_frame(be: CanopenBackend) -> None:
+def _error_frame(be: CanopenSimBackend) -> None:
     assert be.fault_bus is not None
     be.fault_bus.inject_error_frame()
 
 
-def _nmt_state(be: CanopenBackend) -> None:
+def _nmt_state(be: CanopenSimBackend) -> None:
     assert be.fault_bus is not None
     be.fault_bus.inject(can.Message(arbitration_id=0x702, data=[0x7F], is_extended_id=False))
 
 
 FAULTS = {
-    "emcy": (_inject_emcy, "can_emcy", "EMCY 0x2310"),
-    "drive_fault": (_inject_drive_fault, "can_emcy", "EMCY 0x4310"),
-    "watchdog": (_silence_feedback, "can_feedback_timeout", "no feedback (TPDO 0x182) for 3"),
+    "emcy": (_inject_emcy, "can_emcy", "EMCY 0x2310"),  # with emcy = "stop"
+    "drive_fault": (_inject_drive_fault, "can_drive_fault", "FAULT"),
+    "watchdog": (_silence_feedback, "can_feedback_timeout",
+                 "no feedback (TPDO 1 (0x182)) for 3"),
     "implausible": (_implausible, "can_implausible_feedback", "node 5: implausible"),
     "malformed": (_malformed, "can_malformed_frame", "0x186 from node 6: 3 bytes"),
     "unknown": (_unknown, "can_unknown_frame", "unknown frame 0x123"),
@@ -182,7 +183,7 @@ K_INJECT = 40
 @pytest.mark.parametrize("name", sorted(FAULTS))
 def test_fault_gives_quick_stop_within_three_cycles(name: str, tmp_path: Path) -> None:
     inject, kind, fragment = FAULTS[name]
-    be = _backend()
+    be = _backend(emcy="stop" if name == "emcy" else "fault")
     drive = be.drive
     loop = _loop(be)
     states: list[list[State]] = []
@@ -234,8 +235,29 @@ def test_heartbeat_loss_within_consumer_time_plus_one_cycle() -> None:
     assert 0.1 - 0.02 - 0.01 <= late <= 0.1 + 0.1, late
 
 
+def test_drive_fault_names_the_emcy_that_came_with_it() -> None:
+    be = _backend()
+    loop = _loop(be)
+    _hook(be, {K_INJECT: lambda: _inject_drive_fault(be)})
+    r = loop.run()
+    assert r.status == "stopped" and "node 4 reports FAULT" in r.reason
+    assert "after EMCY 0x4310" in r.reason, r.reason
+
+
+def test_a_warning_emcy_is_recorded_and_stops_nothing() -> None:
+    be = _backend()  # emcy = "fault": only a drive that reports FAULT stops the axes
+    loop = _loop(be)
+    _hook(be, {K_INJECT: lambda: _inject_emcy(be)})
+    r = loop.run()
+    assert r.status == "completed", r.reason
+    warned = [e for e in loop.supervisor.events if e.kind == "can_emcy_warning"]
+    assert len(warned) == 1 and "EMCY 0x2310" in warned[0].message
+    assert "node 1" in warned[0].message or "from node" in warned[0].message
+    assert not any(e.kind == "can_quick_stop" for e in loop.supervisor.events)
+
+
 def test_fault_reset_is_the_only_way_back() -> None:
-    with _backend() as be:
+    with _backend(emcy="stop") as be:
         be.enable()
         for _ in range(5):
             be.write_torque(np.zeros(6))
@@ -299,7 +321,7 @@ def test_a_thousand_junk_frames_crash_nothing() -> None:
     be = _backend()
     drive = be.drive
     loop = _loop(be)
-    ch = be.drive.bus.channel_id
+    ch = be.drive.bus.channel_id  # type: ignore[attr-defined]
     junk_bus = can.Bus(interface="virtual", channel=ch)
     answers: list[int] = []
 
@@ -328,9 +350,8 @@ def test_trace_holds_every_frame_of_the_run(tmp_path: Path, suffix: str) -> None
     witness = can.Bus(interface="virtual", channel=ch)  # sees every frame on the channel
     path = tmp_path / f"run{suffix}"
     try:
-        be = open_backend("canopen", spec=SPEC, period=5e-3, q0=POINTS[0],
-                          interface="virtual", channel=ch, drive_sim=True, trace=path,
-                          heartbeat_period=0)
+        be = open_backend("canopen-sim", spec=SPEC, period=5e-3, q0=POINTS[0],
+                          channel=ch, trace=path, heartbeat_period=0, master_heartbeat=0)
         with be:
             be.enable()
             for _ in range(30):
@@ -370,15 +391,22 @@ def test_configuration_errors_name_the_key() -> None:
 def test_init_errors_are_clear() -> None:
     with pytest.raises(BackendInitError, match="does not answer"):  # nobody on the channel
         open_backend("canopen", spec=SPEC, period=5e-3, interface="virtual",
-                     channel=f"can-empty-{next(_CH)}", drive_sim=False, sdo_timeout=0.05)
+                     channel=f"can-empty-{next(_CH)}", sdo_timeout=0.05)
     with pytest.raises(BackendInitError, match=r"q0\[1\]"):  # the arm is elsewhere
-        open_backend("canopen", spec=SPEC, period=5e-3, q0=[0, 0.5, 0, 0, 0, 0],
-                     interface="virtual", channel=f"can-q0-{next(_CH)}",
-                     drive_sim={"q0": [0.0] * 6})
+        open_backend("canopen-sim", spec=SPEC, period=5e-3, q0=[0, 0.5, 0, 0, 0, 0],
+                     channel=f"can-q0-{next(_CH)}", drive={"q0": [0.0] * 6})
     with pytest.raises(BackendInitError, match="0x6076 motor rated torque"):
-        open_backend("canopen", spec=SPEC, period=5e-3, q0=POINTS[0], interface="virtual",
+        open_backend("canopen-sim", spec=SPEC, period=5e-3, q0=POINTS[0],
                      channel=f"can-axes-{next(_CH)}",
-                     drive_sim={"axes": [{"rated_torque": 1.0}] + [{}] * 5})
+                     drive={"axes": [{"rated_torque": 1.0}] + [{}] * 5})
+
+
+def test_canopen_without_a_bus_is_an_error_not_a_simulator(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr("armcosim.gateway.backends.canopen._python_can_configured",
+                        lambda: False)
+    with pytest.raises(ConfigError, match=r"interface is not set.*'canopen-sim'"):
+        open_backend("canopen", spec=SPEC, period=5e-3)
 
 
 def test_bus_load_is_checked_for_the_configured_rate(caplog: pytest.LogCaptureFixture) -> None:

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from armcosim.gateway.backends import open_backend
-from armcosim.gateway.backends.canopen import CanopenBackend
+from armcosim.gateway.backends.canopen_sim import CanopenSimBackend
 from armcosim.gateway.can.frames import FastCopyMessage, fast_message
 from armcosim.gateway.can.realtime import RealtimeSession, SchedulingResult, set_scheduling
 from armcosim.gateway.errors import ConfigError
@@ -57,12 +57,12 @@ def test_fast_copy_through_the_virtual_bus() -> None:
     assert isinstance(got, FastCopyMessage) and got.is_rx
 
 
-def _cst_backend(fast: bool) -> CanopenBackend:
-    be = open_backend("canopen", spec=SPEC, period=2e-3, q0=np.zeros(6), interface="virtual",
-                      channel=f"rt-cst-{next(_CH)}", drive_sim=True, feedback_timeout=0.05)
-    assert isinstance(be, CanopenBackend)
+def _cst_backend(fast: bool) -> CanopenSimBackend:
+    be = open_backend("canopen-sim", spec=SPEC, period=2e-3, q0=np.zeros(6),
+                      channel=f"rt-cst-{next(_CH)}", feedback_timeout=0.05)
+    assert isinstance(be, CanopenSimBackend)
     if not fast:
-        be.drive._cst_only = lambda: False  # the general inner loop
+        be.drive._cst_only = lambda: False  # type: ignore[method-assign]  # the general loop
     return be
 
 
@@ -126,8 +126,8 @@ def test_realtime_session_rejects_bad_interval(value: float) -> None:
 
 def test_paced_backend_runs_in_a_session_and_restores_it() -> None:
     before = (sys.getswitchinterval(), gc.get_threshold())
-    be = open_backend("canopen", spec=SPEC, period=2e-3, q0=np.zeros(6), interface="virtual",
-                      channel=f"rt-paced-{next(_CH)}", drive_sim=True, pace=True,
+    be = open_backend("canopen-sim", spec=SPEC, period=2e-3, q0=np.zeros(6),
+                      channel=f"rt-paced-{next(_CH)}", pace=True,
                       switch_interval=3e-4)
     try:
         be.enable()

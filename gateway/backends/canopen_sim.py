@@ -1,0 +1,100 @@
+"""``canopen-sim``: the ``canopen`` gateway against simulated CiA 402 drives in this process.
+
+The drives are :class:`~armcosim.gateway.drives.sim_drive.SimulatedDrive` (the arm's
+physics stepped once per SYNC) on python-can's ``virtual`` bus; the gateway is the
+unchanged :class:`~armcosim.gateway.backends.canopen.CanopenBackend`, so everything it
+does with real drives (SDO set-up, PDO mapping, SYNC, faults) happens on that bus.
+Like python-can's own ``virtual`` interface, the simulator is a backend of its own and
+never a fallback of the hardware backend.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Mapping
+from typing import Any
+
+from numpy.typing import ArrayLike
+
+from armcosim.models.robot import RobotSpec
+
+from ..can.units import axis_scalings
+from ..drives.sim_drive import SimulatedDrive
+from ..errors import BackendIOError, ConfigError
+from .canopen import KEY, CanopenBackend, check_node_ids
+
+_CHANNELS = itertools.count(1)
+
+
+class CanopenSimBackend(CanopenBackend):
+    """The canopen gateway and six simulated drives on one virtual bus.
+
+    Parameters
+    ----------
+    spec, period, t0, q0, qd0:
+        As for :class:`CanopenBackend`; the simulated arm starts at ``q0``, ``qd0``
+        (default: the middle of each joint's range, at rest).
+    channel:
+        The virtual bus's channel (default: a fresh one per backend, so two backends in
+        one process never share a bus).
+    plant, plant_options, inner_steps:
+        The simulated drives' plant (a backend name: ``sim``, ``fmu``), its options,
+        and its inner steps per SYNC.
+    drive:
+        More :class:`SimulatedDrive` options (``q0``, ``axes``, ``bandwidth``, ``trace``,
+        ...), where they differ from the gateway's.
+    **options:
+        The :class:`CanopenBackend` options; ``interface`` is always ``virtual`` and
+        ``pace`` defaults to False (the drives run as fast as the gateway cycles).
+    """
+
+    name = "canopen-sim"
+
+    def __init__(self, spec: RobotSpec, *, period: float, t0: float = 0.0,
+                 q0: ArrayLike | None = None, qd0: ArrayLike | None = None,
+                 channel: Any = None, plant: str = "sim",
+                 plant_options: Mapping[str, Any] | None = None, inner_steps: int = 4,
+                 drive: Mapping[str, Any] | None = None, **options: Any) -> None:
+        interface = options.pop("interface", "virtual")
+        if interface != "virtual":
+            raise ConfigError(f"{KEY}.interface = {interface!r}: canopen-sim runs on "
+                              "python-can's 'virtual' bus (for drives on another bus, run "
+                              "`armcosim drive-sim` there and use backend 'canopen')")
+        if channel is None:
+            channel = f"armcosim-sim-{next(_CHANNELS)}"
+        options.setdefault("pace", False)
+        # the gateway's options first, so that a mistake is named as the user wrote it
+        check_node_ids(options.get("node_ids", (1, 2, 3, 4, 5, 6)))
+        axis_scalings(spec, options.get("axes"), key=f"{KEY}.axes")
+        sim: dict[str, Any] = {
+            "interface": "virtual", "channel": channel, "bitrate": options.get("bitrate"),
+            "node_ids": options.get("node_ids", (1, 2, 3, 4, 5, 6)), "period": period,
+            "inner_steps": inner_steps, "plant": plant, "plant_options": plant_options,
+            "q0": q0, "qd0": qd0, "axes": options.get("axes"), "eds": options.get("eds")}
+        try:
+            self._sim: SimulatedDrive | None = SimulatedDrive(spec, **(sim | dict(drive or {})))
+        except TypeError as err:
+            raise ConfigError(f"{KEY}.drive: {err}") from err
+        try:
+            super().__init__(spec, period=period, t0=t0, q0=q0, qd0=qd0,
+                             interface="virtual", channel=channel, **options)
+        except BaseException:
+            if self._sim is not None:  # the gateway's own clean-up may have stopped it
+                self._sim.shutdown()
+                self._sim = None
+            raise
+
+    @property
+    def drive(self) -> SimulatedDrive:
+        """The simulated drives (``BackendIOError`` once shut down)."""
+        if self._sim is None:
+            raise BackendIOError("canopen-sim: the simulated drives are shut down")
+        return self._sim
+
+    def _release(self) -> None:
+        try:
+            super()._release()
+        finally:
+            if self._sim is not None:
+                self._sim.shutdown()
+                self._sim = None
