@@ -52,6 +52,9 @@ class RunResult:
     rms_error: list[float] = field(default_factory=list)  # per joint
     max_error: list[float] = field(default_factory=list)
     max_torque: list[float] = field(default_factory=list)
+    #: the backend's own cycle statistics (:meth:`ArmBackend.cycle_timing`), e.g. the
+    #: SYNC intervals the drives saw; its ``missed_cycles`` are part of ``missed_cycles``
+    backend_timing: dict[str, float] = field(default_factory=dict)
 
     @property
     def real_time_factor(self) -> float:
@@ -373,9 +376,15 @@ class ControlLoop:
         arrays = self.recorder.arrays()
         e, tau = arrays["e"], arrays["tau"]
         n = e.shape[0]
+        try:
+            timing = dict(self.backend.cycle_timing())
+        except Exception as err:  # statistics must never cost the run its result
+            log.error("backend cycle timing unavailable: %s", err)
+            timing = {}
+        missed += int(timing.get("missed_cycles", 0))
         return RunResult(
             status=status, steps=steps, sim_time=steps * self.dt, wall_time=wall,
-            missed_cycles=missed, reason=reason,
+            missed_cycles=missed, reason=reason, backend_timing=timing,
             rms_error=[float(x) for x in np.sqrt(np.mean(e**2, axis=0))] if n else [],
             max_error=[float(x) for x in np.abs(e).max(axis=0)] if n else [],
             max_torque=[float(x) for x in np.abs(tau).max(axis=0)] if n else [],

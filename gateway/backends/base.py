@@ -160,6 +160,15 @@ class ArmBackend(ABC):
         """The latched fault that stopped the arm ("" if none); cleared only by a reset."""
         return ""
 
+    def cycle_timing(self) -> dict[str, float]:
+        """The backend's own cycle statistics (periods in ms, counts as floats).
+
+        A backend whose cycle is paced by a clock of its own (a CAN bus's SYNC) reports
+        there what the other side saw; ``missed_cycles`` in it counts into the run's.
+        Empty for backends that step in lockstep with the loop.
+        """
+        return {}
+
     def take_events(self) -> list[Event]:
         """Events the backend found since the last call (faults, quick stops), oldest first."""
         return []

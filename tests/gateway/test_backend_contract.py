@@ -132,3 +132,15 @@ def test_context_manager_shuts_down() -> None:
 def test_unknown_backend() -> None:
     with pytest.raises(BackendNotAvailableError, match="available"):
         backend_class("nope")
+
+
+def test_cycle_timing_is_numbers_the_run_can_record(backend: ArmBackend) -> None:
+    backend.enable()
+    for _ in range(20):
+        backend.write_torque(np.zeros(6))
+        backend.advance()
+    timing = backend.cycle_timing()
+    assert all(isinstance(v, float) and np.isfinite(v) for v in timing.values()), timing
+    if timing:  # a backend with a clock of its own says what the other side saw
+        assert timing["syncs"] == 20.0 and timing["missed_cycles"] >= 0.0
+        assert timing["interval_min_ms"] > 0.0

@@ -427,3 +427,20 @@ def test_unused_fault_bus_is_transparent() -> None:
             be.write_torque(np.zeros(6))
             be.advance()
         assert be.state.age == 0 and not be.fault
+
+
+def test_a_late_cycle_skips_slots_and_never_bursts() -> None:
+    period = 5e-3
+    with _backend(period=period, pace=True, realtime=False) as be:
+        be.enable()
+        for k in range(40):
+            be.write_torque(np.zeros(6))
+            if k == 20:
+                time.sleep(3.4 * period)  # the gateway's process stalls
+            be.advance()
+        timing = be.cycle_timing()
+    assert timing["syncs"] == 40.0
+    # no SYNC follows another sooner than (about) a period: the missed slots are skipped
+    assert timing["interval_min_ms"] > 0.5 * period * 1e3, timing  # a burst: ~0.05 ms
+    assert timing["skipped_slots"] >= 3.0 and timing["late_cycles"] >= 1.0, timing
+    assert timing["intervals_over_1.5T"] >= 1.0 and timing["missed_cycles"] >= 1.0, timing
