@@ -419,6 +419,7 @@ class CanopenBackend(ArmBackend):
         self._qs_confirmed = True
         self._stopped = [True] * n  # each axis's stop confirmed from its statusword
         self._stop_tries = [0] * n
+        self._unconfirmed: set[int] = set()  # nodes reported as not confirming a stop
         self._monitoring = False
         self._warned_ids: set[int] = set()
         self._wall0: float | None = None
@@ -428,8 +429,8 @@ class CanopenBackend(ArmBackend):
         self._counter = 0
         self.stats: dict[str, int] = dict.fromkeys(
             ("sync", "rx", "tpdo", "tpdo_extra", "feedback_missed", "cycles_incomplete",
-             "missed_deadlines", "skipped_slots",
-             "unknown", "malformed", "error_frames", "emcy", "send_errors", "callback_errors",
+             "missed_deadlines", "skipped_slots", "unknown", "echoed", "malformed",
+             "error_frames", "emcy", "send_errors", "callback_errors",
              "quick_stops"), 0)
         self._realtime = RealtimeSession(switch_interval=switch_interval) \
             if (self.pace if realtime is None else realtime) else None
@@ -448,6 +449,11 @@ class CanopenBackend(ArmBackend):
         self._hb_ids = {0x700 + nid: j for j, nid in enumerate(self.node_ids)}
         self._emcy_ids = {0x80 + nid: j for j, nid in enumerate(self.node_ids)}
         self._sdo_ids = {0x580 + nid for nid in self.node_ids}
+        # COB-IDs only the master sends (NMT, SYNC, its heartbeat, SDO requests, and the
+        # RPDOs once mapped): a bus that echoes our own frames back (udp_multicast does,
+        # python-can cannot turn it off) must not make them "unknown frames".
+        self._own_ids = {0x000, SYNC_COB, 0x700 + self.master_node_id,
+                         *(0x600 + nid for nid in self.node_ids)}
         self._sync_msg = fast_message(SYNC_COB, bytes(1 if self.sync_counter else 0))
         self._cyclic: list[tuple[can.Message, struct.Struct, tuple[int, ...], int]] = []
         self._cw_msgs: list[list[tuple[can.Message, struct.Struct, tuple[int, ...]]]] = \
@@ -456,6 +462,8 @@ class CanopenBackend(ArmBackend):
         self._target = _TARGET[mode]
         self._offset: int | None = None
         self._need = [0] * n  # synchronous feedback TPDOs per node and cycle
+        self._vel_diff: list[int] = []  # nodes without velocity feedback: from positions
+        self._pos_prev = [0.0] * n
         self._n_need = 0
         self.ports: list[SdoPort] = []
         # ---- open everything; undo on failure
@@ -593,7 +601,6 @@ class CanopenBackend(ArmBackend):
                            (c.MODES_OF_OPERATION, f"selects mode {self.mode}"),
                            (c.MODES_DISPLAY, "confirms the mode"),
                            (c.POSITION_ACTUAL, "the feedback needs"),
-                           (c.VELOCITY_ACTUAL, "the feedback needs"),
                            (self._target, f"mode {self.mode} commands")):
             self._required(j, index, why)
         if self._dcf is not None:
@@ -738,30 +745,75 @@ class CanopenBackend(ArmBackend):
                     f"{KEY}.axes[{j}] gives {want:g}: correct the axis scaling")
             self._note(j, "verified", f"{what} = {have:g}")
 
+    def _pdo_numbers(self, j: int, tx: bool) -> list[int]:
+        """The PDOs (1..4) the drive has in one direction: in its EDS, else by SDO."""
+        port = self.ports[j]
+        base = 0x1800 if tx else 0x1400
+        found = []
+        for n in range(1, 5):
+            if port.in_eds(base + n - 1, 1) or (self._eds is None and port.try_read(
+                    base + n - 1, 1, size=4) is not None):
+                found.append(n)
+        return found
+
     def _layout(self, j: int) -> tuple[list[Pdo], list[Pdo]]:
-        """The mapping the gateway writes on a drive whose mapping is writable."""
+        """The mapping the gateway writes on a drive whose mapping is writable.
+
+        With two PDOs or more each way: the setpoint (and offset) synchronous in the first
+        RPDO, the controlword on change in the second; position and velocity synchronous
+        in the first TPDO, statusword and mode display on change (event timer 100 ms) in
+        the second. With one PDO each way everything the cycle needs shares it (the
+        controlword goes with every setpoint, the statusword with every position; velocity
+        then comes from position differences).
+        """
         port = self.ports[j]
         nid = self.node_ids[j]
-        rx = [entry_for(port, self._target)]
+        rx_numbers, tx_numbers = self._pdo_numbers(j, False), self._pdo_numbers(j, True)
+        if not rx_numbers or not tx_numbers:
+            raise BackendInitError(f"node {nid} has no {'RPDO' if not rx_numbers else 'TPDO'} "
+                                   "(0x1400/0x1800 communication parameters)")
+        target = [entry_for(port, self._target)]
         offset = _OFFSET[self.mode]
         if offset is not None:
             if mappable(port, offset) and port.in_eds(offset):
-                rx.append(entry_for(port, offset))
+                target.append(entry_for(port, offset))
             else:
                 self._note(j, "skipped", f"{obj(offset)}: not mappable or not in the EDS")
-        status = [entry_for(port, c.STATUSWORD)]
-        if mappable(port, c.MODES_DISPLAY) is not False:
-            status.append(entry_for(port, c.MODES_DISPLAY))
+        cw = entry_for(port, c.CONTROLWORD)
+        pos, sw = entry_for(port, c.POSITION_ACTUAL), entry_for(port, c.STATUSWORD)
+        has_vel = port.in_eds(c.VELOCITY_ACTUAL) or (
+            self._eds is None and port.try_read(c.VELOCITY_ACTUAL) is not None)
+        vel = [entry_for(port, c.VELOCITY_ACTUAL)] if has_vel else []
+        md = [entry_for(port, c.MODES_DISPLAY)] if mappable(port, c.MODES_DISPLAY) else []
 
         def cob(tx: bool, number: int, default: int) -> int:
             have = port.try_read((0x1800 if tx else 0x1400) + number - 1, 1, size=4)
-            return (have & 0x7FF) if have else default + nid
+            return (have & 0x7FF) if have else default + 0x100 * (number - 1) + nid
 
-        rpdos = [Pdo(False, 1, cob(False, 1, 0x200), 1, tuple(rx)),
-                 Pdo(False, 2, cob(False, 2, 0x300), 255, (entry_for(port, c.CONTROLWORD),))]
-        tpdos = [Pdo(True, 1, cob(True, 1, 0x180), 1,
-                     (entry_for(port, c.POSITION_ACTUAL), entry_for(port, c.VELOCITY_ACTUAL))),
-                 Pdo(True, 2, cob(True, 2, 0x280), 255, tuple(status))]
+        def fit(entries: list[Any]) -> tuple[Any, ...]:
+            out: list[Any] = []
+            for e in entries:
+                if sum(x.bits for x in out) + e.bits <= 64:
+                    out.append(e)
+            return tuple(out)
+
+        r1, t1 = rx_numbers[0], tx_numbers[0]
+        if len(rx_numbers) >= 2:
+            r2 = rx_numbers[1]
+            rpdos = [Pdo(False, r1, cob(False, r1, 0x200), 1, tuple(target)),
+                     Pdo(False, r2, cob(False, r2, 0x200), 255, (cw,))]
+        else:
+            rpdos = [Pdo(False, r1, cob(False, r1, 0x200), 1, fit([cw, *target]))]
+        if len(tx_numbers) >= 2:
+            t2 = tx_numbers[1]
+            tpdos = [Pdo(True, t1, cob(True, t1, 0x180), 1, (pos, *vel)),
+                     Pdo(True, t2, cob(True, t2, 0x180), 255, (sw, *md))]
+        else:
+            tpdos = [Pdo(True, t1, cob(True, t1, 0x180), 1, fit([sw, pos, *md, *vel]))]
+        if not any(c.VELOCITY_ACTUAL in p.indices() for p in tpdos):
+            self._note(j, "skipped", f"{obj(c.VELOCITY_ACTUAL)}: "
+                       f"{'not mapped' if has_vel else 'the drive has none'}: velocity from "
+                       "position differences")
         return rpdos, tpdos
 
     def _map_pdos(self, j: int) -> None:
@@ -772,10 +824,12 @@ class CanopenBackend(ArmBackend):
             how = "read" if static_mapping(port, numbers) else "write"
         if how == "write":
             rpdos, tpdos = self._layout(j)
+            used = {(p.tx, p.number) for p in (*rpdos, *tpdos)}
             try:
                 for tx in (False, True):
-                    for number in range(3, 5):
-                        disable_pdo(port, tx, number)
+                    for number in self._pdo_numbers(j, tx):
+                        if (tx, number) not in used:
+                            disable_pdo(port, tx, number)
                 for pdo in (*rpdos, *tpdos):
                     write_pdo(port, pdo, event_timer_ms=100 if pdo.tx and
                               pdo.trans_type == 255 else None)
@@ -797,6 +851,8 @@ class CanopenBackend(ArmBackend):
         problems = []
         for index in _FEEDBACK:
             found = find(tp, index)
+            if not found and index == c.VELOCITY_ACTUAL:
+                continue  # velocity from position differences (noted at mapping)
             if not found:
                 problems.append(f"no TPDO maps {obj(index)}")
             elif index != c.STATUSWORD and not any(p.synchronous for p in found):
@@ -856,6 +912,9 @@ class CanopenBackend(ArmBackend):
                 decode[p.cob_id] = (j, p.codec(), p.decoded(), sync)
                 self._need[j] += sync
         self._cyclic, self._cw_msgs = cyclic, cw_msgs
+        self._own_ids |= {p.cob_id for rp in self._rpdos for p in rp}
+        self._vel_diff = [j for j in range(N_JOINTS)
+                          if not find(self._tpdos[j], c.VELOCITY_ACTUAL)]
         with self._lock:
             self._tpdo_decode = decode
         self._n_need = sum(self._need)
@@ -870,10 +929,11 @@ class CanopenBackend(ArmBackend):
     def _check_start(self, q_expect: NDArray[np.float64]) -> None:
         for j in range(N_JOINTS):
             self._pos_raw[j] = int(self._sdo_read(j, c.POSITION_ACTUAL))
-            self._vel_raw[j] = int(self._sdo_read(j, c.VELOCITY_ACTUAL))
+            self._vel_raw[j] = int(self.ports[j].try_read(c.VELOCITY_ACTUAL) or 0)
             self._sw[j] = int(self._sdo_read(j, c.STATUSWORD))
         self.units.from_counts(self._pos_raw, self._q_meas)
         self.units.from_counts(self._vel_raw, self._qd_meas)
+        self._pos_prev = [float(p) for p in self._pos_raw]
         self.state.q[:] = self._q_meas
         self.state.qd[:] = self._qd_meas
         self.state.t = self.t
@@ -1011,9 +1071,10 @@ class CanopenBackend(ArmBackend):
         with self._lock:
             for j in range(N_JOINTS):
                 self._pos_raw[j] = int(self._sdo_read(j, c.POSITION_ACTUAL))
-                self._vel_raw[j] = int(self._sdo_read(j, c.VELOCITY_ACTUAL))
+                self._vel_raw[j] = int(self.ports[j].try_read(c.VELOCITY_ACTUAL) or 0)
         self.units.from_counts(self._pos_raw, self._q_meas)
         self.units.from_counts(self._vel_raw, self._qd_meas)
+        self._pos_prev = [float(p) for p in self._pos_raw]
         self.state.q[:] = self._q_meas
         self.state.qd[:] = self._qd_meas
         self._event("can_fault_reset", 0, math.nan, math.nan,
@@ -1145,6 +1206,11 @@ class CanopenBackend(ArmBackend):
             self._pos_buf[:] = self._pos_raw
             self._vel_buf[:] = self._vel_raw
             stamps = list(self._stamp)
+        for j in self._vel_diff:  # counts/s from the position change over the span
+            if stamps[j] == cycle:
+                self._vel_buf[j] = (self._pos_buf[j] - self._pos_prev[j]) / (
+                    h * (self._miss[j] + 1))
+                self._pos_prev[j] = self._pos_buf[j]
         q_new = self._pos_buf * self.units.inv_pos_scale
         qd_new = self._vel_buf * self.units.inv_pos_scale
         st = self.state
@@ -1259,6 +1325,14 @@ class CanopenBackend(ArmBackend):
                 continue
             if self._pdo_reachable(j):
                 sw: int | None = self._sw[j]
+            elif self._stop_tries[j] >= 3:
+                if j not in self._unconfirmed:
+                    self._unconfirmed.add(j)
+                    self._event("can_stop_unconfirmed", j + 1, float(self._stop_tries[j]),
+                                3.0, f"node {self.node_ids[j]} did not confirm the stop: no "
+                                "RPDO path, its SDO does not answer and NMT stop was sent "
+                                f"{self._stop_tries[j]} times; check that axis by hand")
+                continue  # a node that does not answer costs no more SDO timeouts
             else:
                 try:
                     sw = self._sw[j] = self._sdo_read(j, c.STATUSWORD)
@@ -1281,6 +1355,7 @@ class CanopenBackend(ArmBackend):
         self._qs_confirmed = False
         self._stopped = [False] * N_JOINTS
         self._stop_tries = [0] * N_JOINTS
+        self._unconfirmed = set()
         self.stats["quick_stops"] += 1
         self._quick_stop_all()
         self._event("can_quick_stop", 0, math.nan, math.nan,
@@ -1409,6 +1484,9 @@ class CanopenBackend(ArmBackend):
             return
         if cid in self._sdo_ids:
             self.network.notify(cid, data, msg.timestamp)
+            return
+        if cid in self._own_ids:
+            self.stats["echoed"] += 1
             return
         self._unknown(msg, "no configured node sends it")
 
