@@ -7,6 +7,8 @@ only when its command runs or ``--help`` is built.
 
 Exit codes: 0 success, 1 the run failed or problems were found, 2 usage or input
 error. Only the CLI prints.
+
+An option's value may be a negative number or vector: ``--q -0.5,0,0,0,0,0``.
 """
 
 from __future__ import annotations
@@ -14,9 +16,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import re
 import sys
+import textwrap
 from collections.abc import Sequence
 from types import ModuleType
+from typing import Any
 
 from armcosim.models.errors import ArmcosimError
 
@@ -47,23 +52,47 @@ COMMANDS: dict[str, str] = {
 }
 
 
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse with Python 3.14's rule for what looks like a negative number.
+
+    A token that starts like a negative number (``-0.5``, ``-.5``, ``-1e-3``, hence also
+    the vector ``-0.5,0,0,0,0,0``) is a value, not an option, as long as no option of
+    the parser looks like a negative number (none does). Python 3.11 to 3.13 accept only
+    ``-1`` and ``-0.5`` and read ``--q -0.5,0,0,0,0,0`` as ``--q`` missing its value.
+    The subcommands' parsers are of this class too (``add_subparsers`` makes them of
+    the type of the parser it belongs to).
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"-\.?\d")
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Help lines wrapped at spaces only: "comma-separated" and "-0.5,0" stay whole."""
+
+    def _split_lines(self, text: str, width: int) -> list[str]:
+        return textwrap.wrap(" ".join(text.split()), width, break_on_hyphens=False)
+
+
 def _module(name: str) -> ModuleType:
     return importlib.import_module(f"armcosim.gateway.commands.{COMMANDS[name]}")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog="armcosim",
         description="Generic 6-DOF robot arm: models, FMU, gateway and monitor.",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=HelpFormatter,
         epilog="examples:\n  armcosim check puma560\n  armcosim demo\n",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
         mod = _module(name)
         p = sub.add_parser(name, help=mod.HELP, description=mod.HELP,
-                           formatter_class=argparse.RawDescriptionHelpFormatter)
+                           epilog=getattr(mod, "EPILOG", None),
+                           formatter_class=HelpFormatter)
         mod.add_arguments(p)
     return parser
 

@@ -1,6 +1,7 @@
 """Shared parts of the paper's task commands (Table III): argument parsing and output.
 
-Vectors are given as comma- or space-separated numbers (``--q 0,0.5,0,0,0,0``);
+Vectors are given as comma-separated numbers (``--q 0,-0.5,0.3,0,0,0``; a negative
+first number is fine, and so are spaces inside quotes: ``--q "0 -0.5 0.3 0 0 0"``);
 angles in rad unless ``--deg`` (revolute joints and rpy only). Output is
 human-readable by default and one JSON object with ``--json``.
 """
@@ -17,6 +18,34 @@ from numpy.typing import NDArray
 
 from armcosim.models.arm import Arm, load_robot
 from armcosim.models.errors import InputError
+
+
+def epilog(*examples: str, flag: str = "--q") -> str:
+    """The end of a task command's ``--help``: how vectors are written, and examples."""
+    lines = [f"vectors are comma-separated numbers, e.g. {flag} 0,-0.5,0.3,0,0,0; a negative",
+             f"first number is fine ({flag} -0.5,0,0,0,0,0), and so are spaces inside quotes",
+             f'({flag} "0 -0.5 0.3 0 0 0")', "", "examples:"]
+    for example in examples:
+        words: list[str] = []  # an option stays on one line with its value
+        for token in example.split():
+            if words and words[-1].startswith("--") and " " not in words[-1] \
+                    and not token.startswith("--"):
+                words[-1] += " " + token
+            else:
+                words.append(token)
+        rows = [words[0]]
+        for word in words[1:]:
+            if len(rows[-1]) + 1 + len(word) > 74:
+                rows.append(word)
+            else:
+                rows[-1] += " " + word
+        lines.append("  " + " \\\n      ".join(rows))
+    return "\n".join(lines) + "\n"
+
+
+def vector_help(what: str, flag: str, example: str) -> str:
+    """An option's help: what the vector is, that it is comma-separated, an example."""
+    return f"{what}; comma-separated, e.g. {flag} {example}"
 
 
 def add_robot(p: argparse.ArgumentParser) -> None:

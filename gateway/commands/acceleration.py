@@ -8,13 +8,18 @@ from armcosim.gateway.commands import _task
 from armcosim.models import differential as dk
 
 HELP = "acceleration kinematics: tool (a, ω̇) from q, qd, qdd (eq. 17)"
+EPILOG = _task.epilog("armcosim acceleration puma560 --q 0.3,-0.5,0.2,0,0.4,0 "
+                      "--qd 0.1,0,0,0,0,0 --qdd -1,0,0,0,0,0")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     _task.add_robot(p)
-    p.add_argument("--q", required=True, help="joint values (rad or m)")
-    p.add_argument("--qd", required=True, help="joint velocities")
-    p.add_argument("--qdd", required=True, help="joint accelerations")
+    p.add_argument("--q", required=True, metavar="Q1,...,Q6",
+                   help=_task.vector_help("joint values (rad or m)", "--q", "0.3,-0.5,0.2,0,0.4,0"))
+    p.add_argument("--qd", required=True, metavar="QD1,...,QD6",
+                   help=_task.vector_help("joint velocities", "--qd", "0.1,0,0,0,0,0"))
+    p.add_argument("--qdd", required=True, metavar="QDD1,...,QDD6",
+                   help=_task.vector_help("joint accelerations", "--qdd", "-1,0,0,0,0,0"))
 
 
 def run(args: argparse.Namespace) -> int:

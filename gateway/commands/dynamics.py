@@ -9,15 +9,25 @@ from armcosim.models import differential as dk
 from armcosim.models.errors import InputError
 
 HELP = "dynamics: tau = M qdd + C qd + g - friction, or qdd from tau (eqs. 28, 30)"
+EPILOG = _task.epilog("armcosim dynamics puma560 --q 0.3,-0.5,0.2,0,0.4,0 --qd 0,0,0,0,0,0 "
+                      "--qdd 1,-1,0,0,0,0",
+                      "armcosim dynamics puma560 --q 0.3,-0.5,0.2,0,0.4,0 --qd 0,0,0,0,0,0 "
+                      "--tau 0,-30,10,0,0,0")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     _task.add_robot(p)
-    p.add_argument("--q", required=True, help="joint values (rad or m)")
-    p.add_argument("--qd", required=True, help="joint velocities")
+    p.add_argument("--q", required=True, metavar="Q1,...,Q6",
+                   help=_task.vector_help("joint values (rad or m)", "--q", "0.3,-0.5,0.2,0,0.4,0"))
+    p.add_argument("--qd", required=True, metavar="QD1,...,QD6",
+                   help=_task.vector_help("joint velocities", "--qd", "0,0,0,0,0,0"))
     g = p.add_mutually_exclusive_group(required=True)
-    g.add_argument("--qdd", help="joint accelerations: compute the torques (inverse dynamics)")
-    g.add_argument("--tau", help="joint torques (N·m or N): compute qdd (forward dynamics)")
+    g.add_argument("--qdd", metavar="QDD1,...,QDD6",
+                   help=_task.vector_help("joint accelerations: compute the torques (inverse "
+                                          "dynamics)", "--qdd", "1,-1,0,0,0,0"))
+    g.add_argument("--tau", metavar="TAU1,...,TAU6",
+                   help=_task.vector_help("joint torques (N·m or N): compute qdd (forward "
+                                          "dynamics)", "--tau", "0,-30,10,0,0,0"))
 
 
 def run(args: argparse.Namespace) -> int:

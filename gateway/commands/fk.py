@@ -9,11 +9,15 @@ import numpy as np
 from armcosim.gateway.commands import _task
 
 HELP = "forward kinematics: tool pose, rpy and wrist centre for a joint vector"
+EPILOG = _task.epilog("armcosim fk puma560 --q 0.3,-0.5,0.2,0,0.4,0",
+                      "armcosim fk puma560 --q -30,0,45,0,90,0 --deg --json")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     _task.add_robot(p)
-    p.add_argument("--q", required=True, help="joint values q1..q6 (rad or m)")
+    p.add_argument("--q", required=True, metavar="Q1,...,Q6",
+                   help=_task.vector_help("joint values q1..q6 (rad or m)", "--q",
+                                          "0.3,-0.5,0.2,0,0.4,0"))
 
 
 def run(args: argparse.Namespace) -> int:

@@ -11,13 +11,23 @@ from armcosim.models.errors import InputError
 from armcosim.models.robot import rpy_to_matrix
 
 HELP = "inverse kinematics: every closed-form solution for a tool pose"
+EPILOG = _task.epilog("armcosim ik puma560 --xyz 0.5468,0.0121,0.1995 --rpy 0,-0.1,0.3",
+                      "armcosim ik puma560 --xyz 0.5,-0.1,0.2      # rpy 0,0,0",
+                      "armcosim ik puma560 --T 1,0,0,0.5,0,1,0,-0.1,0,0,1,0.2,0,0,0,1")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     _task.add_robot(p)
-    p.add_argument("--xyz", help="tool position x y z (m)")
-    p.add_argument("--rpy", help="tool orientation roll pitch yaw (rad, or deg with --deg)")
-    p.add_argument("--T", dest="pose", help="the 4x4 pose as 16 numbers, row by row")
+    p.add_argument("--xyz", metavar="X,Y,Z",
+                   help=_task.vector_help("tool position (m)", "--xyz", "0.5,-0.1,0.2"))
+    p.add_argument("--rpy", metavar="ROLL,PITCH,YAW",
+                   help=_task.vector_help("tool orientation, R = Rz(yaw)·Ry(pitch)·Rx(roll) "
+                                          "(rad, or deg with --deg)", "--rpy", "0,-0.1,0.3")
+                   + "; default 0,0,0: the tool axes parallel to the world axes")
+    p.add_argument("--T", dest="pose", metavar="T11,...,T44",
+                   help=_task.vector_help("instead of --xyz/--rpy: the 4x4 pose, 16 numbers "
+                                          "row by row", "--T",
+                                          "1,0,0,0.5,0,1,0,-0.1,0,0,1,0.2,0,0,0,1"))
 
 
 def _pose(args: argparse.Namespace) -> np.ndarray:

@@ -8,12 +8,17 @@ from armcosim.gateway.commands import _task
 from armcosim.models import differential as dk
 
 HELP = "inverse velocity kinematics: qd from q and the tool (v, ω) (eq. 16)"
+EPILOG = _task.epilog(
+    "armcosim inverse-velocity puma560 --q 0.3,-0.5,0.2,0,0.4,0 --xd 0.1,0,-0.05,0,0,0.2")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     _task.add_robot(p)
-    p.add_argument("--q", required=True, help="joint values (rad or m)")
-    p.add_argument("--xd", required=True, help="tool velocity vx vy vz (m/s) wx wy wz (rad/s)")
+    p.add_argument("--q", required=True, metavar="Q1,...,Q6",
+                   help=_task.vector_help("joint values (rad or m)", "--q", "0.3,-0.5,0.2,0,0.4,0"))
+    p.add_argument("--xd", required=True, metavar="VX,VY,VZ,WX,WY,WZ",
+                   help=_task.vector_help("tool velocity v (m/s) and ω (rad/s)", "--xd",
+                                          "0.1,0,-0.05,0,0,0.2"))
 
 
 def run(args: argparse.Namespace) -> int:

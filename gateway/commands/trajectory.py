@@ -12,15 +12,24 @@ from armcosim.gateway.commands import _task
 from armcosim.models.errors import InputError
 
 HELP = "sample a joint trajectory (cubic, quintic or trapezoidal) at the path rate"
+EPILOG = _task.epilog("armcosim trajectory --from 0,0,0,0,0,0 --to -0.5,0.3,0,0,0,0 --duration 2",
+                      "armcosim trajectory --from 0,0,0,0,0,0 --to -0.5,0.3,0,0,0,0 "
+                      "--kind trapezoidal --vmax 1,1,1,1,1,1 --amax 2,2,2,2,2,2", flag="--from")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--from", dest="q0", required=True, help="start joint values")
-    p.add_argument("--to", dest="qf", required=True, help="goal joint values")
+    p.add_argument("--from", dest="q0", required=True, metavar="Q1,...,Q6",
+                   help=_task.vector_help("start joint values", "--from", "0,0,0,0,0,0"))
+    p.add_argument("--to", dest="qf", required=True, metavar="Q1,...,Q6",
+                   help=_task.vector_help("goal joint values", "--to", "-0.5,0.3,0,0,0,0"))
     p.add_argument("--duration", type=float, help="segment time, s (cubic/quintic)")
     p.add_argument("--kind", choices=("cubic", "quintic", "trapezoidal"), default="cubic")
-    p.add_argument("--vmax", help="velocity limits (trapezoidal)")
-    p.add_argument("--amax", help="acceleration limits (trapezoidal)")
+    p.add_argument("--vmax", metavar="V1,...,V6",
+                   help=_task.vector_help("velocity limits (trapezoidal)", "--vmax",
+                                          "1,1,1,1,1,1"))
+    p.add_argument("--amax", metavar="A1,...,A6",
+                   help=_task.vector_help("acceleration limits (trapezoidal)", "--amax",
+                                          "2,2,2,2,2,2"))
     p.add_argument("--rate", type=float, default=100.0, help="path update rate, Hz (100)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 

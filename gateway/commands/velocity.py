@@ -8,12 +8,16 @@ from armcosim.gateway.commands import _task
 from armcosim.models import differential as dk
 
 HELP = "velocity kinematics: tool (v, ω) from q and qd (eq. 15)"
+EPILOG = _task.epilog("armcosim velocity puma560 --q 0.3,-0.5,0.2,0,0.4,0 --qd -0.1,0,0,0,0,0.2")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     _task.add_robot(p)
-    p.add_argument("--q", required=True, help="joint values (rad or m)")
-    p.add_argument("--qd", required=True, help="joint velocities (rad/s or m/s)")
+    p.add_argument("--q", required=True, metavar="Q1,...,Q6",
+                   help=_task.vector_help("joint values (rad or m)", "--q", "0.3,-0.5,0.2,0,0.4,0"))
+    p.add_argument("--qd", required=True, metavar="QD1,...,QD6",
+                   help=_task.vector_help("joint velocities (rad/s or m/s)", "--qd",
+                                          "-0.1,0,0,0,0,0.2"))
 
 
 def run(args: argparse.Namespace) -> int:
