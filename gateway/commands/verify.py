@@ -4,10 +4,34 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
 HELP = "build the C models of all 8 arm types and print a verification table for a robot"
+
+
+@dataclass(frozen=True)
+class Check:
+    """One row of the table: the worst value over the states must be ``<=`` or ``>`` bound."""
+
+    name: str
+    worst: float
+    op: Literal["<=", ">"]  # "<=": an error that must stay small; ">": a value that must stay above
+    bound: float
+
+    @property
+    def ok(self) -> bool:
+        return bool(self.worst <= self.bound if self.op == "<=" else self.worst > self.bound)
+
+    def row(self) -> str:
+        required = f"{self.op} {self.bound:.1g}"
+        return (f"{self.name:38s} {self.worst:10.3g} {required:>9s}  "
+                f"{'yes' if self.ok else 'NO'}")
+
+
+HEADER = f"{'check':38s} {'worst':>10s} {'required':>9s}  ok"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -46,19 +70,19 @@ def run(args: argparse.Namespace) -> int:
     Mdot = (arm.inertia(q + eps * qd) - arm.inertia(q - eps * qd)) / (2 * eps)
     skew = Mdot - 2 * C
     checks = [
-        ("M symmetric", np.abs(M - M.transpose(0, 2, 1)).max(), 1e-12),
-        ("M positive definite (min eig)", -np.linalg.eigvalsh(M).min(axis=1).min(), 0.0),
-        ("rne = M qdd + C qd + g - friction",
-         np.abs(np.einsum("nij,nj->ni", M, qdd) + np.einsum("nij,nj->ni", C, qd) + g
-                - arm.friction(qd) - tau).max(), 1e-9),
-        ("accel(rne(qdd)) = qdd", np.abs(arm.accel(q, qd, tau) - qdd).max(), 1e-9),
-        ("Mdot - 2C skew (finite diff.)", np.abs(skew + skew.transpose(0, 2, 1)).max(), 1e-6),
+        Check("M symmetric", float(np.abs(M - M.transpose(0, 2, 1)).max()), "<=", 1e-12),
+        # the smallest eigenvalue over all states: positive definite means > 0
+        Check("M positive definite (min eig)", float(np.linalg.eigvalsh(M).min()), ">", 0.0),
+        Check("rne = M qdd + C qd + g - friction",
+              float(np.abs(np.einsum("nij,nj->ni", M, qdd) + np.einsum("nij,nj->ni", C, qd)
+                           + g - arm.friction(qd) - tau).max()), "<=", 1e-9),
+        Check("accel(rne(qdd)) = qdd", float(np.abs(arm.accel(q, qd, tau) - qdd).max()),
+              "<=", 1e-9),
+        Check("Mdot - 2C skew (finite diff.)",
+              float(np.abs(skew + skew.transpose(0, 2, 1)).max()), "<=", 1e-6),
     ]
     print(f"{arm.spec.name} ({arm.arm_type}), {n} random states, seed {args.seed}")
-    print(f"{'check':38s} {'worst':>10s} {'bound':>8s}  ok")
-    ok = True
-    for name, worst, bound in checks:
-        good = bool(worst <= bound)
-        ok &= good
-        print(f"{name:38s} {worst:10.3g} {bound:8.1g}  {'yes' if good else 'NO'}")
-    return 0 if ok else 1
+    print(HEADER)
+    for c in checks:
+        print(c.row())
+    return 0 if all(c.ok for c in checks) else 1
