@@ -41,12 +41,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from armcosim.models.arm import load_robot
+    from armcosim.models.arm import arm_from_spec
     from armcosim.models.codegen import build_all
+    from armcosim.models.errors import InputError
+    from armcosim.models.robot import load_robot_spec
 
     if args.samples < 1:
-        print(f"armcosim verify: --samples = {args.samples}: expected >= 1")
-        return 2
+        raise InputError(f"--samples = {args.samples}: expected an integer >= 1")
+    spec = load_robot_spec(args.robot)  # a bad robot file fails now, not after the builds
     t0 = time.perf_counter()
     times = build_all()
     total = time.perf_counter() - t0
@@ -55,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"{arm_type:8s}  {seconds:7.2f}")
     print(f"all       {total:7.2f}\n")
 
-    arm = load_robot(args.robot)
+    arm = arm_from_spec(spec)
     rng = np.random.default_rng(args.seed)
     lo, hi = arm.spec.qlim[:, 0], arm.spec.qlim[:, 1]
     n = args.samples

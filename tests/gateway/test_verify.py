@@ -44,3 +44,23 @@ def test_check_rows_agree_with_their_verdict() -> None:
     assert not bad.ok and bad.row().split()[-3:] == [">", "0", "NO"]
     assert Check("M symmetric", 0.0, "<=", 1e-12).ok
     assert not Check("M symmetric", 2e-12, "<=", 1e-12).ok
+
+
+@pytest.mark.parametrize("samples", ["0", "-3"])
+def test_bad_samples_is_a_usage_error_on_stderr(
+        samples: str, no_builds: None, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["verify", "--samples", samples]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert f"--samples = {samples}: expected an integer >= 1" in captured.err
+
+
+def test_bad_robot_fails_before_the_builds(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    def build_all() -> dict[str, float]:
+        raise AssertionError("built before the robot file was checked")
+
+    monkeypatch.setattr("armcosim.models.codegen.build_all", build_all)
+    assert main(["verify", "--robot", "nosuchbot", "--samples", "1"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and "nosuchbot" in captured.err
