@@ -11,6 +11,7 @@ does not name (something was installed around it).
 from __future__ import annotations
 
 import re
+import sysconfig
 import tomllib
 from importlib import metadata
 from pathlib import Path
@@ -119,7 +120,10 @@ def test_environment_is_what_the_lock_says() -> None:
         if "editable" not in p.get("source", {}):
             locked.setdefault(canonicalize_name(p["name"]), set()).add(p["version"])
     checked, wrong = 0, []
-    for dist in metadata.distributions():
+    # the environment's own site-packages: importing setuptools puts its vendored
+    # copies (setuptools/_vendor/*.dist-info) on sys.path, which are not installs
+    site = {sysconfig.get_paths()[k] for k in ("purelib", "platlib")}
+    for dist in metadata.distributions(path=sorted(site)):
         name = canonicalize_name(dist.metadata["Name"])
         if name in locked:
             checked += 1

@@ -5,8 +5,9 @@ Set-up (over SDO, each step with a timeout) reads and writes what the user's EDS
 describes, and asks the drive where the EDS is silent:
 
 * mandatory: device type 0x1000 (profile 402), controlword/statusword, 0x6060/0x6061,
-  position and velocity actual values and the mode's target; absent ones are errors
-  that name the node and the object;
+  position actual value and the mode's target; absent ones are errors that name the
+  node and the object (velocity actual 0x606C is used where the drive maps it, else
+  the velocity is the position's difference over the SYNC period);
 * optional, used when present and skipped (logged) when absent: unit checks (0x6076,
   0x608F, 0x6091, 0x607E), quick stop option 0x605A, the SYNC counter 0x1019 (only with
   ``sync_counter > 0``), interpolation time period 0x60C2, velocity/torque offsets

@@ -2,7 +2,9 @@
 
 Builds the puma560 FMU if needed, runs computed torque and PID (with gravity
 compensation) along a four-point path through the FMU at a 1 kHz servo rate,
-writes ``build/demo/report.html`` and prints the summary.
+writes ``build/demo/report.html`` and prints the summary. With another backend
+(``--backend sim`` or ``canopen-sim``) the runs and their report go to
+``build/demo/<backend>/``, so they never overwrite the FMU demo's.
 """
 
 from __future__ import annotations
@@ -19,16 +21,30 @@ CONFIGS = ("demo_computed_torque.toml", "demo_pid.toml")
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", type=Path, default=Path("build/demo"), help="output directory")
-    p.add_argument("--backend", default="fmu", help="backend for both runs (default fmu)")
+    p.add_argument("--backend", default="fmu",
+                   help="backend for both runs: fmu (default), sim or canopen-sim (six "
+                        "simulated CiA 402 drives on python-can's virtual bus); other "
+                        "backends than fmu write to OUT/<backend>/")
 
 
 def run(args: argparse.Namespace) -> int:
     import tomllib
 
+    from armcosim.gateway.backends import BACKENDS
     from armcosim.gateway.commands.run import format_summary
     from armcosim.gateway.config import parse_run_config
     from armcosim.gateway.experiment import run_experiment
+    from armcosim.models.errors import InputError
 
+    # a real bus needs a RUN.toml naming it (armcosim run), not the demo's defaults
+    choices = ("fmu", "sim", "canopen-sim")
+    if args.backend not in choices:
+        hint = (": the demo has no CAN bus to name; use canopen-sim, or armcosim run "
+                "--config RUN.toml with [backend_options] interface/channel"
+                if args.backend in BACKENDS else "")
+        raise InputError(f"demo --backend {args.backend!r}: expected one of "
+                         f"{', '.join(choices)}{hint}")
+    root = args.out if args.backend == "fmu" else args.out / args.backend
     summaries, dirs = [], []
     for name in CONFIGS:
         text = resources.files("armcosim.gateway.configs").joinpath(name).read_text()
@@ -37,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
         if args.backend != "fmu":
             data.pop("backend_options", None)
         cfg = parse_run_config(data, default_name=name, source=name)
-        out = run_experiment(cfg, output_dir=args.out / cfg.name)
+        out = run_experiment(cfg, output_dir=root / cfg.name)
         r = out.result
         dirs.append(out.directory)
         summaries.append({
@@ -46,13 +62,14 @@ def run(args: argparse.Namespace) -> int:
             "real_time_factor": r.real_time_factor, "missed_cycles": r.missed_cycles,
             "status": r.status, "reason": r.reason,
         })
-    report = args.out / "report.html"
+    report = root / "report.html"
     try:
         from armcosim.gateway.report import render_report
     except ImportError:
         report_path = ""
     else:
-        report_path = str(render_report(dirs, report, title="armcosim demo: puma560"))
+        report_path = str(render_report(
+            dirs, report, title=f"armcosim demo: puma560, {args.backend} backend"))
     if args.json:
         runs = [{k: s[k] for k in ("controller", "backend", "rms_error", "max_error",
                                    "real_time_factor", "missed_cycles")} for s in summaries]

@@ -36,9 +36,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def format_summary(runs: list[dict[str, object]]) -> str:
-    """A human table of runs: RMS and max error per joint (mrad), RTF, status."""
+    """A human table of runs: backend, RMS and max error per joint (mrad), RTF, status."""
     lines = []
-    head = "run                 " + "".join(f"   j{j} rms/max mrad " for j in range(1, 7))
+    head = "run                 backend     " + "".join(
+        f"   j{j} rms/max mrad " for j in range(1, 7))
     lines.append(head + "   RTF  status")
     for s in runs:
         rms = s["rms_error"]
@@ -47,6 +48,6 @@ def format_summary(runs: list[dict[str, object]]) -> str:
         cells = "".join(f"  {1e3 * a:7.4f}/{1e3 * b:8.4f}" for a, b in zip(rms, mx, strict=True))
         rtf = s["real_time_factor"]
         assert isinstance(rtf, float)
-        lines.append(f"{str(s['name'])[:18]:18s}{cells}  {rtf:5.1f}  {s['status']}"
-                     + (f" ({s['reason']})" if s["reason"] else ""))
+        lines.append(f"{str(s['name'])[:18]:18s}  {str(s['backend'])[:11]:11s} {cells}  "
+                     f"{rtf:5.1f}  {s['status']}" + (f" ({s['reason']})" if s["reason"] else ""))
     return "\n".join(lines)

@@ -84,3 +84,32 @@ def test_demo_printed_numbers_match_its_recordings(
         assert cols["t"][-1] >= 4.5
         # 1 kHz servo: the time stamps are t = k * 1 ms
         np.testing.assert_allclose(np.diff(cols["t"]), 1e-3, rtol=0, atol=1e-12)
+
+
+def test_demo_over_simulated_drives_writes_its_own_report(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # issue 13/14: never overwrites the FMU demo's report; tracks with no missed cycle
+    (tmp_path / "report.html").write_text("the FMU demo's report")
+    assert main(["demo", "--backend", "canopen-sim", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert (tmp_path / "report.html").read_text() == "the FMU demo's report"
+    report = tmp_path / "canopen-sim" / "report.html"
+    assert report.is_file() and f"report: {report}" in out
+    assert "canopen-sim backend" in report.read_text()
+    header, *rows = out.splitlines()[:3]
+    assert header.split()[:2] == ["run", "backend"]
+    assert [r.split()[:2] for r in rows] == [["computed_torque", "canopen-sim"],
+                                             ["pid", "canopen-sim"]]
+    for name, law in (("computed_torque", "computed_torque"), ("pid", "pid_gravity")):
+        _, _, meta = read_run(tmp_path / "canopen-sim" / name)
+        assert meta["backend"] == "canopen-sim" and meta["status"] == "completed"
+        assert meta["missed_cycles"] == 0
+        assert np.all(np.asarray(meta["result"]["rms_error"]) <= BOUNDS[law])
+
+
+def test_demo_refuses_a_backend_it_has_no_bus_for(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["demo", "--backend", "canopen", "--out", str(tmp_path)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and "expected one of fmu, sim, canopen-sim" in captured.err
+    assert "canopen-sim" in captured.err and not any(tmp_path.iterdir())
