@@ -473,7 +473,11 @@ class Cia402Drive:
         return None
 
     def _on_sync(self, can_id: int, data: bytes, timestamp: float) -> None:
-        now = time.perf_counter()
+        # The frame's own time stamp (python-can's: the kernel's receive time on
+        # SocketCAN, the send time on virtual and udp_multicast), as a drive's CAN
+        # controller stamps a frame; when this callback runs depends on this process's
+        # threads, which a real drive does not have.
+        now = timestamp if timestamp else time.time()
         with self._lock:
             if self._silent or self.nmt_state not in ("PRE-OPERATIONAL", "OPERATIONAL"):
                 return
@@ -495,7 +499,7 @@ class Cia402Drive:
 
     @property
     def sync_intervals(self) -> list[float]:
-        """Intervals between consecutive SYNC arrivals, s."""
+        """Intervals between consecutive SYNC frames by their time stamps, s."""
         t = self.sync_times
         return [b - a for a, b in itertools.pairwise(t)]
 
