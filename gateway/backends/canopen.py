@@ -46,7 +46,7 @@ import struct
 import threading
 import time
 from array import array
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
@@ -60,7 +60,7 @@ from numpy.typing import ArrayLike, NDArray
 from armcosim.models.robot import N_JOINTS, RobotSpec
 
 from ..can.busload import BusLoad, check_bus_load, cia402_layout
-from ..can.faults import FaultConfig, FaultInjectingBus
+from ..can.faults import FaultInjectingBus
 from ..can.frames import fast_message
 from ..can.pdo import (
     ABORT_READ_ONLY,
@@ -79,7 +79,6 @@ from ..can.pdo import (
 )
 from ..can.realtime import RealtimeSession
 from ..can.trace import TracingBus
-from ..can.units import DriveUnits, axis_scalings
 from ..drives import cia402 as c
 from ..drives.cia402 import State
 from ..drives.eds import load_od
@@ -92,16 +91,13 @@ from ..errors import (
 )
 from ..supervisor import Event
 from .base import ArmBackend
+from .canopen_config import (
+    KEY,
+    CanopenConfig,
+)
 
 log = logging.getLogger("armcosim.backends.canopen")
 
-KEY = "backend_options"
-UNKNOWN_REACTIONS = ("stop", "warn", "ignore")
-PDO_MAPPINGS = ("auto", "write", "read")
-#: EMCY policies: "fault": an EMCY is recorded, and the axes stop when a drive reports
-#: FAULT in its statusword (a warning EMCY, the drive still enabled, stops nothing);
-#: "stop": any EMCY with an error code stops every axis
-EMCY_POLICIES = ("fault", "stop")
 INTERPOLATION_PERIOD = 0x60C2
 HEARTBEAT_CONSUMER = 0x1016
 COB_ID_EMCY = 0x1014
@@ -122,33 +118,6 @@ _CONFIRMED = frozenset({State.QUICK_STOP_ACTIVE, State.SWITCH_ON_DISABLED, State
                         State.SWITCHED_ON})
 
 
-def _number(key: str, value: Any, *, minimum: float = 0.0, allow_zero: bool = False) -> float:
-    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-    if not ok or value < minimum or (value == minimum and not allow_zero):
-        rel = ">=" if allow_zero else ">"
-        raise ConfigError(f"{KEY}.{key} = {value!r}: expected a finite number {rel} {minimum}")
-    return float(value)
-
-
-def check_node_ids(node_ids: Sequence[int]) -> list[int]:
-    """The drives' node ids: one per joint, distinct, 1..127."""
-    ids = list(node_ids)
-    if len(ids) != N_JOINTS or len(set(ids)) != N_JOINTS or \
-            not all(isinstance(n, int) and 1 <= n <= 127 for n in ids):
-        raise ConfigError(f"{KEY}.node_ids = {node_ids!r}: expected {N_JOINTS} distinct "
-                          "node ids in 1..127")
-    return ids
-
-
-def _python_can_configured() -> bool:
-    """True if python-can's configuration (files, environment) names an interface."""
-    try:
-        can.util.load_config()
-    except (can.CanInterfaceNotImplementedError, ValueError, OSError):
-        return False
-    return True
-
-
 class CanopenBackend(ArmBackend):
     """Six CiA 402 drives on a CAN bus (see the module docstring).
 
@@ -159,82 +128,16 @@ class CanopenBackend(ArmBackend):
     q0, qd0:
         Where the run expects the arm to start: the measured position must be
         within ``q0_tolerance`` of ``q0``.
-    interface, channel, bitrate, bus_options:
-        The python-can bus (``can.Bus(interface=..., channel=..., bitrate=...,
-        **bus_options)``); ``interface`` None uses python-can's configuration files
-        and environment, and is an error if they name none (simulated drives are the
-        ``canopen-sim`` backend).
-    data_bitrate, fd:
-        CAN FD data-phase bit rate (bit/s), for the bus-load check only.
-    node_ids:
-        Node id of each joint's drive, joint 1 first.
-    mode:
-        CiA 402 mode of operation: ``"cst"`` (torque), ``"csv"`` or ``"csp"``
-        (position commands; the drive closes the loop).
-    eds, dcf:
-        The drives' EDS (default: the shipped drive-sim EDS); a DCF whose values
-        are downloaded to every drive at set-up.
-    axes:
-        Per-axis unit overrides: ``counts_per_rev``, ``counts_per_metre``,
-        ``gear_ratio``, ``rated_torque`` (defaults from the robot file).
-    pdo_mapping:
-        ``"auto"`` (write the gateway's mapping where the EDS lets it, else use the
-        drive's), ``"write"`` or ``"read"`` (use the drive's mapping as it is).
-    pace:
-        Send SYNC on absolute wall-clock deadlines (default True; ``canopen-sim``
-        runs unpaced by default, as fast as it can).
-    spin:
-        With ``pace``: busy-wait this long (s) before each deadline instead of
-        sleeping (less jitter, more CPU).
-    feedback_timeout:
-        How long ``advance`` waits for the cycle's TPDOs, s (default:
-        0.6·period paced, 20 ms otherwise).
-    watchdog_cycles:
-        Consecutive cycles an axis may miss its feedback before quick stop.
-    heartbeat_period, heartbeat_timeout:
-        The drives' heartbeat producer time (0x1017) and how long the gateway waits
-        for one, s. Defaults derive from the cycle: ``max(10 ms, 10·period)`` rounded
-        to ms, and 5 heartbeat periods. 0: no heartbeats (no node monitoring).
-    master_heartbeat, master_node_id, consumer_timeout:
-        The gateway's own heartbeat (producer time, s; default ``heartbeat_period``;
-        0: off) under node id ``master_node_id`` (default 127), and the consumer time
-        written to each drive's 0x1016 where it has one (default 5 of the gateway's
-        heartbeat periods): a drive that loses the gateway stops by itself.
-    sdo_timeout, state_timeout:
-        SDO response timeout and CiA 402 / NMT transition timeout, s.
-    q0_tolerance:
-        Largest allowed distance of the measured start from ``q0`` (rad or m).
-    sync_counter:
-        SYNC counter overflow value (2..240), 0 for a SYNC without counter (then
-        0x1019 is not written).
-    quick_stop_option:
-        0x605A written to the drives where they have it (6: brake on the quick stop
-        ramp and hold).
-    emcy:
-        EMCY policy, ``"fault"`` (default) or ``"stop"``: see :data:`EMCY_POLICIES`.
-    unknown_frames:
-        Reaction to a frame no configured node should send: ``"stop"``,
-        ``"warn"`` (one event per identifier) or ``"ignore"``.
-    plausible_speed:
-        Per-joint speed (rad/s or m/s) beyond which feedback is implausible
-        (default: twice ``qd_max``, or 20 rad/s and 5 m/s).
-    csv_kp:
-        CSV only: gain of the gateway's outer position loop, 1/s.
-    trace:
-        Log every frame on the wire (as this backend sees it) to an ASC/BLF file.
-    faults, fault_seed:
-        Inject faults between this backend and its bus
-        (:class:`~armcosim.gateway.can.faults.FaultConfig` or a table); the wrapper
-        is :attr:`fault_bus`.
-    timing_capacity:
-        Cycles whose SYNC send time and feedback latency are kept for
-        :meth:`timing` (0: none). :meth:`cycle_timing` keeps every SYNC interval.
-    realtime, switch_interval:
-        From enable to shutdown, run the process with a GIL switch interval of
-        ``switch_interval`` s and no full garbage collections (set-up objects frozen):
-        a :class:`~armcosim.gateway.can.realtime.RealtimeSession`. Default: on when
-        paced. The scheduling policy is the caller's
-        (:func:`~armcosim.gateway.can.realtime.set_scheduling`).
+    config:
+        The options, checked and grouped: a
+        :class:`~armcosim.gateway.backends.canopen_config.CanopenConfig`.
+    **options:
+        Or the same options flat, as a RUN.toml's ``[backend_options]`` gives them
+        (``interface``, ``channel``, ``bitrate``, ``node_ids``, ``mode``, ``eds``,
+        ``axes``, ``heartbeat_period``, ...): see
+        :mod:`~armcosim.gateway.backends.canopen_config` for each group and its
+        defaults. ``interface`` None uses python-can's configuration, and is an error
+        if it names none (simulated drives are the ``canopen-sim`` backend).
     """
 
     name = "canopen"
@@ -248,42 +151,8 @@ class CanopenBackend(ArmBackend):
         t0: float = 0.0,
         q0: ArrayLike | None = None,
         qd0: ArrayLike | None = None,
-        interface: str | None = None,
-        channel: Any = None,
-        bitrate: int | None = None,
-        bus_options: Mapping[str, Any] | None = None,
-        data_bitrate: int | None = None,
-        fd: bool = False,
-        node_ids: Sequence[int] = (1, 2, 3, 4, 5, 6),
-        mode: str = "cst",
-        eds: str | Path | None = None,
-        dcf: str | Path | None = None,
-        axes: Sequence[Mapping[str, Any]] | None = None,
-        pdo_mapping: str = "auto",
-        pace: bool | None = None,
-        spin: float = 0.0,
-        feedback_timeout: float | None = None,
-        watchdog_cycles: int = 3,
-        heartbeat_period: float | None = None,
-        heartbeat_timeout: float | None = None,
-        master_heartbeat: float | None = None,
-        master_node_id: int = 127,
-        consumer_timeout: float | None = None,
-        sdo_timeout: float = 0.3,
-        state_timeout: float = 1.0,
-        q0_tolerance: float = 0.05,
-        sync_counter: int = 240,
-        quick_stop_option: int = 6,
-        emcy: str = "fault",
-        unknown_frames: str = "stop",
-        plausible_speed: Sequence[float] | None = None,
-        csv_kp: float = 20.0,
-        trace: str | Path | None = None,
-        faults: FaultConfig | Mapping[str, Any] | None = None,
-        fault_seed: int = 0,
-        timing_capacity: int = 0,
-        realtime: bool | None = None,
-        switch_interval: float | None = 1e-4,
+        config: CanopenConfig | None = None,
+        **options: Any,
     ) -> None:
         super().__init__(spec, period=period, t0=t0)
         self._bus: can.BusABC | None = None
@@ -291,105 +160,30 @@ class CanopenBackend(ArmBackend):
         self._realtime: RealtimeSession | None = None
         self._heartbeat: _HeartbeatProducer | None = None
         # ---- options: every one checked before anything is opened
-        if mode not in _TARGET:
-            raise ConfigError(f"{KEY}.mode = {mode!r}: expected one of {', '.join(_TARGET)}")
-        ids = check_node_ids(node_ids)
-        for key, value, allowed in (("unknown_frames", unknown_frames, UNKNOWN_REACTIONS),
-                                    ("pdo_mapping", pdo_mapping, PDO_MAPPINGS),
-                                    ("emcy", emcy, EMCY_POLICIES)):
-            if value not in allowed:
-                raise ConfigError(f"{KEY}.{key} = {value!r}: expected one of "
-                                  f"{', '.join(allowed)}")
-        if not (isinstance(watchdog_cycles, int) and 1 <= watchdog_cycles <= 1000):
-            raise ConfigError(f"{KEY}.watchdog_cycles = {watchdog_cycles!r}: expected 1..1000")
-        if not (isinstance(sync_counter, int) and (sync_counter == 0 or
-                                                   2 <= sync_counter <= 240)):
-            raise ConfigError(f"{KEY}.sync_counter = {sync_counter!r}: expected 0 or 2..240")
-        if not (isinstance(master_node_id, int) and 1 <= master_node_id <= 127) or \
-                master_node_id in ids:
-            raise ConfigError(f"{KEY}.master_node_id = {master_node_id!r}: expected a node id "
-                              f"in 1..127 that no drive uses (node_ids = {ids})")
-        if round(self.period * 1e6) < 1 or abs(self.period * 1e6 - round(self.period * 1e6)) > \
-                1e-6 * self.period * 1e6:
-            raise ConfigError(f"period = {self.period!r} s: expected a whole number of µs "
-                              "(CiA 301 object 0x1006)")
-        derived_hb = max(10, round(10e3 * self.period)) / 1000.0  # s, whole ms
-        self.heartbeat_period = derived_hb if heartbeat_period is None else (
-            0.0 if heartbeat_period == 0 else
-            _number("heartbeat_period", heartbeat_period, minimum=1e-3))
-        self.heartbeat_timeout = (5.0 * (self.heartbeat_period or derived_hb)
-                                  if heartbeat_timeout is None else
-                                  _number("heartbeat_timeout", heartbeat_timeout))
-        if self.heartbeat_timeout <= self.heartbeat_period:
-            raise ConfigError(f"{KEY}.heartbeat_timeout = {heartbeat_timeout!r} s: expected "
-                              f"more than heartbeat_period = {self.heartbeat_period!r} s")
-        self.master_heartbeat = (self.heartbeat_period or derived_hb) if master_heartbeat \
-            is None else (0.0 if master_heartbeat == 0 else
-                          _number("master_heartbeat", master_heartbeat, minimum=1e-3))
-        self.consumer_timeout = 5.0 * self.master_heartbeat if consumer_timeout is None \
-            else _number("consumer_timeout", consumer_timeout)
-        if self.master_heartbeat and self.consumer_timeout <= self.master_heartbeat:
-            raise ConfigError(f"{KEY}.consumer_timeout = {consumer_timeout!r} s: expected "
-                              f"more than master_heartbeat = {self.master_heartbeat!r} s")
-        for name, seconds in (("heartbeat_period", self.heartbeat_period),
-                              ("master_heartbeat", self.master_heartbeat),
-                              ("consumer_timeout", self.consumer_timeout)):
-            if seconds > 65.535:
-                raise ConfigError(f"{KEY}.{name} = {seconds!r} s: expected at most 65.535 s "
-                                  "(a 16-bit count of ms)")
-        self.master_node_id = master_node_id
-        self.sdo_timeout = _number("sdo_timeout", sdo_timeout)
-        self.state_timeout = _number("state_timeout", state_timeout)
-        self.q0_tolerance = _number("q0_tolerance", q0_tolerance)
-        self.spin = _number("spin", spin, allow_zero=True)
-        self.csv_kp = _number("csv_kp", csv_kp, allow_zero=True)
-        self.mode = mode
-        self.node_ids = tuple(ids)
-        self.watchdog_cycles = watchdog_cycles
-        self.sync_counter = sync_counter
-        self.quick_stop_option = quick_stop_option
-        self.unknown_frames = unknown_frames
-        self.pdo_mapping = pdo_mapping
-        self.emcy_policy = emcy
-        if interface is None and not _python_can_configured():
-            raise ConfigError(
-                f"{KEY}.interface is not set and python-can's configuration names no "
-                "interface: backend 'canopen' drives real (or separately simulated) drives "
-                "and needs a CAN bus (interface = 'socketcan', 'pcan', 'socketcand', "
-                "'udp_multicast', ...); for simulated drives in this process use backend "
-                "'canopen-sim'")
-        self.pace = True if pace is None else bool(pace)
-        if feedback_timeout is None:
-            feedback_timeout = 0.6 * self.period if self.pace else 0.02
-        self.feedback_timeout = _number("feedback_timeout", feedback_timeout)
-        self.units = DriveUnits(axis_scalings(spec, axes, key=f"{KEY}.axes"))
-        if plausible_speed is None:
-            speed = [2.0 * j.qd_max if j.qd_max is not None else (20.0 if j.type == "R" else 5.0)
-                     for j in spec.joints]
-        else:
-            if len(plausible_speed) != N_JOINTS:
-                raise ConfigError(f"{KEY}.plausible_speed = {plausible_speed!r}: expected "
-                                  f"{N_JOINTS} speeds")
-            speed = [_number(f"plausible_speed[{i}]", v) for i, v in enumerate(plausible_speed)]
-        self._speed = np.array(speed)
+        if config is None:
+            config = CanopenConfig.from_options(spec, self.period, options)
+        elif options:
+            raise ConfigError(f"{KEY}: give either config or the options "
+                              f"({', '.join(options)}), not both")
+        self.config = config
+        self.bus_config, self.cia402 = config.bus, config.cia402
+        self.watchdog, self.pacing = config.watchdog, config.pacing
+        mode, bus, wd = self.mode, config.bus, config.watchdog
+        self.units = self.cia402.units
+        self._speed = np.array(wd.plausible_speed)
         q_expect = spec.qlim.mean(axis=1) if q0 is None else np.asarray(q0, dtype=float)
         if q_expect.shape != (N_JOINTS,) or not np.all(np.isfinite(q_expect)):
             raise ConfigError(f"q0 = {q0!r}: expected {N_JOINTS} finite numbers")
-        for key, path in (("eds", eds), ("dcf", dcf)):
-            if path is not None and not Path(path).is_file():
-                raise ConfigError(f"{KEY}.{key} = {str(path)!r}: no such file")
-        fault_cfg = (faults if isinstance(faults, FaultConfig) or faults is None
-                     else FaultConfig.from_mapping(faults, key=f"{KEY}.faults"))
         # ---- bus load of the layout the gateway writes
         self.bus_load: BusLoad | None = None
-        if bitrate is not None:
+        if bus.bitrate is not None:
             layout = cia402_layout(
                 N_JOINTS, rpdo_bytes=_RPDO_BYTES[mode], tpdo_bytes=_TPDO_BYTES,
-                sync_bytes=1 if sync_counter else 0,
-                heartbeat_period=self.heartbeat_period or None,
+                sync_bytes=1 if self.cia402.sync_counter else 0,
+                heartbeat_period=wd.heartbeat_period or None,
                 event_pdos=[(_STATUS_BYTES, 10.0)])
-            self.bus_load = check_bus_load(layout, 1.0 / self.period, bitrate=bitrate,
-                                           data_bitrate=data_bitrate, fd=fd)
+            self.bus_load = check_bus_load(layout, 1.0 / self.period, bitrate=bus.bitrate,
+                                           data_bitrate=bus.data_bitrate, fd=bus.fd)
         # ---- state of the cyclic path
         n = N_JOINTS
         self._lock = threading.Lock()
@@ -433,9 +227,9 @@ class CanopenBackend(ArmBackend):
              "missed_deadlines", "skipped_slots", "unknown", "echoed", "malformed",
              "error_frames", "emcy", "send_errors", "callback_errors",
              "quick_stops"), 0)
-        self._realtime = RealtimeSession(switch_interval=switch_interval) \
-            if (self.pace if realtime is None else realtime) else None
-        self._timing_cap = int(timing_capacity)
+        self._realtime = RealtimeSession(switch_interval=self.pacing.switch_interval) \
+            if self.pacing.realtime else None
+        self._timing_cap = self.pacing.timing_capacity
         self._sync_times = np.zeros(self._timing_cap)
         self._latency = np.zeros(self._timing_cap)
         self._n_timed = 0
@@ -445,7 +239,7 @@ class CanopenBackend(ArmBackend):
         self.configuration: dict[int, dict[str, Any]] = {}
         self._rpdos: list[list[Pdo]] = [[] for _ in range(n)]
         self._tpdos: list[list[Pdo]] = [[] for _ in range(n)]
-        self._eds, self._dcf = eds, dcf
+        self._eds, self._dcf = self.cia402.eds, self.cia402.dcf
         self._tpdo_decode: dict[int, tuple[int, struct.Struct, tuple[int, ...], bool]] = {}
         self._hb_ids = {0x700 + nid: j for j, nid in enumerate(self.node_ids)}
         self._emcy_ids = {0x80 + nid: j for j, nid in enumerate(self.node_ids)}
@@ -453,9 +247,9 @@ class CanopenBackend(ArmBackend):
         # COB-IDs only the master sends (NMT, SYNC, its heartbeat, SDO requests, and the
         # RPDOs once mapped): a bus that echoes our own frames back (udp_multicast does,
         # python-can cannot turn it off) must not make them "unknown frames".
-        self._own_ids = {0x000, SYNC_COB, 0x700 + self.master_node_id,
+        self._own_ids = {0x000, SYNC_COB, 0x700 + self.watchdog.master_node_id,
                          *(0x600 + nid for nid in self.node_ids)}
-        self._sync_msg = fast_message(SYNC_COB, bytes(1 if self.sync_counter else 0))
+        self._sync_msg = fast_message(SYNC_COB, bytes(1 if self.cia402.sync_counter else 0))
         self._cyclic: list[tuple[can.Message, struct.Struct, tuple[int, ...], int]] = []
         self._cw_msgs: list[list[tuple[can.Message, struct.Struct, tuple[int, ...]]]] = \
             [[] for _ in range(n)]
@@ -469,26 +263,42 @@ class CanopenBackend(ArmBackend):
         self.ports: list[SdoPort] = []
         # ---- open everything; undo on failure
         try:
-            self._bus = self._open_bus(interface, channel, bitrate, bus_options, trace)
-            if fault_cfg is not None:
-                self.fault_bus = FaultInjectingBus(self._bus, fault_cfg, seed=fault_seed)
+            self._bus = self._open_bus(bus.interface, bus.channel, bus.bitrate, bus.options,
+                                       bus.trace)
+            if bus.faults is not None:
+                self.fault_bus = FaultInjectingBus(self._bus, bus.faults, seed=bus.fault_seed)
                 self._bus = self.fault_bus
             self.network = canopen.Network(self._bus)
             self.nodes: list[Any] = []  # canopen.RemoteNode (partly untyped)
             for nid in self.node_ids:
-                node = canopen.RemoteNode(nid, load_od(dcf or eds, nid))
+                node = canopen.RemoteNode(nid, load_od(self._dcf or self._eds, nid))
                 self.network.add_node(node)
                 self.nodes.append(node)
-            self.ports = [SdoPort(node, self.sdo_timeout) for node in self.nodes]
+            self.ports = [SdoPort(node, self.watchdog.sdo_timeout) for node in self.nodes]
             self._notifier = can.Notifier(self._bus, [_GatewayListener(self)], timeout=0.1)
             self.network.notifier = self._notifier
-            if self.master_heartbeat:
-                self._heartbeat = _HeartbeatProducer(self, self.master_heartbeat)
+            if self.watchdog.master_heartbeat:
+                self._heartbeat = _HeartbeatProducer(self, self.watchdog.master_heartbeat)
             self._setup()
             self._check_start(q_expect)
         except Exception:
             self._release()
             raise
+
+    @property
+    def mode(self) -> str:
+        """The CiA 402 mode of operation: ``cst``, ``csv`` or ``csp``."""
+        return self.cia402.mode
+
+    @property
+    def node_ids(self) -> tuple[int, ...]:
+        """Node id of each joint's drive, joint 1 first."""
+        return self.cia402.node_ids
+
+    @property
+    def pace(self) -> bool:
+        """SYNC on wall-clock deadlines (else as fast as the loop cycles)."""
+        return self.pacing.pace
 
     # ---- set-up
     def _open_bus(self, interface: str | None, channel: Any, bitrate: int | None,
@@ -546,10 +356,11 @@ class CanopenBackend(ArmBackend):
         self._wait_operational()
 
     def _wait_operational(self) -> None:
-        if not self.heartbeat_period:
+        if not self.watchdog.heartbeat_period:
             log.info("canopen: heartbeat off: NMT states and node loss are not monitored")
             return
-        deadline = time.monotonic() + max(self.state_timeout, 3 * self.heartbeat_period)
+        wd = self.watchdog
+        deadline = time.monotonic() + max(wd.state_timeout, 3 * wd.heartbeat_period)
         while True:
             states = list(self._hb_state)
             if all(s == NMT_OPERATIONAL for s in states):
@@ -559,7 +370,7 @@ class CanopenBackend(ArmBackend):
                        for j, s in enumerate(states) if s != NMT_OPERATIONAL]
                 raise BackendTimeoutError(
                     f"drives did not report OPERATIONAL by heartbeat within "
-                    f"{self.state_timeout} s ({'; '.join(bad)}; -1 = no heartbeat)")
+                    f"{self.watchdog.state_timeout} s ({'; '.join(bad)}; -1 = no heartbeat)")
             time.sleep(1e-3)
 
     def _required(self, j: int, index: int, why: str) -> None:
@@ -592,8 +403,8 @@ class CanopenBackend(ArmBackend):
             device = port.read(c.DEVICE_TYPE)
         except BackendTimeoutError as err:
             raise BackendInitError(f"node {nid} does not answer (SDO read of 0x1000 timed out "
-                                   f"after {self.sdo_timeout} s): is it on this bus, with this "
-                                   "node id?") from err
+                                   f"after {self.watchdog.sdo_timeout} s): is it on this bus, "
+                                   "with this node id?") from err
         if device & 0xFFFF != 402:
             raise BackendInitError(f"node {nid}: device type 0x{device:08X} is not a CiA 402 "
                                    "drive (expected profile 402 in the low word)")
@@ -613,8 +424,8 @@ class CanopenBackend(ArmBackend):
         self._check_modes(j)
         period_us = round(self.period * 1e6)
         cycle = self._optional_write(j, c.CYCLE_PERIOD, 0, 0, "communication cycle period")
-        if self.sync_counter:
-            self._optional_write(j, c.SYNC_OVERFLOW, 0, self.sync_counter,
+        if self.cia402.sync_counter:
+            self._optional_write(j, c.SYNC_OVERFLOW, 0, self.cia402.sync_counter,
                                  "the drive then ignores the SYNC counter")
         if cycle:
             port.write(c.CYCLE_PERIOD, 0, period_us)
@@ -629,9 +440,9 @@ class CanopenBackend(ArmBackend):
         with self._lock:
             self._emcy_ids = {k: v for k, v in self._emcy_ids.items() if v != j}
             self._emcy_ids[emcy_id] = j
-        if self.heartbeat_period:
+        if self.watchdog.heartbeat_period:
             if not self._optional_write(j, c.HEARTBEAT_TIME, 0,
-                                        round(self.heartbeat_period * 1000),
+                                        round(self.watchdog.heartbeat_period * 1000),
                                         "heartbeat producer"):
                 raise BackendInitError(
                     f"node {nid} has no {obj(c.HEARTBEAT_TIME)}: the gateway cannot monitor it "
@@ -639,7 +450,7 @@ class CanopenBackend(ArmBackend):
         else:
             self._optional_write(j, c.HEARTBEAT_TIME, 0, 0, "heartbeat producer off")
         self._heartbeat_consumer(j)
-        self._optional_write(j, c.QUICK_STOP_OPTION, 0, self.quick_stop_option,
+        self._optional_write(j, c.QUICK_STOP_OPTION, 0, self.cia402.quick_stop_option,
                              "quick stop option")
         port.write(c.MODES_OF_OPERATION, 0, c.MODES[self.mode])
         self._map_pdos(j)
@@ -662,7 +473,7 @@ class CanopenBackend(ArmBackend):
     def _wait_mode(self, j: int) -> None:
         """0x6061 must show the mode written to 0x6060 (a drive may refuse to switch)."""
         want = c.MODES[self.mode]
-        deadline = time.monotonic() + self.state_timeout
+        deadline = time.monotonic() + self.watchdog.state_timeout
         while True:
             shown = self.ports[j].read(c.MODES_DISPLAY, size=1, signed=True)
             if shown == want:
@@ -672,7 +483,7 @@ class CanopenBackend(ArmBackend):
                 name = c.MODE_NAMES.get(shown, "unknown")
                 raise BackendInitError(
                     f"node {self.node_ids[j]}: {obj(c.MODES_DISPLAY)} = {shown} ({name}) "
-                    f"{self.state_timeout} s after {obj(c.MODES_OF_OPERATION)} = {want} "
+                    f"{self.watchdog.state_timeout} s after {obj(c.MODES_OF_OPERATION)} = {want} "
                     f"({self.mode}) was written: the drive did not switch modes")
             time.sleep(2e-3)
 
@@ -699,8 +510,9 @@ class CanopenBackend(ArmBackend):
                        "cannot tell that the gateway is gone)")
             return
         value = 0
-        if self.master_heartbeat:
-            value = (self.master_node_id << 16) | round(self.consumer_timeout * 1000)
+        if self.watchdog.master_heartbeat:
+            wd = self.watchdog
+            value = (wd.master_node_id << 16) | round(wd.consumer_timeout * 1000)
         try:
             port.write(HEARTBEAT_CONSUMER, 1, value, size=4, signed=False)
         except ObjectMissingError:
@@ -820,7 +632,7 @@ class CanopenBackend(ArmBackend):
     def _map_pdos(self, j: int) -> None:
         port, nid = self.ports[j], self.node_ids[j]
         numbers = [(tx, n) for tx in (False, True) for n in (1, 2)]
-        how = self.pdo_mapping
+        how = self.cia402.pdo_mapping
         if how == "auto":
             how = "read" if static_mapping(port, numbers) else "write"
         if how == "write":
@@ -835,7 +647,7 @@ class CanopenBackend(ArmBackend):
                     write_pdo(port, pdo, event_timer_ms=100 if pdo.tx and
                               pdo.trans_type == 255 else None)
             except BackendInitError as err:
-                if self.pdo_mapping != "auto" or f"0x{ABORT_READ_ONLY:08X}" not in str(err):
+                if self.cia402.pdo_mapping != "auto" or f"0x{ABORT_READ_ONLY:08X}" not in str(err):
                     raise BackendInitError(f"node {nid}: PDO mapping failed: {err}") from err
                 self._note(j, "pdo", f"the drive refused a mapping write as read-only ({err}): "
                            "using the drive's mapping")
@@ -939,16 +751,16 @@ class CanopenBackend(ArmBackend):
         self.state.qd[:] = self._qd_meas
         self.state.t = self.t
         off = np.abs(self._q_meas - q_expect)
-        if np.any(off > self.q0_tolerance):
+        if np.any(off > self.cia402.q0_tolerance):
             j = int(np.argmax(off))
             raise BackendInitError(
                 f"the arm is at q[{j}] = {self._q_meas[j]:.6g}, the run starts at q0[{j}] = "
                 f"{q_expect[j]:.6g} ({off[j]:.3g} apart, tolerance {KEY}.q0_tolerance = "
-                f"{self.q0_tolerance:g}): move the arm there first (drive-sim: --q0)")
+                f"{self.cia402.q0_tolerance:g}): move the arm there first (drive-sim: --q0)")
 
     # ---- the CiA 402 power sequence (outside the cycle, over SDO)
     def _wait_state(self, j: int, want: State, after: str) -> None:
-        deadline = time.monotonic() + self.state_timeout
+        deadline = time.monotonic() + self.watchdog.state_timeout
         while True:
             sw = int(self._sdo_read(j, c.STATUSWORD))
             self._sw[j] = sw
@@ -962,7 +774,7 @@ class CanopenBackend(ArmBackend):
             if time.monotonic() > deadline:
                 raise BackendTimeoutError(
                     f"node {self.node_ids[j]}: no transition to {want.value} within "
-                    f"{self.state_timeout} s after '{after}' (statusword 0x{sw:04X}: "
+                    f"{self.watchdog.state_timeout} s after '{after}' (statusword 0x{sw:04X}: "
                     f"{state.value})")
             time.sleep(1e-3)
 
@@ -1139,7 +951,7 @@ class CanopenBackend(ArmBackend):
         if self.mode == "csp":
             self._write_targets(self.units.counts(q, "q"), self.units.counts(qd, "qd"))
         else:
-            v = self.units.counts(qd + self.csv_kp * (q - self.state.q), "qd")
+            v = self.units.counts(qd + self.cia402.csv_kp * (q - self.state.q), "qd")
             self._write_targets(v, [0] * N_JOINTS)
 
     def _read_state_internal(self, timeout: float | None) -> None:
@@ -1164,8 +976,8 @@ class CanopenBackend(ArmBackend):
             self.stats["skipped_slots"] += slots - self._n_sync
             self._n_sync = slots
             deadline = self._wall0 + slots * self.period
-        if deadline - now > self.spin:
-            time.sleep(max(0.0, deadline - time.perf_counter() - self.spin))
+        if deadline - now > self.pacing.spin:
+            time.sleep(max(0.0, deadline - time.perf_counter() - self.pacing.spin))
         while time.perf_counter() < deadline:
             time.sleep(0)  # spin, but let the receive threads have the GIL
 
@@ -1184,8 +996,8 @@ class CanopenBackend(ArmBackend):
             self._pending = self._n_need
             self._got = [0] * N_JOINTS
             self._fresh.clear()
-        if self.sync_counter:
-            self._counter = self._counter % self.sync_counter + 1
+        if self.cia402.sync_counter:
+            self._counter = self._counter % self.cia402.sync_counter + 1
             self._sync_msg.data[0] = self._counter
         t_sync = time.perf_counter()
         self._send(self._sync_msg)
@@ -1193,7 +1005,7 @@ class CanopenBackend(ArmBackend):
             self._sync_log.append(t_sync)
         self._n_sync += 1
         self.stats["sync"] += 1
-        self._fresh.wait(self.feedback_timeout)
+        self._fresh.wait(self.watchdog.feedback_timeout)
         if self._n_timed < self._timing_cap:
             self._sync_times[self._n_timed] = t_sync
             self._latency[self._n_timed] = time.perf_counter() - t_sync
@@ -1254,10 +1066,10 @@ class CanopenBackend(ArmBackend):
                 self._miss[j] += 1
                 self.stats["feedback_missed"] += 1
                 self._q_meas[j] += self._qd_meas[j] * h  # predict over the gap
-                if self._monitoring and self._miss[j] == self.watchdog_cycles:
+                if self._monitoring and self._miss[j] == self.watchdog.watchdog_cycles:
                     self._faults_in.append((
                         "can_feedback_timeout", j + 1, float(self._miss[j]),
-                        float(self.watchdog_cycles),
+                        float(self.watchdog.watchdog_cycles),
                         f"node {self.node_ids[j]}: no feedback ("
                         + ", ".join(p.name for p in self._tpdos[j] if p.synchronous)
                         + f") for {self._miss[j]} cycles"))
@@ -1272,14 +1084,14 @@ class CanopenBackend(ArmBackend):
             now = time.monotonic()
             for j in range(N_JOINTS):
                 late = now - self._hb_time[j]
-                if not self.heartbeat_period:
+                if not self.watchdog.heartbeat_period:
                     pass
-                elif late > self.heartbeat_timeout and not self._hb_lost[j]:
+                elif late > self.watchdog.heartbeat_timeout and not self._hb_lost[j]:
                     self._hb_lost[j] = True  # report once
                     self._faults_in.append((
-                        "can_heartbeat_lost", j + 1, late, self.heartbeat_timeout,
+                        "can_heartbeat_lost", j + 1, late, self.watchdog.heartbeat_timeout,
                         f"node {self.node_ids[j]}: no heartbeat for {late:.3f} s (consumer "
-                        f"time {self.heartbeat_timeout:g} s)"))
+                        f"time {self.watchdog.heartbeat_timeout:g} s)"))
                 elif self._hb_state[j] not in (NMT_OPERATIONAL, -1) and not self._fault:
                     s = self._hb_state[j]
                     self._faults_in.append((
@@ -1306,7 +1118,7 @@ class CanopenBackend(ArmBackend):
         while self._faults_in:
             kind, joint, value, limit, message = self._faults_in.popleft()
             self._event(kind, joint, value, limit, message)
-            if kind == "can_unknown_frame" and self.unknown_frames != "stop":
+            if kind == "can_unknown_frame" and self.watchdog.unknown_frames != "stop":
                 continue
             if kind == "can_emcy_warning":
                 continue  # recorded; the statusword says whether the drive faulted
@@ -1473,7 +1285,7 @@ class CanopenBackend(ArmBackend):
             self.stats["emcy"] += 1
             if code & 0xFF00:
                 desc = EmcyError(code, register, bytes(data[3:]), 0.0).get_desc()
-                stop = self.emcy_policy == "stop"
+                stop = self.watchdog.emcy == "stop"
                 self._last_emcy[j] = f"EMCY 0x{code:04X} ({desc or 'unknown'})"
                 self._faults_in.append((
                     "can_emcy" if stop else "can_emcy_warning", j + 1, float(code), math.nan,
@@ -1493,13 +1305,13 @@ class CanopenBackend(ArmBackend):
 
     def _unknown(self, msg: can.Message, why: str) -> None:
         self.stats["unknown"] += 1
-        if self.unknown_frames == "ignore" or not self._monitoring:
+        if self.watchdog.unknown_frames == "ignore" or not self._monitoring:
             return
         cid = msg.arbitration_id
-        if self.unknown_frames == "warn" and (cid in self._warned_ids or
+        if self.watchdog.unknown_frames == "warn" and (cid in self._warned_ids or
                                               len(self._warned_ids) > 64):
             return
-        if self.unknown_frames == "stop" and self._fault:
+        if self.watchdog.unknown_frames == "stop" and self._fault:
             return
         self._warned_ids.add(cid)
         self._faults_in.append(("can_unknown_frame", 0, float(cid), math.nan,
@@ -1582,7 +1394,7 @@ class CanopenBackend(ArmBackend):
                     if self._enabled:
                         problems.append(str(err))
             for j in range(N_JOINTS):
-                if self.master_heartbeat and any(
+                if self.watchdog.master_heartbeat and any(
                         "0x1016:01" in s for s in self.configuration.get(
                             self.node_ids[j], {}).get("written", [])):
                     try:  # the gateway's heartbeat ends now: the drive must not fault on it
@@ -1626,7 +1438,7 @@ class _HeartbeatProducer:
     def __init__(self, backend: CanopenBackend, period: float) -> None:
         self.backend = backend
         self.period = period
-        self.msg = fast_message(0x700 + backend.master_node_id, bytes([NMT_OPERATIONAL]))
+        self.msg = fast_message(0x700 + backend.watchdog.master_node_id, bytes([NMT_OPERATIONAL]))
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 

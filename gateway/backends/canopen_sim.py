@@ -18,10 +18,10 @@ from numpy.typing import ArrayLike
 
 from armcosim.models.robot import RobotSpec
 
-from ..can.units import axis_scalings
 from ..drives.sim_drive import SimulatedDrive
 from ..errors import BackendIOError, ConfigError
-from .canopen import KEY, CanopenBackend, check_node_ids
+from .canopen import CanopenBackend
+from .canopen_config import KEY, CanopenConfig
 
 _CHANNELS = itertools.count(1)
 
@@ -64,20 +64,19 @@ class CanopenSimBackend(CanopenBackend):
             channel = f"armcosim-sim-{next(_CHANNELS)}"
         options.setdefault("pace", False)
         # the gateway's options first, so that a mistake is named as the user wrote it
-        check_node_ids(options.get("node_ids", (1, 2, 3, 4, 5, 6)))
-        axis_scalings(spec, options.get("axes"), key=f"{KEY}.axes")
+        config = CanopenConfig.from_options(spec, period, options | {"interface": "virtual",
+                                                                     "channel": channel})
         sim: dict[str, Any] = {
-            "interface": "virtual", "channel": channel, "bitrate": options.get("bitrate"),
-            "node_ids": options.get("node_ids", (1, 2, 3, 4, 5, 6)), "period": period,
+            "interface": "virtual", "channel": channel, "bitrate": config.bus.bitrate,
+            "node_ids": config.cia402.node_ids, "period": period,
             "inner_steps": inner_steps, "plant": plant, "plant_options": plant_options,
-            "q0": q0, "qd0": qd0, "axes": options.get("axes"), "eds": options.get("eds")}
+            "q0": q0, "qd0": qd0, "axes": options.get("axes"), "eds": config.cia402.eds}
         try:
             self._sim: SimulatedDrive | None = SimulatedDrive(spec, **(sim | dict(drive or {})))
         except TypeError as err:
             raise ConfigError(f"{KEY}.drive: {err}") from err
         try:
-            super().__init__(spec, period=period, t0=t0, q0=q0, qd0=qd0,
-                             interface="virtual", channel=channel, **options)
+            super().__init__(spec, period=period, t0=t0, q0=q0, qd0=qd0, config=config)
         except BaseException:
             if self._sim is not None:  # the gateway's own clean-up may have stopped it
                 self._sim.shutdown()

@@ -403,7 +403,7 @@ def test_init_errors_are_clear() -> None:
 
 def test_canopen_without_a_bus_is_an_error_not_a_simulator(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr("armcosim.gateway.backends.canopen._python_can_configured",
+    monkeypatch.setattr("armcosim.gateway.backends.canopen_config.python_can_configured",
                         lambda: False)
     with pytest.raises(ConfigError, match=r"interface is not set.*'canopen-sim'"):
         open_backend("canopen", spec=SPEC, period=5e-3)
