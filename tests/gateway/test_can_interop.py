@@ -310,3 +310,48 @@ def test_drives_in_another_process_over_udp_multicast_on_loopback(
         listener.shutdown()
         proc.terminate()
         proc.wait(timeout=10)
+
+
+def test_a_recorded_run_names_node_and_cause_in_summary_events_and_log(
+        bench: Bench, tmp_path: Path, caplog: pytest.LogCaptureFixture,
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """``run_experiment`` (what ``armcosim run`` does) with node 3 rebooting mid-run."""
+    import tomllib
+    from importlib import resources
+
+    from armcosim.gateway.config import parse_run_config
+    from armcosim.gateway.experiment import run_experiment
+    from armcosim.gateway.record import read_run
+
+    data = tomllib.loads(resources.files("armcosim.gateway.configs")
+                         .joinpath("demo_pid.toml").read_text())
+    data["backend"] = "canopen"
+    data["rates"] = {"servo_hz": 1 / PERIOD, "path_hz": 50.0}
+    data["backend_options"] = {
+        "interface": "virtual", "channel": bench.channel, "eds": str(FULL), "mode": "csp",
+        "axes": AXES, "pace": False, "sdo_timeout": 0.5, "state_timeout": 2.0,
+        "feedback_timeout": 0.1, "q0_tolerance": 0.05}
+    data["trajectory"]["points"] = [[0.0] * 6, [0.02] * 6, [0.0] * 6, [0.0] * 6]
+    cfg = parse_run_config(data, default_name="interop", source="test")
+    advance = CanopenBackend.advance
+
+    def advance_and_reboot(self: CanopenBackend) -> None:  # node 3 reboots at step 100
+        if self.k == 100:
+            bench.drives[2].reboot()
+        advance(self)
+
+    monkeypatch.setattr(CanopenBackend, "advance", advance_and_reboot)
+    with caplog.at_level("WARNING", logger="armcosim.backends.canopen"):
+        out = run_experiment(cfg, progress=False, output_dir=tmp_path / "run")
+    r = out.result
+    assert r.status == "stopped" and "node 3" in r.reason, (r.status, r.reason)
+    _, events, meta = read_run(tmp_path / "run")
+    assert "node 3" in str(meta["reason"])
+    cause = [e for e in events if e["kind"] == "can_nmt_state"]
+    assert cause and "node 3" in str(cause[0]["message"]), events
+    assert any(e["kind"] == "can_quick_stop_confirmed" for e in events)
+    assert "node 3" in caplog.text and "quick stop of all axes" in caplog.text
+    # the backend's own timing and set-up are in run.json
+    timing = meta["result"]["backend_timing"]
+    assert isinstance(timing, dict) and timing["syncs"] > 0
+    bench.assert_none_enabled()
