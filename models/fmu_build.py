@@ -5,7 +5,7 @@ expensive part, the CasADi-generated C of the arm type, does not depend on the
 robot: it is generated once per arm type and compiled once into an object that every
 robot of that type and both FMI versions link. Layout (under ``build/``)::
 
-    gen_fmu/<T>/arm_casadi.c, .h, arm_casadi_sizes.h, HASH    generated once per arm type
+    gen_fmu/<T>/arm_casadi.inc, .h, arm_casadi_sizes.h, HASH  generated once per arm type
     fmu_obj/<T>/arm_casadi_unit.o, .hash                      compiled once per arm type
     fmu_work/<robot>/fmi<v>/fmu/                              staged FMU (before zipping)
     fmu/<robot>.fmu, fmu/<robot>_fmi2.fmu, *.hash             the FMUs
@@ -54,7 +54,7 @@ GLUE_DIR = WRAPPER_DIR / "arm"
 
 CASADI_NAME = "arm_casadi"
 UNIT_SOURCE = "arm_casadi_unit.c"
-FMU_CODEGEN_VERSION = "1"
+FMU_CODEGEN_VERSION = "2"  # 2: the generated C is arm_casadi.inc
 """Bump when the way the FMU's C is generated changes (inputs are hashed anyway)."""
 CODEGEN_OPTIONS: Mapping[str, Any] = {"with_header": True, "casadi_real": "double"}
 GENERATED_RELAXED = codegen.GENERATED_RELAXED
@@ -127,9 +127,10 @@ class FmuCodegen:
 
     @property
     def files(self) -> tuple[Path, ...]:
-        """``arm_casadi.c``, ``arm_casadi.h`` and ``arm_casadi_sizes.h``."""
+        """``arm_casadi.inc`` (included by ``arm_casadi_unit.c``), ``arm_casadi.h`` and
+        ``arm_casadi_sizes.h``."""
         d = self.directory
-        return (d / f"{CASADI_NAME}.c", d / f"{CASADI_NAME}.h", d / f"{CASADI_NAME}_sizes.h")
+        return (d / f"{CASADI_NAME}.inc", d / f"{CASADI_NAME}.h", d / f"{CASADI_NAME}_sizes.h")
 
 
 def fmu_codegen_hash(arm_type: str) -> str:
@@ -148,6 +149,9 @@ def _generate(arm_type: str, out_dir: Path) -> None:
     for f in functions:
         cg.add(f)
     cg.generate(str(out_dir) + os.sep)
+    # Shipped as an included fragment, not a .c: a tool that compiles every .c file in
+    # sources/ (instead of following buildDescription.xml) would define it twice.
+    (out_dir / f"{CASADI_NAME}.c").rename(out_dir / f"{CASADI_NAME}.inc")
     # Work-vector capacities of model.c's one call helper: the maximum over the functions.
     sizes = {
         "ARG": max(f.sz_arg() for f in functions),

@@ -1,5 +1,5 @@
 /*
- * arm_casadi_unit.c: compiles the CasADi-generated arm_casadi.c (included below) with
+ * arm_casadi_unit.c: compiles the CasADi-generated arm_casadi.inc (included below) with
  * hidden visibility, so that the FMU binary exports nothing but the fmi2* / fmi3*
  * functions even when an importer rebuilds the sources without -fvisibility=hidden:
  * the generated entry points are declared with CASADI_SYMBOL_EXPORT, its helpers
@@ -20,7 +20,8 @@
 #define CASADI_SYMBOL_EXPORT
 #endif
 
-#include "arm_casadi.c"
+/* The generated C; not named .c, so that compiling every .c of sources/ defines it once. */
+#include "arm_casadi.inc"
 
 #if defined(__GNUC__) || defined(__clang__)
 #pragma GCC visibility pop

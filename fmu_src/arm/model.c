@@ -1,7 +1,7 @@
 /*
  * model.c: the arm FMU's model glue, the only caller of the CasADi-generated functions.
  *
- * The generated C (arm_casadi.c, one per arm type, compiled in arm_casadi_unit.c)
+ * The generated C (arm_casadi.inc, one per arm type, compiled in arm_casadi_unit.c)
  * provides, all with the kernel constants k as last input:
  *
  *   acs_derive(p) -> k                             once per parameter change

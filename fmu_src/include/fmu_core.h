@@ -16,7 +16,9 @@
 #include "fmu_model.h"
 
 /* Modes of the FMI 2 and FMI 3 state machines, as bits so that a set of modes is a
- * mask. FMI 2's "error" state is folded into Terminated: both allow the same calls. */
+ * mask. FMI 2's "error" state is a mode of its own: it allows fewer calls than
+ * terminated (no fmi2GetXXXStatus, FMI 2.0.5 section 4.2.4); FMI 3 has none, an error
+ * ends in Terminated there. */
 enum {
     FMU_MODE_INSTANTIATED = 1u << 0,
     FMU_MODE_INITIALIZATION = 1u << 1,
@@ -32,7 +34,8 @@ enum {
     FMU_MODE_CONFIGURATION = 1u << 8,
     FMU_MODE_RECONFIGURATION = 1u << 9,
     FMU_MODE_CLOCK_ACTIVATION = 1u << 10,
-    FMU_MODE_INTERMEDIATE_UPDATE = 1u << 11
+    FMU_MODE_INTERMEDIATE_UPDATE = 1u << 11,
+    FMU_MODE_ERROR = 1u << 12 /* FMI 2 only: after a function returned Error */
 };
 #define FMU_MODE_ANY_LIVE (~(unsigned)FMU_MODE_FATAL)
 #define FMU_MODE_ANY (~0u)

@@ -17,7 +17,8 @@
 #define M_CT    FMU_MODE_CONTINUOUS_TIME
 #define M_STEP  FMU_MODE_STEP          /* stepComplete */
 #define M_FAIL  FMU_MODE_STEP_FAILED   /* stepFailed */
-#define M_TERM  FMU_MODE_TERMINATED    /* terminated and error */
+#define M_TERM  FMU_MODE_TERMINATED
+#define M_ERR   FMU_MODE_ERROR         /* after Error: values for debugging only */
 
 #define MASK_fmi2SetDebugLogging                FMU_MODE_ANY_LIVE
 #define MASK_fmi2SetupExperiment                M_INST
@@ -25,12 +26,12 @@
 #define MASK_fmi2ExitInitializationMode         M_INIT
 #define MASK_fmi2Terminate                      (M_EVENT | M_CT | M_STEP | M_FAIL)
 #define MASK_fmi2Reset                          FMU_MODE_ANY_LIVE
-#define MASK_fmi2GetReal                        (M_INIT | M_EVENT | M_CT | M_STEP | M_FAIL | M_TERM)
+#define MASK_fmi2GetReal                        (M_INIT | M_EVENT | M_CT | M_STEP | M_FAIL | M_TERM | M_ERR)
 #define MASK_fmi2GetOther                       MASK_fmi2GetReal
 #define MASK_fmi2SetReal                        (M_INST | M_INIT | M_EVENT | M_CT | M_STEP)
 #define MASK_fmi2SetOther                       (M_INST | M_INIT | M_EVENT | M_STEP)
 #define MASK_fmi2FMUstate                       FMU_MODE_ANY_LIVE
-#define MASK_fmi2GetDirectionalDerivative       (M_INIT | M_EVENT | M_CT | M_TERM)
+#define MASK_fmi2GetDirectionalDerivative       (M_INIT | M_EVENT | M_CT | M_TERM | M_ERR)
 /* Model Exchange */
 #define MASK_fmi2EnterEventMode                 (M_EVENT | M_CT)
 #define MASK_fmi2NewDiscreteStates              M_EVENT
@@ -38,16 +39,17 @@
 #define MASK_fmi2CompletedIntegratorStep        M_CT
 #define MASK_fmi2SetTime                        (M_EVENT | M_CT)
 #define MASK_fmi2SetContinuousStates            M_CT
-#define MASK_fmi2GetDerivatives                 (M_INIT | M_EVENT | M_CT | M_TERM)
-#define MASK_fmi2GetEventIndicators             (M_INIT | M_EVENT | M_CT | M_TERM)
-#define MASK_fmi2GetContinuousStates            (M_INIT | M_EVENT | M_CT | M_TERM)
-#define MASK_fmi2GetNominalsOfContinuousStates  (M_INST | M_INIT | M_EVENT | M_CT | M_TERM)
+#define MASK_fmi2GetDerivatives                 (M_INIT | M_EVENT | M_CT | M_TERM | M_ERR)
+#define MASK_fmi2GetEventIndicators             (M_INIT | M_EVENT | M_CT | M_TERM | M_ERR)
+#define MASK_fmi2GetContinuousStates            (M_INIT | M_EVENT | M_CT | M_TERM | M_ERR)
+#define MASK_fmi2GetNominalsOfContinuousStates  (M_INST | M_INIT | M_EVENT | M_CT | M_TERM | M_ERR)
 /* Co-Simulation */
 #define MASK_fmi2SetRealInputDerivatives        (M_INST | M_INIT | M_STEP)
-#define MASK_fmi2GetRealOutputDerivatives       (M_STEP | M_FAIL | M_TERM)
+#define MASK_fmi2GetRealOutputDerivatives       (M_STEP | M_FAIL | M_TERM | M_ERR)
 #define MASK_fmi2DoStep                         M_STEP
 /* stepInProgress only: never, doStep is synchronous */
 #define MASK_fmi2CancelStep                     0u
+/* not in error: FMI 2.0.5 section 4.2.4 allows the status in terminated only */
 #define MASK_fmi2GetStatus                      (M_STEP | M_FAIL | M_TERM)
 /* clang-format on */
 

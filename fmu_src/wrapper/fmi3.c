@@ -31,8 +31,9 @@
 #define MASK_fmi3EnterEventMode                 M_CT
 #define MASK_fmi3Terminate                      (M_EVENT | M_CT | M_STEP | M_DISC | M_CLOCK)
 #define MASK_fmi3Reset                          FMU_MODE_ANY_LIVE
+/* Instantiated too: start values and values set so far (FMI 3.0, unlike FMI 2) */
 #define MASK_fmi3GetFloat64                     \
-    (M_INIT | M_EVENT | M_CT | M_STEP | M_DISC | M_TERM | M_NEVER)
+    (M_INST | M_INIT | M_EVENT | M_CT | M_STEP | M_DISC | M_TERM | M_NEVER)
 #define MASK_fmi3GetOther                       MASK_fmi3GetFloat64
 #define MASK_fmi3SetFloat64                     \
     (M_INST | M_INIT | M_EVENT | M_CT | M_STEP | M_NEVER)

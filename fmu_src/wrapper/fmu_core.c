@@ -189,6 +189,7 @@ const char *fmu_core_mode_name(const FmuInstance *instance, unsigned mode) {
     case FMU_MODE_STEP_FAILED: return fmi2 ? "stepFailed" : "Step Discarded";
     case FMU_MODE_TERMINATED: return fmi2 ? "terminated" : "Terminated";
     case FMU_MODE_FATAL: return fmi2 ? "fatal" : "Fatal";
+    case FMU_MODE_ERROR: return "error";
     case FMU_MODE_CONFIGURATION: return "Configuration Mode";
     case FMU_MODE_RECONFIGURATION: return "Reconfiguration Mode";
     case FMU_MODE_CLOCK_ACTIVATION: return "Clock Activation Mode";
@@ -219,7 +220,7 @@ bool fmu_core_begin(FmuInstance *instance, const char *fn, unsigned allowed_mode
             static const unsigned reachable[] = {
                 FMU_MODE_INSTANTIATED, FMU_MODE_INITIALIZATION, FMU_MODE_EVENT,
                 FMU_MODE_CONTINUOUS_TIME, FMU_MODE_STEP, FMU_MODE_STEP_FAILED,
-                FMU_MODE_TERMINATED};
+                FMU_MODE_TERMINATED, FMU_MODE_ERROR};
             char allowed[256] = "";
             size_t used = 0;
             for (size_t i = 0; i < sizeof reachable / sizeof reachable[0]; i++) {
@@ -240,7 +241,9 @@ bool fmu_core_begin(FmuInstance *instance, const char *fn, unsigned allowed_mode
 
 FmuStatus fmu_core_end(FmuInstance *instance, const char *fn, FmuStatus status) {
     if (instance != NULL && status >= FMU_ERROR && instance->sim.mode != FMU_MODE_FATAL) {
-        const unsigned target = status == FMU_FATAL ? FMU_MODE_FATAL : FMU_MODE_TERMINATED;
+        const unsigned target = status == FMU_FATAL          ? FMU_MODE_FATAL
+                                : instance->fmi_version == 2 ? FMU_MODE_ERROR
+                                                             : FMU_MODE_TERMINATED;
         if (instance->sim.mode != target) {
             fmu_log(instance, FMU_OK, FMU_LOG_EVENTS, "%s: %s -> %s after %s", fn,
                     fmu_core_mode_name(instance, instance->sim.mode),
@@ -566,7 +569,11 @@ FmuStatus fmu_core_get_float64(FmuInstance *instance, const char *fn,
         return fmu_error(instance, "%s: %s is NULL but nValueReferences = %zu", fn,
                          vr == NULL ? "valueReferences[]" : "values[]", nvr);
     }
-    FmuStatus status = fmu_core_update_values(instance);
+    /* FMI 3 Instantiated: the values set so far and the start values, as they are. The
+     * model is not evaluated (its parameters may still be half set); calculated values
+     * exist from Initialization Mode on. */
+    const bool instantiated = instance->sim.mode == FMU_MODE_INSTANTIATED;
+    FmuStatus status = instantiated ? FMU_OK : fmu_core_update_values(instance);
     if (status > FMU_WARNING) {
         return status;
     }
@@ -579,6 +586,15 @@ FmuStatus fmu_core_get_float64(FmuInstance *instance, const char *fn,
         if (vr[i] == FMU_VR_TIME) {
             values[i] = instance->sim.time;
             continue;
+        }
+        if (instantiated) {
+            const FmuVariable *v = fmu_core_lookup(vr[i]);
+            if (v != NULL && fmu_core_is_calculated(v)) {
+                return fmu_error(instance, "%s: %s (value reference %u) has no value in %s: "
+                                 "it is calculated by the FMU, from Initialization Mode on",
+                                 fn, v->name, (unsigned)v->vr,
+                                 fmu_core_mode_name(instance, instance->sim.mode));
+            }
         }
         const FmuStatus s = fmu_model_get_float64(instance, data, vr[i], &values[i]);
         if (s > status) {
@@ -1012,9 +1028,37 @@ FmuStatus fmu_core_set_fmu_state(FmuInstance *instance, const char *fn, const vo
     return FMU_OK;
 }
 
+/* True if the 8 bytes at `state` are a snapshot's magic number: the caller passed the
+ * FMU state itself where the standard asks for the address of the variable holding it
+ * (fmusim 0.0.39's FMISaveFMUStateToFile does). No conforming call looks like this: the
+ * bytes "ACSFMUST" read as a 64-bit pointer are not a canonical address on x86-64 or
+ * AArch64. On 32-bit targets the variable is 4 bytes and is never read past. */
+static bool fmu_core_is_state_itself(void *const *state) {
+#if UINTPTR_MAX > 0xFFFFFFFFu
+    return memcmp(state, FMU_SNAPSHOT_MAGIC, sizeof(void *)) == 0;
+#else
+    (void)state;
+    return false;
+#endif
+}
+
 FmuStatus fmu_core_free_fmu_state(FmuInstance *instance, const char *fn, void **state) {
     if (state == NULL) {
         return fmu_error(instance, "%s: argument FMUState is NULL", fn);
+    }
+    if (fmu_core_is_state_itself(state)) {
+        FmuSnapshot *snapshot = (FmuSnapshot *)(void *)state;
+        const char *problem = fmu_core_snapshot_problem(instance, snapshot);
+        if (problem != NULL) {
+            return fmu_error(instance, "%s: cannot free the FMU state: %s", fn, problem);
+        }
+        /* A crash is no answer to a mistake that can be recognised: free it and say so,
+         * as a warning (shown unless the importer switched warnings off), then go on. */
+        fmu_log(instance, FMU_WARNING, FMU_LOG_STATUS_WARNING,
+                "%s: non-conforming call: the argument is the FMU state itself, not the "
+                "address of a variable holding it; the state was freed", fn);
+        instance->release(snapshot);
+        return FMU_OK;
     }
     if (*state == NULL) {
         return FMU_OK;

@@ -16,6 +16,7 @@ import ctypes
 import math
 import re
 import shutil
+import subprocess
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -219,6 +220,33 @@ def test_fmpy_rebuilds_the_fmu_from_its_sources(arms: Arms, robot: str, version:
                        for d in (arm.unzipped, rebuilt))
     for name in (*Q, *QD, "x_tool[3]"):
         np.testing.assert_allclose(again[name], original[name], rtol=1e-13, atol=1e-13)
+
+
+@PUMA
+def test_every_c_file_of_sources_compiles_on_its_own(puma: BuiltArm, tmp_path: Path) -> None:
+    """A tool that compiles every .c of sources/ (Simulink, Dymola: not following
+    buildDescription.xml) gets one definition of everything: the generated C is an
+    included ``.inc``, never a second ``.c``."""
+    from armcosim.models.fmu_package import fmi_headers_dir
+
+    sources = puma.unzipped / "sources"
+    c_files = sorted(p.name for p in sources.glob("*.c"))
+    assert c_files == sorted(["arm_casadi_unit.c", f"fmi{puma.version}.c", "fmu_core.c",
+                              "model.c"])
+    assert (sources / "arm_casadi.inc").is_file()
+    objects = []
+    for name in c_files:  # each file on its own, with no flag the FMU's build adds
+        obj = tmp_path / f"{name}.o"
+        subprocess.run(["gcc", "-std=c99", "-O0", "-fPIC", "-I", str(sources), "-I",
+                        str(fmi_headers_dir()), "-c", str(sources / name), "-o", str(obj)],
+                       check=True, capture_output=True, text=True)
+        objects.append(str(obj))
+    binary = tmp_path / "all.so"
+    link = subprocess.run(["gcc", "-shared", "-o", str(binary), *objects, "-lm"],
+                          capture_output=True, text=True)
+    assert link.returncode == 0, link.stderr  # e.g. "multiple definition of arm_casadi_sq"
+    assert [s for s in exported_symbols(binary) if not s.startswith(f"fmi{puma.version}")] \
+        == []
 
 
 # ---------------------------------------------------------------------------
@@ -521,9 +549,11 @@ def test_calls_after_terminate(puma: BuiltArm) -> None:
         inst.fmu.terminate()
         assert inst.get(["time"]) == [pytest.approx(0.1)]  # results stay readable
         assert "illegal call in terminated" in inst.fails(lambda: inst.step(0.1)).lower()
-        assert "illegal call in terminated" in inst.fails(
+        # that Error moved an FMI 2 instance on to the error state (FMI 3: Terminated)
+        state = "error" if puma.version == 2 else "terminated"
+        assert f"illegal call in {state}" in inst.fails(
             lambda: inst.set({"tau[1]": 1.0})).lower()
-        assert "illegal call in terminated" in inst.fails(inst.fmu.terminate).lower()
+        assert f"illegal call in {state}" in inst.fails(inst.fmu.terminate).lower()
 
 
 @PUMA

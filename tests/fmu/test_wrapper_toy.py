@@ -12,6 +12,7 @@ import ctypes
 import math
 import re
 import shutil
+import subprocess
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -237,8 +238,9 @@ def test_fixed_parameter_after_initialization_is_refused(toy: BuiltFmu) -> None:
         message = inst.fails(lambda: inst.set(L=2.0))
         assert f"{inst.fn}{set_fn}: cannot set L (value reference 1) in" in message
         assert "fixed parameter" in message
-        # Error moved the instance to Terminated.
-        assert "illegal call in terminated" in inst.fails(lambda: inst.step(0.01)).lower()
+        # Error moved the instance to FMI 2's error state, FMI 3's Terminated.
+        state = "error" if toy.version == 2 else "terminated"
+        assert f"illegal call in {state}" in inst.fails(lambda: inst.step(0.01)).lower()
 
 
 @pytest.mark.parametrize(("name", "value", "expected"), [
@@ -312,7 +314,58 @@ def test_calls_after_terminate(toy: BuiltFmu) -> None:
         inst.initialize()
         inst.fmu.terminate()
         assert "illegal call in terminated" in inst.fails(lambda: inst.set(tau=1.0)).lower()
-        assert "illegal call in terminated" in inst.fails(inst.fmu.terminate).lower()
+        # that Error moved an FMI 2 instance on to the error state (FMI 3: Terminated)
+        state = "error" if toy.version == 2 else "terminated"
+        assert f"illegal call in {state}" in inst.fails(inst.fmu.terminate).lower()
+
+
+def test_fmi2_error_is_a_state_of_its_own(toy_fmus: dict[int, BuiltFmu]) -> None:
+    # FMI 2.0.5 section 4.2.4 (Co-Simulation state table): fmi2GetXXXStatus is allowed
+    # in terminated, not in error; values stay readable in both (for debugging).
+    with Instance(toy_fmus[2]) as inst:
+        inst.initialize()
+        inst.step(0.1)
+        derivatives = (ctypes.c_double * 2)()
+        mark = len(inst.log.records)  # FMPy's Co-Simulation class has no GetDerivatives
+        get_derivatives = inst.fmu.dll.fmi2GetDerivatives
+        get_derivatives.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t]
+        assert get_derivatives(inst.fmu.component, derivatives, 2) == 3  # fmi2Error
+        assert "fmi2GetDerivatives: only available in Model Exchange" in inst.log.since(mark)
+        flag, real = ctypes.c_int(), ctypes.c_double()
+        for call in (lambda: inst.fmu.fmi2GetBooleanStatus(inst.fmu.component, fmi2Terminated,
+                                                           ctypes.byref(flag)),
+                     lambda: inst.fmu.fmi2GetRealStatus(inst.fmu.component,
+                                                        fmi2LastSuccessfulTime,
+                                                        ctypes.byref(real))):
+            message = inst.fails(call)
+            assert "illegal call in error (allowed in: stepComplete, stepFailed, " \
+                   "terminated)" in message
+        assert inst.get("time") == [pytest.approx(0.1)]  # allowed in error
+        assert "illegal call in error" in inst.fails(inst.fmu.terminate)
+        inst.fmu.reset()  # and reset leaves it
+        inst.initialize()
+        inst.step(0.1)
+        inst.fmu.terminate()
+        status = inst.fmu.fmi2GetRealStatus(inst.fmu.component, fmi2LastSuccessfulTime,
+                                            ctypes.byref(real))
+        assert status == 0 and real.value == pytest.approx(0.1)  # terminated: allowed
+
+
+def test_fmi3_get_in_instantiated_gives_start_values(toy_fmus: dict[int, BuiltFmu]) -> None:
+    # FMI 3.0 allows fmi3Get{VariableType} in Instantiated (FMI 2 does not): a
+    # parameter's start value, then what was set; calculated values come later.
+    with Instance(toy_fmus[3]) as inst:
+        assert inst.get("L", "phi") == [START["L"], START["phi"]]
+        inst.set(L=0.8)
+        assert inst.get("L") == [0.8]
+        # J is a calculated parameter, E an output with initial="calculated"
+        assert "J (value reference 11) has no value in Instantiated: it is calculated by " \
+               "the FMU" in inst.fails(lambda: inst.get("J"))
+    with Instance(toy_fmus[3]) as inst:
+        assert "E (value reference 12) has no value in Instantiated" in inst.fails(
+            lambda: inst.get("E"))
+    with Instance(toy_fmus[2]) as inst:
+        assert "fmi2GetReal: illegal call in instantiated" in inst.fails(lambda: inst.get("L"))
 
 
 def test_free_instance_accepts_null(toy: BuiltFmu) -> None:
@@ -473,6 +526,40 @@ def test_fmu_state_rollback_and_serialization_are_exact(toy: BuiltFmu) -> None:
         other.fmu.reset()
         message = other.fails(lambda: deserialize(data[:-8]))
         assert f"size = {len(data) - 8}, expected {len(data)}" in message
+
+
+HARNESS = Path(__file__).parent / "harness" / "free_state_itself.c"
+
+
+@pytest.fixture(scope="module")
+def free_state_harness(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The C importer of ``harness/free_state_itself.c``, built with ASan and UBSan."""
+    from armcosim.models.fmu_package import fmi_headers_dir
+
+    exe = tmp_path_factory.mktemp("harness") / "free_state_itself"
+    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-g",
+                    "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+                    "-I", str(fmi_headers_dir()), str(HARNESS), "-o", str(exe), "-ldl"],
+                   check=True, capture_output=True, text=True)
+    return exe
+
+
+def test_freeing_the_state_itself_as_fmusim_does_is_recognised(
+        toy: BuiltFmu, free_state_harness: Path) -> None:
+    # fmusim 0.0.39 passes the FMU state where the standard asks for its address; the
+    # FMU recognises its own state there, frees it (once: ASan would see a double free
+    # or a leak), returns OK and says the call was non-conforming.
+    run = subprocess.run([str(free_state_harness), str(toy.version), str(toy.binary),
+                          toy.guid], capture_output=True, text=True, timeout=60,
+                         env={"ASAN_OPTIONS": "detect_leaks=1", "PATH": "/usr/bin:/bin"})
+    assert run.returncode == 0, run.stdout + run.stderr
+    lines = run.stdout.splitlines()
+    free_itself = [ln for ln in lines if "(state itself)" in ln]
+    assert len(free_itself) == 3 and all(ln.endswith(" 0") for ln in free_itself), lines
+    warnings = [ln for ln in lines if "non-conforming call" in ln]
+    assert len(warnings) == 3 and all("[1 logStatusWarning]" in ln for ln in warnings)
+    assert "state after free: NULL" in lines
+    assert "ERROR: AddressSanitizer" not in run.stderr and "runtime error" not in run.stderr
 
 
 def test_reset_then_initialize_reproduces_the_first_run(toy: BuiltFmu) -> None:
