@@ -349,6 +349,15 @@ def _write_reference(stage: Path) -> None:
             detail = "; ".join(messages)
             raise FmuBuildError(f"simulating the staged FMU {stage} for its reference result "
                                 f"failed: {err}{': ' + detail if detail else ''}") from err
+    t_end = float(result["time"][-1]) if len(result) else 0.0
+    if t_end < REFERENCE_STOP_TIME - 0.5 * REFERENCE_INTERVAL:
+        # an FMI 2 run ends quietly at a discarded step: an FMU that cannot simulate its
+        # own reference is not shipped
+        causes = [m for m in messages if m] or ["the FMU said why not"]
+        raise FmuBuildError(f"the FMU of {stage.parent.parent.name} ({stage.parent.name}) "
+                            f"stopped at t = {t_end:g} s "
+                            f"of its {REFERENCE_STOP_TIME:g} s reference run (free motion "
+                            f"from the default start): {causes[0]}")
     path = stage / "documentation" / "reference.csv"
     with path.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh, quoting=csv.QUOTE_MINIMAL, lineterminator="\n")

@@ -211,6 +211,16 @@ def run(args: argparse.Namespace) -> int:
         _write(args.output, result)
     names = [n for n in (result.dtype.names or ()) if n != "time"]
     last = result[-1]
+    t_end = float(last["time"])
+    if t_end < stop - 0.5 * args.step:
+        # FMPy ends an FMI 2 run quietly when the FMU reports terminated after a
+        # discarded step: the run did not reach the stop time, and that is a failure.
+        causes = [m for m in messages if m.startswith(("[Discard]", "[Error]", "[Fatal]"))]
+        kept = f"; the result up to then is in {args.output}" if args.output else ""
+        print(f"armcosim simulate: {path.name} stopped at t = {t_end:g} s, before the stop "
+              f"time {stop:g} s" + (f": {causes[0]}" if causes else " (the FMU said why "
+                                    "not)") + kept, file=sys.stderr)
+        return EXIT_FAIL
     shown = ", ".join(f"{n} = {float(last[n]):.6g}" for n in names[:6])
     where = f" -> {args.output}" if args.output is not None else ""
     print(f"{path.name}: {fmi_type}, FMI {md.fmiVersion}, t = {float(result['time'][0]):g} .. "

@@ -15,7 +15,8 @@ import pytest
 from fmpy import simulate_fmu
 
 from armcosim.gateway.cli import main
-from armcosim.models.fmu_build import ensure_fmu
+from armcosim.models.fmu_build import ensure_fmu, fmu_path
+from armcosim.models.robot import load_robot_spec
 
 Q = [f"q[{j}]" for j in range(1, 7)]
 
@@ -151,3 +152,43 @@ def test_simulate_reports_the_fmus_refusal(puma_fmus: dict[int, Path],
     assert "[Error] fmu_model_parameters_changed: qlim_lo[2] = 10 rad must be less than " \
            "qlim_hi[2]" in err
     assert "puma560.fmu failed" in err
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_run_that_stops_early_fails_in_both_fmi_versions(
+        puma_fmus: dict[int, Path], version: int, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    # The first RK4 step overflows and is discarded. FMPy ends an FMI 2 run there without
+    # an exception; the run still did not reach its stop time, so it must fail.
+    out = tmp_path / "x.csv"
+    code = main(["simulate", "puma560", "--fmi", str(version), "--stop-time", "0.5",
+                 "--param", "tau[2]=1e300", "--output", str(out)])
+    err = capsys.readouterr().err
+    assert code == 1, err
+    assert "(not finite); the step is not taken" in err
+    if version == 2:
+        assert "stopped at t = 0 s, before the stop time 0.5 s: [Discard] " \
+               "fmu_model_do_step: the RK4 step from t = 0" in err
+        assert f"the result up to then is in {out}" in err and out.is_file()
+    else:
+        assert "fmi3DoStep failed with status 2 (discard)" in err
+
+
+def test_an_fmu_that_cannot_run_its_reference_is_not_built(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # puma560 with every mass and motor inertia 1e-300: finite, so the robot file passes,
+    # but free motion blows up within 0.1 s. Neither FMI version ships such an FMU.
+    text = (Path(__file__).parents[2] / "models" / "robots" / "puma560.toml").read_text()
+    lines = [("m = 1e-300" if ln.startswith("m = ") else
+              "Jm = 1e-300" if ln.startswith("Jm = ") else
+              'name = "puma_tiny_masses"' if ln.startswith("name = ") else ln)
+             for ln in text.splitlines()]
+    robot = tmp_path / "puma_tiny_masses.toml"
+    robot.write_text("\n".join(lines) + "\n")
+    for version in ("2", "3"):
+        assert main(["build", "--robot", str(robot), "--fmi", version]) == 1
+        err = capsys.readouterr().err
+        assert "(not finite); the step is not taken" in err, err
+        if version == "2":
+            assert "the FMU of puma_tiny_masses (fmi2) stopped at t = " in err
+        assert not fmu_path(load_robot_spec(robot), int(version)).exists()
