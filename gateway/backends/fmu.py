@@ -98,6 +98,7 @@ class FmuBackend(ArmBackend):
         missing = [n for n in _INPUTS + _OUTPUTS if n not in self.vrs]
         if missing:
             raise BackendInitError(f"{path}: not an armcosim arm FMU (missing {missing[:3]})")
+        _check_same_robot(md, spec, path, set(parameters or {}))
         self.arm: Arm = arm_from_spec(spec)  # the same model, for model-based control
         q_init = spec.qlim.mean(axis=1) if q0 is None else np.asarray(q0, dtype=float)
         qd_init = np.zeros(N_JOINTS) if qd0 is None else np.asarray(qd0, dtype=float)
@@ -258,3 +259,31 @@ class FmuBackend(ArmBackend):
             self._fmu.freeInstance()
         finally:
             shutil.rmtree(self._unzipdir, ignore_errors=True)
+
+
+def _check_same_robot(md: Any, spec: RobotSpec, path: Path, overridden: set[str]) -> None:
+    """Refuse an FMU built for another robot: its parameters' start values are that
+    robot's (every robot parameter is an FMU parameter with the robot file's value)."""
+    from armcosim.models.params import param_table, robot_params
+
+    starts = {v.name: v.start for v in md.modelVariables}
+    p = robot_params(spec)
+    differ: list[str] = []
+    for info in param_table():
+        if info.name in overridden:
+            continue
+        have = starts.get(info.name)
+        want = float(p[info.index])
+        if have is None:
+            differ.append(f"{info.name} missing")
+        elif not math.isclose(float(have), want, rel_tol=1e-12, abs_tol=1e-15):
+            differ.append(f"{info.name} = {float(have):.6g} in the FMU, {want:.6g} in "
+                          f"{spec.name}")
+    if differ:
+        built_for = str(md.modelName).removeprefix("armcosim.")
+        raise BackendInitError(
+            f"backend_options.fmu = {str(path)!r} was built for robot {built_for!r}, the run's "
+            f"robot is {spec.name!r} ({spec.arm_type}): {len(differ)} robot parameter(s) "
+            f"differ ({'; '.join(differ[:3])}{', ...' if len(differ) > 3 else ''}); build "
+            f"this robot's FMU (armcosim build --robot {spec.name}) or leave "
+            "backend_options.fmu unset")

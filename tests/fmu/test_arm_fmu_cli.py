@@ -192,3 +192,21 @@ def test_an_fmu_that_cannot_run_its_reference_is_not_built(
         if version == "2":
             assert "the FMU of puma_tiny_masses (fmi2) stopped at t = " in err
         assert not fmu_path(load_robot_spec(robot), int(version)).exists()
+
+
+def test_an_fmu_of_another_robot_is_refused_before_the_run(puma_fmus: dict[int, Path]) -> None:
+    from armcosim.gateway.backends import open_backend
+    from armcosim.gateway.errors import BackendInitError
+
+    other = ensure_fmu("example_prp", fmi_version=3)  # a PRP arm
+    spec = load_robot_spec("puma560")
+    with pytest.raises(BackendInitError) as info:
+        open_backend("fmu", spec=spec, period=1e-3, fmu=other)
+    message = str(info.value)
+    assert f"backend_options.fmu = {str(other)!r} was built for robot 'example_prp', the " \
+           "run's robot is 'puma560' (RRR)" in message
+    assert "armcosim build --robot puma560" in message
+    # its own FMU, and its own FMU with a parameter changed on purpose, are accepted
+    open_backend("fmu", spec=spec, period=1e-3, fmu=puma_fmus[3]).shutdown()
+    open_backend("fmu", spec=spec, period=1e-3, fmu=puma_fmus[3],
+                 parameters={"m[6]": 2.5}).shutdown()
