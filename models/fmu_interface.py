@@ -239,7 +239,8 @@ class ModelInfo:
         C identifier; names the binary and, in source FMUs, prefixes functions.
     internal_step_size:
         Default fixed internal step of co-simulation, s (``FMU_DEFAULT_INTERNAL_STEP``
-        in ``model_config.h``, ``fixedInternalStepSize`` in FMI 3).
+        in ``model_config.h``; not declared as FMI 3 ``fixedInternalStepSize``, since a
+        parameter may change it).
     provides_directional_derivatives:
         The model implements ``fmu_model_get_directional_derivative`` (Model Exchange).
     """
@@ -707,7 +708,8 @@ def render_fmi3_xml(table: VariableTable, info: ModelInfo) -> str:
     if info.co_simulation:
         cs = _attrs([("modelIdentifier", info.model_identifier),
                      ("canHandleVariableCommunicationStepSize", "true"),
-                     ("fixedInternalStepSize", _number(info.internal_step_size)),
+                     # no fixedInternalStepSize: the internal step is a parameter
+                     # (h_internal), so declaring it fixed would tell importers a falsehood
                      ("maxOutputDerivativeOrder", "0"), ("hasEventMode", "false"), *caps])
         lines.append(f"  <CoSimulation{cs}/>")
     lines += _common_lines(table, info)

@@ -186,6 +186,11 @@ def _param_variable(info: ParamInfo, arm_type: str, start: float) -> Variable:
                          "d_stop": "N.m.s/rad for revolute, N.s/m for prismatic joints"}[base]
                 unit = None
                 text = f"{text}; the same number in {mixed}"
+    if text.startswith("unused"):
+        # a constant 0, not a parameter pinned to [0, 0]: import dialogs list parameters,
+        # and these six are no choice (the value reference stays that of p's entry)
+        return Variable(info.name, VR_P + info.index, "local", "constant", start=0.0,
+                        unit=unit, display_unit=display, description=text)
     return Variable(
         info.name, VR_P + info.index, "parameter", "tunable", start=float(start), unit=unit,
         display_unit=display, min_value=lo, max_value=hi, description=text,
@@ -342,7 +347,7 @@ def arm_model_info(spec: RobotSpec, *, h_internal: float = DEFAULT_H_INTERNAL) -
     spec:
         The robot; ``spec.name`` is the model identifier (a C identifier).
     h_internal:
-        Default co-simulation RK4 step, s (FMI 3 ``fixedInternalStepSize``).
+        Default co-simulation RK4 step, s (the start value of ``h_internal``).
     """
     return ModelInfo(
         model_name=f"armcosim.{spec.name}",

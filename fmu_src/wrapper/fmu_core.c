@@ -637,11 +637,13 @@ FmuStatus fmu_core_set_float64(FmuInstance *instance, const char *fn,
                              "%u)", fn, v->name, value, (unsigned)v->vr);
         }
         if (value < v->min || value > v->max) {
+            /* "1" (dimensionless) and no unit print as nothing, not "2 1" */
+            const bool shown = v->unit[0] != '\0' && strcmp(v->unit, "1") != 0;
             return fmu_error(instance,
-                             "%s: %s = %.16g %s is outside [%.16g, %.16g] %s (value reference "
-                             "%u); the value is not clamped",
-                             fn, v->name, value, v->unit, v->min, v->max, v->unit,
-                             (unsigned)v->vr);
+                             "%s: %s = %.16g%s%s is outside [%.16g, %.16g]%s%s (value "
+                             "reference %u); the value is not clamped",
+                             fn, v->name, value, shown ? " " : "", shown ? v->unit : "", v->min,
+                             v->max, shown ? " " : "", shown ? v->unit : "", (unsigned)v->vr);
         }
         const FmuStatus s = fmu_model_set_float64(instance, &sim->data, v->vr, value);
         if (s > status) {

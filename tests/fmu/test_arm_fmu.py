@@ -489,7 +489,8 @@ def test_fixed_parameter_after_initialization_is_refused(puma: BuiltArm, name: s
     ("Tc_neg[2]", 0.5, "Tc_neg[2] = 0.5 N.m is outside [-inf, 0] N.m"),
     ("v_friction", -0.01, "v_friction = -0.01 rad/s is outside [0, inf] rad/s"),
     ("k_stop", -5.0, "k_stop = -5 N.m/rad is outside [0, inf] N.m/rad"),
-    ("theta[2]", 0.1, "theta[2] = 0.1 rad is outside [0, 0] rad"),
+    # dimensionless: no unit "1" after the numbers
+    ("base_00", 2.0, "base_00 = 2 is outside [-1, 1] (value reference"),
     ("h_internal", 0.0, "h_internal = 0 s is outside [1e-06, 0.1] s"),
 ])
 def test_non_finite_and_out_of_range_values_are_refused(
@@ -539,6 +540,24 @@ def test_wrong_array_sizes(puma: BuiltArm) -> None:
             message = inst.fails(lambda: inst.fmu.fmi3GetFloat64(inst.fmu.component, vrs, 2,
                                                                  values, 3))
             assert "fmi3GetFloat64: nValues = 3, expected 2" in message
+
+
+@PUMA
+def test_dh_entries_the_joint_type_fixes_are_constants(puma: BuiltArm) -> None:
+    # a revolute joint's theta (a prismatic joint's d) is q + offset: a constant 0, not a
+    # tunable parameter pinned to [0, 0] that every import dialog would list
+    md = read_model_description(str(puma.path))
+    theta = {v.name: v for v in md.modelVariables if v.name.startswith("theta[")}
+    assert {(v.causality, v.variability, float(v.start)) for v in theta.values()} == \
+        {("local", "constant", 0.0)}  # puma560: every joint revolute
+    assert not [v for v in md.modelVariables if v.causality == "parameter"
+                and v.min is not None and v.max is not None and float(v.min) == float(v.max)]
+    with ArmInstance(puma) as inst:
+        message = inst.fails(lambda: inst.set({"theta[2]": 0.1}))
+        assert "cannot set theta[2] (value reference" in message
+        assert "it is a constant" in message
+    if puma.version == 3:  # the internal step is a parameter, not declared fixed
+        assert md.coSimulation.fixedInternalStepSize is None
 
 
 @PUMA

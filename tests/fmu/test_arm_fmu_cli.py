@@ -107,7 +107,8 @@ def test_simulate_with_an_input_file(tmp_path: Path, capsys: pytest.CaptureFixtu
     (["--param", "q[1]=0"], "--param 'q[1]=0': q[1] is output, not a parameter or input"),
     (["--param", "m[2]=inf"], "--param 'm[2]=inf': expected a finite number"),
     (["--param", "m[2]=-1"], "--param 'm[2]=-1': m[2] must be in [0, inf] kg"),
-    (["--param", "theta[1]=0.1"], "--param 'theta[1]=0.1': theta[1] must be in [0, 0] rad"),
+    (["--param", "theta[1]=0.1"], "--param 'theta[1]=0.1': theta[1] is local, not a "
+                                   "parameter or input"),
     (["--stop-time", "-1"], "--stop-time -1.0: expected a finite number > 0"),
     (["--step", "0"], "--step 0.0: expected a finite number > 0"),
     (["--step", "5"], "--step 5.0: longer than the simulation (1.0 s)"),
