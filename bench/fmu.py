@@ -29,7 +29,9 @@ machine (every figure is the median over ``--repeats`` rounds, harnesses alterna
   prebuilt ctypes arrays (per step: set 6 inputs, ``fmi3DoStep``, get 12 outputs), as
   the ``fmu`` backend drives it.
 
-Targets: MuJoCo / ours >= 3 and >= 50 000 FMPy steps per second.
+Targets: MuJoCo / ours >= 4.5 (the median of the per-round ratios: each round times
+both, so a slower spell of the shared machine cancels) and >= 50 000 FMPy steps per
+second.
 """
 
 from __future__ import annotations
@@ -66,7 +68,7 @@ FMPY_STEPS = 10_000
 CHECK_TOL = 1e-9  # |mujoco qacc - ours| / max(1, |ours|)
 CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror")
 VR_H_INTERNAL = 313  # models/fmu_variables.py
-TARGET_RATIO = 3.0
+TARGET_RATIO = 4.5  # issue 16; 6 is the aim beyond (4 dynamics evaluations ~ 0.9 µs)
 TARGET_FMPY = 50_000.0
 
 Array = NDArray[np.float64]
@@ -338,6 +340,9 @@ def main(argv: list[str] | None = None) -> int:
     rk4_ns = statistics.median(samples["rk4"])
     mj_ns = statistics.median(samples["mujoco"])
     fmpy_rate = statistics.median(rates)
+    # each round ran both back to back: their ratio cancels a slower spell of the machine
+    paired = statistics.median(m / d for m, d in zip(samples["mujoco"], samples["dostep"],
+                                                     strict=True))
     result: dict[str, Any] = {
         "robot": ROBOT,
         "repeats": args.repeats,
@@ -346,12 +351,13 @@ def main(argv: list[str] | None = None) -> int:
         "wrapper_overhead_ns": round(dostep_ns - rk4_ns, 1),
         "mujoco_rk4_step_ns": round(mj_ns, 1),
         "mujoco_over_ours": round(mj_ns / dostep_ns, 3),
+        "mujoco_over_ours_paired": round(paired, 3),
         "fmpy_steps_per_s": round(fmpy_rate),
         "mujoco_check_max_rel_diff": mismatch,
         "mujoco_version": mujoco.__version__,
         "target_mujoco_over_ours": TARGET_RATIO,
         "target_fmpy_steps_per_s": TARGET_FMPY,
-        "meets_ratio_target": mj_ns / dostep_ns >= TARGET_RATIO,
+        "meets_ratio_target": paired >= TARGET_RATIO,
         "meets_fmpy_target": fmpy_rate >= TARGET_FMPY,
         "samples": {k: [round(x, 1) for x in v] for k, v in samples.items()}
         | {"fmpy_steps_per_s": [round(x) for x in rates]},
@@ -367,7 +373,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  fmi3DoStep from C (RK4, h_internal 1 ms)   {dostep_ns:10.0f} ns")
     print(f"  acs_rk4 alone (floor of the above)          {rk4_ns:10.0f} ns")
     print(f"  MuJoCo {mujoco.__version__} mj_step (RK4, 1 ms), from C   {mj_ns:10.0f} ns")
-    print(f"  MuJoCo / ours                               {mj_ns / dostep_ns:10.2f}   "
+    print(f"  MuJoCo / ours (ratio of the medians)        {mj_ns / dostep_ns:10.2f}")
+    print(f"  MuJoCo / ours (median of paired rounds)     {paired:10.2f}   "
           f"(target >= {TARGET_RATIO:g})")
     print(f"  FMPy low-level loop, 10 s at 1 ms           {fmpy_rate:10.0f} steps/s "
           f"(target >= {TARGET_FMPY:g})")

@@ -205,15 +205,22 @@ def generate(arm_type: str, out_dir: Path) -> None:
     for f in fns:
         cg.add(f)
     cg.generate(str(out_dir) + os.sep)
-    source = out_dir / f"{GEN_NAME}.c"
+    streamline_file(out_dir / f"{GEN_NAME}.c", fns, f"arm type {arm_type}")
+
+
+def streamline_file(source: Path, fns: Sequence[casadi.Function], what: str) -> None:
+    """:func:`streamline` a generated file in place: the one step every generated unit
+    (the ctypes library's and the FMU's) goes through.
+
+    Another CasADi release may write its C differently: its own code is correct, only
+    slower, so it is kept, with a warning, rather than failing the build.
+    """
     original = source.read_text()
     try:
         text = streamline(original, fns)
     except CodegenError as err:
-        # Another CasADi release may write its C differently: its own code is correct,
-        # only slower, so keep it rather than fail the build.
-        _log.warning("arm type %s: generated C kept as CasADi wrote it, without "
-                     "streamlining (%s); results are the same, calls are slower", arm_type, err)
+        _log.warning("%s: generated C kept as CasADi wrote it, without streamlining (%s); "
+                     "results are the same, calls are slower", what, err)
         text = original
     source.write_text(text)
 

@@ -54,7 +54,7 @@ GLUE_DIR = WRAPPER_DIR / "arm"
 
 CASADI_NAME = "arm_casadi"
 UNIT_SOURCE = "arm_casadi_unit.c"
-FMU_CODEGEN_VERSION = "2"  # 2: the generated C is arm_casadi.inc
+FMU_CODEGEN_VERSION = "3"  # 3: arm_casadi.inc, streamlined
 """Bump when the way the FMU's C is generated changes (inputs are hashed anyway)."""
 CODEGEN_OPTIONS: Mapping[str, Any] = {"with_header": True, "casadi_real": "double"}
 GENERATED_RELAXED = codegen.GENERATED_RELAXED
@@ -151,7 +151,10 @@ def _generate(arm_type: str, out_dir: Path) -> None:
     cg.generate(str(out_dir) + os.sep)
     # Shipped as an included fragment, not a .c: a tool that compiles every .c file in
     # sources/ (instead of following buildDescription.xml) would define it twice.
-    (out_dir / f"{CASADI_NAME}.c").rename(out_dir / f"{CASADI_NAME}.inc")
+    inc = out_dir / f"{CASADI_NAME}.inc"
+    (out_dir / f"{CASADI_NAME}.c").rename(inc)
+    # the same NULL-check-free kernels as the ctypes library (codegen.streamline)
+    codegen.streamline_file(inc, functions, f"the FMU C of arm type {arm_type}")
     # Work-vector capacities of model.c's one call helper: the maximum over the functions.
     sizes = {
         "ARG": max(f.sz_arg() for f in functions),
@@ -224,8 +227,8 @@ def ensure_fmu_object(arm_type: str) -> Path:
     directory = codegen.build_dir() / "fmu_obj" / arm_type
     obj = directory / "arm_casadi_unit.o"
     stamp = directory / "arm_casadi_unit.o.hash"
-    want = _sha256([gen.digest, unit.read_bytes(), _compiler_version(), *CFLAGS,
-                    *GENERATED_RELAXED])
+    flags = (*CFLAGS, *codegen.generated_flags())  # the library's flags for generated C
+    want = _sha256([gen.digest, unit.read_bytes(), _compiler_version(), *flags])
     with codegen.build_lock(f"fmu_obj_{arm_type}"):
         if stamp.is_file() and stamp.read_text() == want and obj.is_file():
             return obj
@@ -235,8 +238,8 @@ def ensure_fmu_object(arm_type: str) -> Path:
             for f in (*gen.files, unit):
                 shutil.copyfile(f, tmp / f.name)
             t0 = time.perf_counter()
-            _run([codegen.CC, *CFLAGS, *GENERATED_RELAXED, "-I", ".", "-c", UNIT_SOURCE, "-o",
-                  "unit.o"], f"compiling the generated C of arm type {arm_type}", tmp)
+            _run([codegen.CC, *flags, "-I", ".", "-c", UNIT_SOURCE, "-o", "unit.o"],
+                 f"compiling the generated C of arm type {arm_type}", tmp)
             (tmp / "unit.o").replace(obj)
             stamp.write_text(want)
             _log.info("compiled the FMU C of arm type %s in %.1f s", arm_type,

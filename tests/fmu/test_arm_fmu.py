@@ -249,6 +249,15 @@ def test_every_c_file_of_sources_compiles_on_its_own(puma: BuiltArm, tmp_path: P
         == []
 
 
+def test_the_fmus_generated_c_is_streamlined_like_the_librarys(arms: Arms) -> None:
+    # one generated-unit step for both: the SX kernels read arg[i][j] and write
+    # res[i][j] directly, with CasADi's NULL convention kept at the entry points only
+    # (was: about 630 guarded reads and 474 guarded writes in the FMU's C)
+    text = (arms("puma560", 3).unzipped / "sources" / "arm_casadi.inc").read_text()
+    assert "acs_null_safe" in text
+    assert text.count("? arg[") <= 5 and text.count("if (res[") <= 5
+
+
 # ---------------------------------------------------------------------------
 # The model against independent computations
 # ---------------------------------------------------------------------------
