@@ -7,8 +7,14 @@ robot of that type and both FMI versions link. Layout (under ``build/``)::
 
     gen_fmu/<T>/arm_casadi.inc, .h, arm_casadi_sizes.h, HASH  generated once per arm type
     fmu_obj/<T>/arm_casadi_unit.o, .hash                      compiled once per arm type
+    fmu_obj/<T>/windows/arm_casadi_unit.o, .hash              the same, for Windows (MinGW)
     fmu_work/<robot>/fmi<v>/fmu/                              staged FMU (before zipping)
     fmu/<robot>.fmu, fmu/<robot>_fmi2.fmu, *.hash             the FMUs
+
+With a MinGW cross compiler on the PATH (``x86_64-w64-mingw32-gcc``, Debian package
+``gcc-mingw-w64-x86-64``) every FMU also carries ``binaries/x86_64-windows`` (FMI 3)
+or ``binaries/win64`` (FMI 2), checked with ``objdump -p`` to export only fmi*
+functions; without one it has the Linux binary only (:func:`windows_compiler`).
 
 Each step is skipped when the hash of everything that goes into it is unchanged, so a
 warm :func:`ensure_fmu` costs a table build and some hashing; a file lock per step
@@ -91,6 +97,16 @@ def _run(command: Sequence[str], what: str, cwd: Path) -> None:
     if result.returncode != 0:
         raise FmuBuildError(f"{what} failed (exit code {result.returncode}):\n"
                             f"{' '.join(command)}\n{result.stderr.strip()}")
+
+
+def _version_of(cc: str) -> str:
+    """The first line of ``cc --version``."""
+    try:
+        out = subprocess.run([cc, "--version"], capture_output=True, text=True, check=True,
+                             timeout=60).stdout
+    except (OSError, subprocess.SubprocessError) as err:
+        raise FmuBuildError(f"C compiler {cc!r} is not usable: {err}") from err
+    return out.splitlines()[0] if out else cc
 
 
 def _compiler_version() -> str:
@@ -210,12 +226,13 @@ def ensure_fmu_codegen(arm_type: str) -> FmuCodegen:
     return info
 
 
-def ensure_fmu_object(arm_type: str) -> Path:
+def ensure_fmu_object(arm_type: str, *, windows: bool = False) -> Path:
     """Compile the arm type's generated C (via ``arm_casadi_unit.c``) once; return the object.
 
     The object does not depend on the robot or the FMI version. It is compiled with the
-    flags of every FMU source plus :data:`GENERATED_RELAXED`, in a directory holding
-    exactly the files ``sources/`` will hold, under the same names.
+    flags of every FMU source plus the library's flags for generated C, in a directory
+    holding exactly the files ``sources/`` will hold, under the same names; with
+    ``windows``, by the MinGW cross compiler (:func:`windows_compiler`).
 
     Raises
     ------
@@ -225,11 +242,19 @@ def ensure_fmu_object(arm_type: str) -> Path:
     gen = ensure_fmu_codegen(arm_type)
     unit = GLUE_DIR / UNIT_SOURCE
     directory = codegen.build_dir() / "fmu_obj" / arm_type
+    cc, version = codegen.CC, _compiler_version()
+    # the library's flags for generated C (kernel scheduling is GCC's, MinGW is GCC)
+    flags: tuple[str, ...] = (*CFLAGS, *codegen.generated_flags())
+    if windows:
+        found = windows_compiler()
+        if found is None:
+            raise FmuBuildError(f"no {WINDOWS_CC} on the PATH")
+        cc, version, directory = found, _version_of(found), directory / "windows"
+        flags = (*WINDOWS_FLAGS, *GENERATED_RELAXED, *codegen.GCC_KERNEL_FLAGS)
     obj = directory / "arm_casadi_unit.o"
     stamp = directory / "arm_casadi_unit.o.hash"
-    flags = (*CFLAGS, *codegen.generated_flags())  # the library's flags for generated C
-    want = _sha256([gen.digest, unit.read_bytes(), _compiler_version(), *flags])
-    with codegen.build_lock(f"fmu_obj_{arm_type}"):
+    want = _sha256([gen.digest, unit.read_bytes(), version, *flags])
+    with codegen.build_lock(f"fmu_obj_{arm_type}{'_windows' if windows else ''}"):
         if stamp.is_file() and stamp.read_text() == want and obj.is_file():
             return obj
         directory.mkdir(parents=True, exist_ok=True)
@@ -238,8 +263,9 @@ def ensure_fmu_object(arm_type: str) -> Path:
             for f in (*gen.files, unit):
                 shutil.copyfile(f, tmp / f.name)
             t0 = time.perf_counter()
-            _run([codegen.CC, *flags, "-I", ".", "-c", UNIT_SOURCE, "-o", "unit.o"],
-                 f"compiling the generated C of arm type {arm_type}", tmp)
+            _run([cc, *flags, "-I", ".", "-c", UNIT_SOURCE, "-o", "unit.o"],
+                 f"compiling the generated C of arm type {arm_type}"
+                 f"{' for Windows' if windows else ''}", tmp)
             (tmp / "unit.o").replace(obj)
             stamp.write_text(want)
             _log.info("compiled the FMU C of arm type %s in %.1f s", arm_type,
@@ -252,6 +278,62 @@ def ensure_fmu_object(arm_type: str) -> Path:
 # ---------------------------------------------------------------------------
 # Per robot and FMI version
 # ---------------------------------------------------------------------------
+
+
+# ---------------------------------------------------------------------------
+# Windows binaries, cross-compiled with MinGW where it is installed
+# ---------------------------------------------------------------------------
+
+WINDOWS_CC = os.environ.get("ARMCOSIM_WINDOWS_CC", "x86_64-w64-mingw32-gcc")
+WINDOWS_DIRECTORY = {2: "win64", 3: "x86_64-windows"}
+WINDOWS_FLAGS = tuple(f for f in CFLAGS if f not in ("-fPIC", "-fvisibility=hidden"))
+""":data:`CFLAGS` without the ELF-only two: a DLL is relocatable anyway and exports only
+what is marked dllexport (the fmi* functions, by the FMI headers)."""
+WINDOWS_DLLS = frozenset({"kernel32.dll", "msvcrt.dll"})
+"""What a Windows binary may import: the system, nothing of MinGW's own."""
+
+
+def windows_compiler() -> str | None:
+    """The MinGW cross compiler's path, or None when it is not installed."""
+    return shutil.which(WINDOWS_CC)
+
+
+def _windows_objdump(cc: str) -> str:
+    tool = cc[: -len("gcc")] + "objdump" if cc.endswith("gcc") else "x86_64-w64-mingw32-objdump"
+    found = shutil.which(tool)
+    if found is None:
+        raise FmuBuildError(f"{cc} is installed but {tool} (binutils) is not: it checks the "
+                            "Windows binary's exports")
+    return found
+
+
+def check_windows_binary(dll: Path, fmi_version: int, cc: str) -> None:
+    """``objdump -p``: exports only ``fmi<v>*`` and imports only system DLLs."""
+    out = subprocess.run([_windows_objdump(cc), "-p", str(dll)], capture_output=True,
+                         text=True, timeout=60, check=False)
+    if out.returncode != 0:
+        raise FmuBuildError(f"objdump -p {dll.name} failed: {out.stderr.strip()}")
+    exports, imports, in_names = [], [], False
+    for line in out.stdout.splitlines():
+        if "[Ordinal/Name Pointer] Table" in line:
+            in_names = True
+            continue
+        if in_names:
+            parts = line.split()
+            if len(parts) >= 2 and parts[0].startswith("["):
+                exports.append(parts[-1])
+            elif not line.strip():
+                in_names = False
+        if line.strip().startswith("DLL Name:"):
+            imports.append(line.split(":", 1)[1].strip().lower())
+    wrong = [e for e in exports if not e.startswith(f"fmi{fmi_version}")]
+    if not exports or wrong:
+        raise FmuBuildError(f"{dll.name}: exports {wrong[:5] or 'nothing'}, expected only "
+                            f"fmi{fmi_version}* functions")
+    foreign = sorted(set(imports) - WINDOWS_DLLS)
+    if foreign:
+        raise FmuBuildError(f"{dll.name}: imports {foreign}, expected only "
+                            f"{sorted(WINDOWS_DLLS)}")
 
 
 def fmu_path(spec: RobotSpec, fmi_version: int) -> Path:
@@ -289,7 +371,9 @@ def _toolchain() -> list[str]:
     import fmpy
 
     headers = fmi_headers_dir()
-    parts = [_compiler_version(), *CFLAGS, *GENERATED_RELAXED, f"fmpy {fmpy.__version__}"]
+    cross = windows_compiler()
+    parts = [_compiler_version(), *CFLAGS, *GENERATED_RELAXED, f"fmpy {fmpy.__version__}",
+             f"windows: {_version_of(cross) if cross else 'none'}"]
     parts += [h.read_text(encoding="utf-8") for h in sorted(headers.glob("fmi[23]*.h"))]
     parts += [Path(__file__).read_text(encoding="utf-8")]
     return parts
@@ -315,6 +399,30 @@ def _compile(stage: Path, c_files: Sequence[SourceFile], unit_object: Path, bina
     binary.parent.mkdir(parents=True, exist_ok=True)
     _run([codegen.CC, "-shared", "-o", str(binary.resolve()), *linked, "-lm"],
          f"linking {binary.name}", sources)
+
+
+def _compile_windows(stage: Path, c_files: Sequence[SourceFile], unit_object: Path,
+                     dll: Path, cc: str) -> None:
+    """The Windows DLL from the same staged sources, by the MinGW cross compiler."""
+    sources = stage / "sources"
+    objects = stage.parent / "obj_windows"
+    if objects.exists():
+        shutil.rmtree(objects)
+    objects.mkdir(parents=True)
+    includes = ["-I", ".", "-I", str(fmi_headers_dir())]
+    linked = [str(unit_object.resolve())]
+    for c in c_files:
+        name = c.path.name
+        if name == UNIT_SOURCE:
+            continue
+        obj = objects.resolve() / (Path(name).stem + ".o")
+        _run([cc, *WINDOWS_FLAGS, *c.extra_flags, *includes, "-c", name, "-o", str(obj)],
+             f"compiling {name} for Windows", sources)
+        linked.append(str(obj))
+    dll.parent.mkdir(parents=True, exist_ok=True)
+    # libgcc linked in: the DLL needs nothing of MinGW's at run time
+    _run([cc, "-shared", "-static-libgcc", "-o", str(dll.resolve()), *linked],
+         f"linking {dll.name}", sources)
 
 
 def reference_outputs() -> list[str]:
@@ -412,6 +520,13 @@ def ensure_fmu(spec: RobotSpec | str | Path, *, fmi_version: int = 3) -> Path:
         binary = (stage / "binaries" / platform_directory(version)
                   / f"{request.info.model_identifier}.so")
         _compile(stage, c_files, unit_object, binary)
+        cross = windows_compiler()
+        if cross is not None:
+            dll = (stage / "binaries" / WINDOWS_DIRECTORY[version]
+                   / f"{request.info.model_identifier}.dll")
+            _compile_windows(stage, c_files, ensure_fmu_object(spec.arm_type, windows=True),
+                             dll, cross)
+            check_windows_binary(dll, version, cross)
         _write_reference(stage)
         zip_directory(stage, output)
         stamp.write_text(want)

@@ -13,16 +13,16 @@
 /* The system headers the generated file includes, first: libm must stay visible. */
 #include <math.h>
 
-#if defined(__GNUC__) || defined(__clang__)
+#if (defined(__GNUC__) || defined(__clang__)) && !defined(_WIN32)
 #define CASADI_SYMBOL_EXPORT __attribute__((visibility("hidden")))
 #pragma GCC visibility push(hidden)
-#else
+#else /* a Windows DLL exports only dllexport symbols: nothing to hide */
 #define CASADI_SYMBOL_EXPORT
 #endif
 
 /* The generated C; not named .c, so that compiling every .c of sources/ defines it once. */
 #include "arm_casadi.inc"
 
-#if defined(__GNUC__) || defined(__clang__)
+#if (defined(__GNUC__) || defined(__clang__)) && !defined(_WIN32)
 #pragma GCC visibility pop
 #endif

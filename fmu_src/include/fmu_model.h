@@ -24,11 +24,17 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#if defined(__GNUC__) || defined(__clang__)
+#if (defined(__GNUC__) || defined(__clang__)) && !defined(_WIN32)
 /* Hidden even when an importer rebuilds the sources without -fvisibility=hidden. */
 #define FMU_HIDDEN __attribute__((visibility("hidden")))
 #define FMU_PRINTF(format_index, first_arg) \
     __attribute__((format(printf, format_index, first_arg)))
+#elif defined(__MINGW32__)
+/* A DLL exports only what is marked dllexport (the fmi* functions, by the FMI
+ * headers); the messages are formatted by MinGW's C99 printf (%zu). */
+#define FMU_HIDDEN
+#define FMU_PRINTF(format_index, first_arg) \
+    __attribute__((format(gnu_printf, format_index, first_arg)))
 #else
 #define FMU_HIDDEN
 #define FMU_PRINTF(format_index, first_arg)

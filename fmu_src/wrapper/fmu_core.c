@@ -4,6 +4,10 @@
  * No global mutable state: everything an instance needs lives in FmuInstance, so
  * any number of instances can run in one process.
  */
+#if defined(__MINGW32__) && !defined(__USE_MINGW_ANSI_STDIO)
+/* MinGW: C99 vsnprintf (%zu, %g as everywhere else), not the old MSVCRT one */
+#define __USE_MINGW_ANSI_STDIO 1
+#endif
 #include "fmu_core.h"
 
 #include <float.h>

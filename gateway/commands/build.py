@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     int
         0 on success; errors (a bad robot file, a failed compile) propagate to the CLI.
     """
-    from armcosim.models.fmu_build import ensure_fmu, fmu_path
+    from armcosim.models.fmu_build import WINDOWS_CC, ensure_fmu, fmu_path, windows_compiler
     from armcosim.models.robot import load_robot_spec, robot_names
 
     versions = (2, 3) if args.fmi == "both" else (int(args.fmi),)
@@ -55,9 +55,13 @@ def run(args: argparse.Namespace) -> int:
                          "path": str(path), "built": before != after,
                          "seconds": round(time.perf_counter() - t0, 3)})
     total = time.perf_counter() - t_start
+    windows = windows_compiler() is not None
     if args.json:
-        print(json.dumps({"fmus": rows, "seconds": round(total, 3)}))
+        print(json.dumps({"fmus": rows, "seconds": round(total, 3), "windows": windows}))
         return EXIT_OK
+    if not windows:
+        print(f"no Windows binaries: {WINDOWS_CC} is not installed (Debian: apt install "
+              "gcc-mingw-w64-x86-64)")
     for r in rows:
         state = "built" if r["built"] else "up to date"
         print(f"{r['path']}  ({r['robot']}, {r['arm_type']}, FMI {r['fmi']}: {state}, "

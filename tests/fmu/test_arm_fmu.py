@@ -258,6 +258,30 @@ def test_the_fmus_generated_c_is_streamlined_like_the_librarys(arms: Arms) -> No
     assert text.count("? arg[") <= 5 and text.count("if (res[") <= 5
 
 
+@PUMA
+def test_windows_binaries_export_only_fmi_functions(puma: BuiltArm) -> None:
+    """Cross-compiled with MinGW where it is installed (CI installs it); read back with
+    binutils' objdump, not with the build's own check."""
+    from armcosim.models.fmu_build import WINDOWS_DIRECTORY, windows_compiler
+
+    dll = puma.unzipped / "binaries" / WINDOWS_DIRECTORY[puma.version] / "puma560.dll"
+    if windows_compiler() is None:
+        assert not dll.exists()
+        pytest.skip("no x86_64-w64-mingw32-gcc here: the FMU has no Windows binary "
+                    "(CI installs it and runs this)")
+    out = subprocess.run(["x86_64-w64-mingw32-objdump", "-p", str(dll)], capture_output=True,
+                         text=True, check=True).stdout
+    assert "file format pei-x86-64" in subprocess.run(
+        ["x86_64-w64-mingw32-objdump", "-f", str(dll)], capture_output=True, text=True,
+        check=True).stdout
+    table = out.split("[Ordinal/Name Pointer] Table", 1)[1].split("\n\n", 1)[0]
+    exports = re.findall(r"\]\s+(\S+)", table)
+    assert f"fmi{puma.version}DoStep" in exports and len(exports) > 40
+    assert [e for e in exports if not e.startswith(f"fmi{puma.version}")] == []
+    imports = {m.lower() for m in re.findall(r"DLL Name: (\S+)", out)}
+    assert imports == {"kernel32.dll", "msvcrt.dll"}, imports
+
+
 # ---------------------------------------------------------------------------
 # The model against independent computations
 # ---------------------------------------------------------------------------
