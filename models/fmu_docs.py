@@ -142,7 +142,10 @@ A<sub>i</sub> = Rz(θ<sub>i</sub>)·Tz(d<sub>i</sub>)·Tx(a<sub>i</sub>)·Rx(α<
 with θ<sub>i</sub> = q<sub>i</sub> + offset<sub>i</sub> for a revolute joint and
 d<sub>i</sub> = q<sub>i</sub> + offset<sub>i</sub> for a prismatic one; the tool pose is
 T = base·A<sub>1</sub>⋯A<sub>6</sub>·tool (base_rc and tool_rc are rows 0–2 of the 4×4
-transforms and must be rigid).</p>
+transforms: a rotation orthonormal to 1e-9 is used as given; one off by up to 1e-2 in
+R<sup>T</sup>R, as hand-typed values are (0.866 for cos 30°), is replaced by the nearest
+rotation with a warning, the parameters keeping the values set; beyond that
+exitInitializationMode refuses it).</p>
 <pre>
 (M(q) + diag(G²·Jm)) qdd = tau − c(q, qd) − g(q) + tau_f(qd) + tau_stop(q, qd)
 </pre>

@@ -316,6 +316,13 @@ def parse_robot(data: dict[str, Any], path: str = "") -> tuple[RobotSpec | None,
     return spec, chk.problems
 
 
+RIGID_TOLERANCE = 1e-9
+"""max |R^T R - I| of a base or tool rotation used as given (the FMU checks the same)."""
+RIGID_TYPED_TOLERANCE = 1e-2
+"""max |R^T R - I| of a rotation that is re-orthonormalised with a warning: hand-typed
+matrices with 3-4 digits are off by ~1e-4; beyond 1e-2 it is more likely a mistake."""
+
+
 def _transform(chk: _Checker, path: str, value: Any) -> tuple[tuple[float, ...], ...] | None:
     """A 4×4 homogeneous transform, given as a 4×4 list or as ``{xyz, rpy}`` (m, rad)."""
     if value is None:
@@ -338,15 +345,31 @@ def _transform(chk: _Checker, path: str, value: Any) -> tuple[tuple[float, ...],
     if any(r is None for r in rows):
         return None
     T = np.array(rows, dtype=float)
-    R = T[:3, :3]
+    R = T[:3, :3].copy()
     if not np.allclose(T[3], [0.0, 0.0, 0.0, 1.0], atol=1e-12):
         chk.error(f"{path}[3]", T[3].tolist(), "[0, 0, 0, 1]")
         return None
-    if not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+    defect = float(np.max(np.abs(R.T @ R - np.eye(3))))
+    det = float(np.linalg.det(R))
+    if not (defect <= RIGID_TYPED_TOLERANCE and det > 0.0):
         chk.error(path, T[:3, :3].tolist(),
-                  "a rotation (orthonormal, det = +1, to 1e-9) in rows 0-2, columns 0-2")
+                  f"a rotation in rows 0-2, columns 0-2: orthonormal with det = +1 (this one "
+                  f"has max |R^T R - I| = {defect:.3g}, det = {det:.6g}; up to "
+                  f"{RIGID_TYPED_TOLERANCE:g} is re-orthonormalised), or the table "
+                  f"{{xyz = [x, y, z], rpy = [roll, pitch, yaw]}} in m and rad")
         return None
+    if defect > RIGID_TOLERANCE:
+        # Hand-typed matrices (0.866 for cos 30°) are off by ~1e-5: use the nearest
+        # rotation (the orthogonal polar factor, as the FMU's Björck iteration gives).
+        U, _, Vt = np.linalg.svd(R)
+        fixed = U @ Vt
+        T[:3, :3] = fixed
+        chk.warn(path, R.tolist(),
+                 f"a rotation orthonormal to {RIGID_TOLERANCE:g}: max |R^T R - I| = "
+                 f"{defect:.3g}, so the nearest rotation is used (entries change by up to "
+                 f"{np.max(np.abs(fixed - R)):.3g}); write {{xyz, rpy}} to give it exactly")
     return tuple(tuple(float(x) for x in row) for row in T)
+
 
 
 def rpy_to_matrix(rpy: Sequence[float]) -> NDArray[np.float64]:

@@ -153,18 +153,14 @@ static const char *arm_p_unit(int index) {
     return fmu_variable_unit((FmuValueReference)(ARM_VR_P + index));
 }
 
-/* Rotation part of the base (offset ARM_P_BASE_00) or tool transform: orthonormal
- * with det +1, to 1e-9, as the robot file loader requires. */
+/* Rotation part of the base (offset ARM_P_BASE_00) or tool transform. Orthonormal with
+ * det +1 to 1e-9 is used as given; up to 1e-2 (a hand-typed 0.866 for cos 30 deg is off
+ * by 4e-5) the nearest rotation is used instead, with a warning; beyond, an error. The
+ * robot file loader (models/robot.py) applies the same two tolerances. */
 #define ARM_RIGID_TOLERANCE 1e-9
+#define ARM_RIGID_TYPED_TOLERANCE 1e-2
 
-static FmuStatus arm_check_rigid(FmuInstance *instance, const ModelData *m, int offset,
-                                 const char *what) {
-    double R[3][3];
-    for (int r = 0; r < 3; r++) {
-        for (int c = 0; c < 3; c++) {
-            R[r][c] = m->p[offset + 4 * r + c];
-        }
-    }
+static double arm_rigid_defect(double R[3][3]) { /* not const: ISO C99 */
     double worst = 0.0;
     for (int a = 0; a < 3; a++) {
         for (int b = 0; b < 3; b++) {
@@ -175,19 +171,82 @@ static FmuStatus arm_check_rigid(FmuInstance *instance, const ModelData *m, int 
             worst = fmax(worst, fabs(dot - (a == b ? 1.0 : 0.0)));
         }
     }
+    return worst;
+}
+
+/* R <- R (3 I - R^T R) / 2 (Bjorck and Bowie 1971): converges quadratically to the
+ * orthogonal polar factor of R, the rotation nearest to R in the Frobenius norm (what
+ * the loader's SVD gives), when max |R^T R - I| is well below 1. */
+static void arm_bjorck_step(double R[3][3]) {
+    double S[3][3];
+    for (int a = 0; a < 3; a++) {
+        for (int b = 0; b < 3; b++) {
+            double dot = 0.0;
+            for (int r = 0; r < 3; r++) {
+                dot += R[r][a] * R[r][b];
+            }
+            S[a][b] = 0.5 * ((a == b ? 3.0 : 0.0) - dot);
+        }
+    }
+    double X[3][3];
+    for (int r = 0; r < 3; r++) {
+        for (int c = 0; c < 3; c++) {
+            X[r][c] = R[r][0] * S[0][c] + R[r][1] * S[1][c] + R[r][2] * S[2][c];
+        }
+    }
+    memcpy(R, X, sizeof X);
+}
+
+/* Checks the rotation at p[offset ..] and, within the typed tolerance, replaces it in p
+ * (the evaluation copy, never the values the importer set) by the nearest rotation. */
+static FmuStatus arm_check_rigid(FmuInstance *instance, double *p, int offset,
+                                 const char *what) {
+    double R[3][3];
+    for (int r = 0; r < 3; r++) {
+        for (int c = 0; c < 3; c++) {
+            R[r][c] = p[offset + 4 * r + c];
+        }
+    }
+    const double worst = arm_rigid_defect(R);
     const double det = R[0][0] * (R[1][1] * R[2][2] - R[1][2] * R[2][1]) -
                        R[0][1] * (R[1][0] * R[2][2] - R[1][2] * R[2][0]) +
                        R[0][2] * (R[1][0] * R[2][1] - R[1][1] * R[2][0]);
-    if (!(worst <= ARM_RIGID_TOLERANCE) || !(det > 0.0)) {
+    if (!(worst <= ARM_RIGID_TYPED_TOLERANCE) || !(det > 0.0)) {
         return fmu_error(instance,
                          "fmu_model_parameters_changed: the %s transform is not rigid: its "
                          "rotation %s_00 .. %s_22 = [%.16g %.16g %.16g; %.16g %.16g %.16g; "
-                         "%.16g %.16g %.16g] has max |R^T R - I| = %.3g (expected <= %g) and "
-                         "det = %.16g (expected +1)",
+                         "%.16g %.16g %.16g] has max |R^T R - I| = %.3g (expected <= %g, and "
+                         "up to %g is re-orthonormalised) and det = %.16g (expected +1)",
                          what, what, what, R[0][0], R[0][1], R[0][2], R[1][0], R[1][1], R[1][2],
-                         R[2][0], R[2][1], R[2][2], worst, ARM_RIGID_TOLERANCE, det);
+                         R[2][0], R[2][1], R[2][2], worst, ARM_RIGID_TOLERANCE,
+                         ARM_RIGID_TYPED_TOLERANCE, det);
     }
-    return FMU_OK;
+    if (worst <= ARM_RIGID_TOLERANCE) {
+        return FMU_OK;
+    }
+    double fixed[3][3];
+    memcpy(fixed, R, sizeof R);
+    /* From 1e-2 the error squares each step: 1e-4, 1e-8, 1e-16; a few more steps settle
+     * the last bits. */
+    for (int i = 0; i < 8; i++) {
+        arm_bjorck_step(fixed);
+    }
+    double change = 0.0;
+    for (int r = 0; r < 3; r++) {
+        for (int c = 0; c < 3; c++) {
+            change = fmax(change, fabs(fixed[r][c] - R[r][c]));
+            p[offset + 4 * r + c] = fixed[r][c];
+        }
+    }
+    fmu_log(instance, FMU_WARNING, FMU_LOG_STATUS_WARNING,
+            "fmu_model_parameters_changed: the %s rotation %s_00 .. %s_22 has max |R^T R - I| "
+            "= %.3g (> %g): the nearest rotation [%.16g %.16g %.16g; %.16g %.16g %.16g; %.16g "
+            "%.16g %.16g] is used (entries change by up to %.3g); the parameters keep the "
+            "values set",
+            what, what, what, worst, ARM_RIGID_TOLERANCE, fixed[0][0], fixed[0][1], fixed[0][2],
+            fixed[1][0], fixed[1][1], fixed[1][2], fixed[2][0], fixed[2][1], fixed[2][2],
+            change);
+    return FMU_WARNING;
 }
 
 /* Inertia about the COG must be positive semi-definite: every principal minor of the
@@ -220,7 +279,8 @@ static FmuStatus arm_check_inertia(FmuInstance *instance, const ModelData *m, in
     return FMU_OK;
 }
 
-static FmuStatus arm_check_parameters(FmuInstance *instance, const ModelData *m) {
+/* Checks the parameters; pe, a copy of m->p, gets the rotations actually used. */
+static FmuStatus arm_check_parameters(FmuInstance *instance, const ModelData *m, double *pe) {
     static const char fn[] = "fmu_model_parameters_changed";
     for (int j = 0; j < NJ; j++) {
         const int lo = ARM_P_QLIM_LO + j * ARM_P_JOINT_STRIDE;
@@ -241,11 +301,12 @@ static FmuStatus arm_check_parameters(FmuInstance *instance, const ModelData *m)
             return s;
         }
     }
-    FmuStatus s = arm_check_rigid(instance, m, ARM_P_BASE_00, "base");
-    if (s == FMU_OK) {
-        s = arm_check_rigid(instance, m, ARM_P_TOOL_00, "tool");
+    const FmuStatus base = arm_check_rigid(instance, pe, ARM_P_BASE_00, "base");
+    if (base > FMU_WARNING) {
+        return base;
     }
-    return s;
+    const FmuStatus tool = arm_check_rigid(instance, pe, ARM_P_TOOL_00, "tool");
+    return tool > base ? tool : base;
 }
 
 void fmu_model_set_start_values(ModelData *m) {
@@ -254,15 +315,18 @@ void fmu_model_set_start_values(ModelData *m) {
 
 FmuStatus fmu_model_parameters_changed(FmuInstance *instance, ModelData *m) {
     static const char fn[] = "fmu_model_parameters_changed";
+    double pe[ARM_N_P];
+    memcpy(pe, m->p, sizeof pe);
     FmuStatus status = arm_check_functions(instance, fn);
     if (status == FMU_OK) {
-        status = arm_check_parameters(instance, m);
+        status = arm_check_parameters(instance, m, pe);
     }
-    if (status != FMU_OK) {
+    if (status > FMU_WARNING) {
         return status;
     }
+    const FmuStatus checked = status;
     double k[ARM_N_K];
-    const double *in[] = {m->p};
+    const double *in[] = {pe};
     double *out[] = {k};
     status = arm_eval(instance, fn, ARM_DERIVE, in, 1, out, 1);
     if (status != FMU_OK) {
@@ -275,7 +339,7 @@ FmuStatus fmu_model_parameters_changed(FmuInstance *instance, ModelData *m) {
         }
     }
     memcpy(m->k, k, sizeof k);
-    return FMU_OK;
+    return checked;
 }
 
 FmuStatus fmu_model_exit_initialization(FmuInstance *instance, ModelData *m) {

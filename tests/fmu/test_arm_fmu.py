@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+import scipy.linalg
 from fmpy import read_model_description, simulate_fmu
 from fmpy.build import build_platform_binary
 from fmpy.fmi3 import fmi3Float64, fmi3ValueReference
@@ -50,6 +51,7 @@ from tests.fmu.arm_fmu_support import (
     ROBOTS,
     TAU,
     VERSIONS,
+    WARNING,
     ArmInstance,
     BuiltArm,
     FloatArray,
@@ -619,7 +621,11 @@ def test_calls_after_terminate(puma: BuiltArm) -> None:
      "the base transform is not rigid: its rotation base_00 .. base_22 = [0 1 0; 0 1 0; 0 0 1]"),
     ({"tool_22": -1.0},
      "the tool transform is not rigid: its rotation tool_00 .. tool_22 = [1 0 0; 0 1 0; 0 0 -1]"
-     " has max |R^T R - I| = 0 (expected <= 1e-09) and det = -1 (expected +1)"),
+     " has max |R^T R - I| = 0 (expected <= 1e-09, and up to 0.01 is re-orthonormalised) and"
+     " det = -1 (expected +1)"),
+    ({"base_00": 0.87, "base_01": -0.45, "base_10": 0.45, "base_11": 0.87},
+     "the base transform is not rigid: its rotation base_00 .. base_22 = [0.87 -0.45 0; 0.45 0.87"
+     " 0; 0 0 1] has max |R^T R - I| = 0.0406"),
 ])
 def test_inconsistent_parameter_combinations_are_refused(
     puma: BuiltArm, values: dict[str, float], expected: str
@@ -629,6 +635,41 @@ def test_inconsistent_parameter_combinations_are_refused(
         inst.enter_initialization()
         message = inst.fails(inst.fmu.exitInitializationMode)
         assert f"fmu_model_parameters_changed: {expected}" in message
+
+
+@PUMA
+def test_a_hand_typed_rotation_is_used_as_the_nearest_rotation(puma: BuiltArm) -> None:
+    # cos 30 deg typed as 0.866: off by 4.4e-5 in R^T R. The FMU uses the nearest rotation
+    # (Bjorck iteration in C), which is SciPy's polar factor (by SVD), with a warning; the
+    # values set stay readable as set, and the run equals one with the exact rotation.
+    typed = np.array([[0.866, -0.5, 0.0], [0.5, 0.866, 0.0], [0.0, 0.0, 1.0]])
+    nearest = scipy.linalg.polar(typed)[0]
+    exact = np.array([[math.cos(math.pi / 6), -0.5, 0.0], [0.5, math.cos(math.pi / 6), 0.0],
+                      [0.0, 0.0, 1.0]])
+    names = [f"base_{r}{c}" for r in range(3) for c in range(3)]
+    start = falling_start(puma.spec)
+    runs = []
+    for R in (typed, nearest):
+        with ArmInstance(puma, logging_on=True) as inst:
+            inst.set(start | dict(zip(names, R.ravel().tolist(), strict=True)))
+            mark = len(inst.log.records)
+            inst.enter_initialization()
+            inst.fmu.exitInitializationMode()
+            warnings = [m for st, _, m in inst.log.records[mark:] if st == WARNING]
+            assert inst.get(names) == R.ravel().tolist()
+            runs.append(inst.trajectory(50, 2e-3, (*Q, *QD, "x_tool[1]", "x_tool[2]")))
+        if R is typed:
+            (message,) = [m for m in warnings if "base rotation" in m]
+            assert "has max |R^T R - I| = 4.4e-05 (> 1e-09): the nearest rotation [" in message
+            used = np.array([float(x) for x in
+                             message.split("nearest rotation [")[1].split("]")[0]
+                             .replace(";", " ").split()]).reshape(3, 3)
+            np.testing.assert_allclose(used, nearest, rtol=0, atol=1e-15)  # a few ulps
+            assert np.max(np.abs(used.T @ used - np.eye(3))) < 1e-15
+        else:
+            assert not [m for m in warnings if "rotation" in m]  # within 1e-9: used as given
+    np.testing.assert_allclose(runs[0], runs[1], rtol=0, atol=1e-15)
+    assert np.max(np.abs(nearest - exact)) < 3e-5  # what was meant, to the digits typed
 
 
 @PUMA

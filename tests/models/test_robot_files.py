@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 from armcosim.models.errors import RobotFileError
 from armcosim.models.robot import (
@@ -311,6 +312,37 @@ def test_xyz_rpy_and_matrix_forms_agree() -> None:
     assert spec_b is not None and not [p for p in problems if p.severity == "error"]
     np.testing.assert_array_equal(spec_a.base_matrix, spec_b.base_matrix)
     assert spec_a.base_matrix[0, 3] == 0.3 and spec_a.base_matrix[2, 3] == 0.05
+
+
+@pytest.mark.parametrize("where", ["base", "tool"])
+def test_hand_typed_rotation_is_re_orthonormalised_with_a_warning(where: str) -> None:
+    # A 30 deg turn about z typed with three digits is off by 4.4e-5 in R^T R: the
+    # loader uses the nearest rotation, which is SciPy's polar factor (an SVD elsewhere).
+    typed = [[0.866, -0.5, 0.0, 0.1], [0.5, 0.866, 0.0, 0.0], [0.0, 0.0, 1.0, 0.2],
+             [0.0, 0.0, 0.0, 1.0]]
+    doc = raw_doc("example_rrr")
+    doc[where] = typed
+    spec, problems = parse_robot(doc)
+    assert spec is not None
+    (warning,) = [p for p in problems if p.path == where]
+    assert warning.severity == "warning"
+    assert "max |R^T R - I| = 4.4e-05, so the nearest rotation is used" in warning.expected
+    T = spec.base_matrix if where == "base" else spec.tool_matrix
+    expected = scipy.linalg.polar(np.array(typed)[:3, :3])[0]
+    np.testing.assert_allclose(T[:3, :3], expected, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(T[:3, 3], [0.1, 0.0, 0.2])
+
+
+def test_rotation_beyond_what_a_person_mistypes_is_an_error_naming_the_rpy_form() -> None:
+    doc = raw_doc("example_rrr")
+    doc["base"] = [[0.9, -0.5, 0.0, 0.0], [0.5, 0.9, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0],
+                   [0.0, 0.0, 0.0, 1.0]]
+    spec, problems = parse_robot(doc)
+    assert spec is None
+    (error,) = [p for p in problems if p.severity == "error"]
+    assert error.path == "base"
+    assert "max |R^T R - I| = 0.06" in error.expected
+    assert "{xyz = [x, y, z], rpy = [roll, pitch, yaw]}" in error.expected
 
 
 @pytest.mark.parametrize(
