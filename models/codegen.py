@@ -1,5 +1,12 @@
 """Generate C for each arm type with CasADi and compile it, cached by content hash.
 
+This is the one generated-unit pipeline: the ctypes library (here) and the FMU
+(:mod:`.fmu_build`) both generate with :func:`generate_c` (CasADi, then
+:func:`streamline`), compile with one flag set (:data:`STRICT_FLAGS` and
+:func:`generated_flags`), ask the compiler's version through :func:`compiler_version`,
+run tools through :func:`run`, hash with :func:`sha256`, and cache every step under a
+file lock with :func:`cached_directory` or :func:`cached_file`.
+
 Layout (all under ``build/``, git-ignored, reproducible)::
 
     build/gen/<T>/armcosim_gen.c, armcosim_gen.h   generated, byte-identical on rerun
@@ -36,14 +43,14 @@ import shutil
 import subprocess
 import tempfile
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .errors import CodegenError
+from .errors import ArmcosimError, CodegenError
 
 if TYPE_CHECKING:
     import casadi
@@ -57,7 +64,8 @@ GEN_NAME = "armcosim_gen"
 GENERATOR_VERSION = "2"
 
 CC = os.environ.get("CC", "gcc")
-STRICT_FLAGS = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Werror")
+STRICT_FLAGS = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror")
+"""Every C file of the library and of the FMU (which adds ``-fvisibility=hidden``)."""
 # CasADi's generated code leaves the work-vector and memory arguments of small
 # functions unused; nothing else is relaxed, and only on the generated file.
 GENERATED_RELAXED = ("-Wno-unused-parameter",)
@@ -107,18 +115,21 @@ class ArmBuild:
         return self.gen_dir / f"{GEN_NAME}.h"
 
 
-def _sha256_files(paths: Sequence[Path], extra: Sequence[str] = ()) -> str:
+def sha256(parts: Sequence[bytes | str]) -> str:
+    """The cache key of a step: SHA-256 of ``parts``, each followed by a NUL byte."""
     h = hashlib.sha256()
-    for item in extra:
-        h.update(item.encode())
-        h.update(b"\0")
-    for path in paths:
-        h.update(str(path.relative_to(REPO_DIR)).encode() if path.is_relative_to(REPO_DIR)
-                 else path.name.encode())
-        h.update(b"\0")
-        h.update(path.read_bytes())
+    for part in parts:
+        h.update(part.encode() if isinstance(part, str) else part)
         h.update(b"\0")
     return h.hexdigest()
+
+
+def _sha256_files(paths: Sequence[Path], extra: Sequence[str] = ()) -> str:
+    parts: list[bytes | str] = list(extra)
+    for path in paths:
+        parts += [str(path.relative_to(REPO_DIR)) if path.is_relative_to(REPO_DIR)
+                  else path.name, path.read_bytes()]
+    return sha256(parts)
 
 
 def generator_inputs() -> list[Path]:
@@ -141,38 +152,45 @@ def csrc_files() -> list[Path]:
     return sorted(CSRC_DIR.glob("*.c"))
 
 
-def generated_flags() -> tuple[str, ...]:
-    """The flags the generated file gets on top of :data:`STRICT_FLAGS` (the C in
-    ``models/csrc`` gets none of them)."""
-    return (*GENERATED_RELAXED, *GENERATED_OPT, *kernel_flags())
+def generated_flags(cc: str | None = None) -> tuple[str, ...]:
+    """The flags a generated file gets on top of :data:`STRICT_FLAGS` (hand-written C gets
+    none of them), for the compiler ``cc`` (default :data:`CC`): the library's, the
+    FMU's and the FMU's Windows unit alike."""
+    return (*GENERATED_RELAXED, *GENERATED_OPT, *kernel_flags(cc))
 
 
-def kernel_flags() -> tuple[str, ...]:
+def kernel_flags(cc: str | None = None) -> tuple[str, ...]:
     """Optimisation flags for the generated C: :data:`GCC_KERNEL_FLAGS` under GCC, else none.
 
     GCC is recognised by its ``--version`` text (its copyright line), whatever the
-    name of the command (``gcc``, ``cc``, ``gcc-12``).
+    name of the command (``gcc``, ``cc``, ``gcc-12``, ``x86_64-w64-mingw32-gcc``).
     """
-    return GCC_KERNEL_FLAGS if "Free Software Foundation" in _compiler_info() else ()
+    return GCC_KERNEL_FLAGS if "Free Software Foundation" in _compiler_info(cc or CC) else ()
 
 
-def _compiler_version() -> str:
-    """The first line of ``$CC --version``."""
-    info = _compiler_info()
-    return info.splitlines()[0] if info else CC
+def compiler_version(cc: str | None = None) -> str:
+    """The first line of ``cc --version`` (default :data:`CC`): part of every cache key.
+
+    Raises
+    ------
+    CodegenError
+        If the compiler cannot be run.
+    """
+    info = _compiler_info(cc or CC)
+    return info.splitlines()[0] if info else (cc or CC)
 
 
-def _compiler_info() -> str:
-    """``$CC --version`` (asked once per compiler and process)."""
-    known = _COMPILER_INFO.get(CC)
+def _compiler_info(cc: str) -> str:
+    """``cc --version`` (asked once per compiler and process)."""
+    known = _COMPILER_INFO.get(cc)
     if known is not None:
         return known
     try:
-        out = subprocess.run([CC, "--version"], capture_output=True, text=True, check=True,
-                             timeout=30)
+        out = subprocess.run([cc, "--version"], capture_output=True, text=True, check=True,
+                             timeout=60)
     except (OSError, subprocess.SubprocessError) as err:
-        raise CodegenError(f"C compiler {CC!r} is not usable: {err}") from err
-    _COMPILER_INFO[CC] = out.stdout
+        raise CodegenError(f"C compiler {cc!r} is not usable: {err}") from err
+    _COMPILER_INFO[cc] = out.stdout
     return out.stdout
 
 
@@ -193,19 +211,94 @@ def build_lock(name: str) -> Iterator[None]:
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
-def generate(arm_type: str, out_dir: Path) -> None:
-    """Write ``armcosim_gen.c`` and ``.h`` of an arm type into ``out_dir`` (no caching)."""
+CODEGEN_OPTIONS: dict[str, bool | str] = {"with_header": True, "casadi_real": "double"}
+"""CasADi's code generator options, the same for every generated unit."""
+
+
+def generate_c(fns: Sequence[casadi.Function], out_dir: Path, name: str, what: str) -> None:
+    """Write ``<name>.c`` and ``<name>.h`` of ``fns`` into ``out_dir`` and :func:`streamline`
+    the C: the generation step of every generated unit (no caching)."""
     import casadi as ca
 
-    from .symbolic.functions import functions
-
     out_dir.mkdir(parents=True, exist_ok=True)
-    fns = functions(arm_type)
-    cg = ca.CodeGenerator(f"{GEN_NAME}.c", {"with_header": True, "casadi_real": "double"})
+    cg = ca.CodeGenerator(f"{name}.c", {**CODEGEN_OPTIONS})
     for f in fns:
         cg.add(f)
     cg.generate(str(out_dir) + os.sep)
-    streamline_file(out_dir / f"{GEN_NAME}.c", fns, f"arm type {arm_type}")
+    streamline_file(out_dir / f"{name}.c", fns, what)
+
+
+def generate(arm_type: str, out_dir: Path) -> None:
+    """Write ``armcosim_gen.c`` and ``.h`` of an arm type into ``out_dir`` (no caching)."""
+    from .symbolic.functions import functions
+
+    generate_c(functions(arm_type), out_dir, GEN_NAME, f"arm type {arm_type}")
+
+
+def run(cmd: Sequence[str], what: str, *, cwd: Path | None = None,
+        error: type[ArmcosimError] = CodegenError, timeout: float = 900.0) -> None:
+    """Run a build tool; on failure raise ``error`` with ``what``, the command and its
+    messages.
+
+    Raises
+    ------
+    ArmcosimError
+        ``error`` (default :class:`CodegenError`): the tool cannot be run, exceeds
+        ``timeout`` s or exits non-zero.
+    """
+    _log.debug("%s%s: %s", what, f" (in {cwd})" if cwd else "", " ".join(cmd))
+    try:
+        res = subprocess.run(list(cmd), capture_output=True, text=True, timeout=timeout,
+                             check=False, cwd=cwd)
+    except (OSError, subprocess.SubprocessError) as err:
+        raise error(f"{what}: cannot run {cmd[0]!r}: {err}") from err
+    if res.returncode != 0:
+        raise error(f"{what} failed (exit code {res.returncode}):\n{' '.join(cmd)}\n"
+                    f"{res.stderr.strip()}")
+
+
+def cached_directory(lock: str, directory: Path, digest: str, files: Sequence[str],
+                     make: Callable[[Path], None]) -> bool:
+    """Make ``directory`` with ``make(tmp)`` unless its ``HASH`` is ``digest`` and it holds
+    ``files``; the new directory replaces the old one whole. Returns True if it was made.
+
+    ``tmp`` is a fresh directory beside ``directory``; a failure leaves the old one.
+    """
+    stamp = directory / "HASH"
+    with build_lock(lock):
+        if stamp.is_file() and stamp.read_text() == digest \
+                and all((directory / f).is_file() for f in files):
+            return False
+        directory.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f"{directory.name}_", dir=directory.parent))
+        try:
+            make(tmp)
+            (tmp / "HASH").write_text(digest)
+            if directory.exists():
+                shutil.rmtree(directory)
+            tmp.rename(directory)
+        finally:
+            if tmp.exists():
+                shutil.rmtree(tmp)
+    return True
+
+
+def cached_file(lock: str, target: Path, digest: str, make: Callable[[Path], Path]) -> bool:
+    """Make ``target`` unless ``<target>.hash`` holds ``digest``: ``make(tmp)`` builds the
+    file in the fresh directory ``tmp`` and returns its path, which then replaces
+    ``target``. Returns True if it was made."""
+    stamp = target.with_name(target.name + ".hash")
+    with build_lock(lock):
+        if stamp.is_file() and stamp.read_text() == digest and target.is_file():
+            return False
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f"cc_{target.stem}_", dir=target.parent))
+        try:
+            make(tmp).replace(target)
+            stamp.write_text(digest)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    return True
 
 
 def streamline_file(source: Path, fns: Sequence[casadi.Function], what: str) -> None:
@@ -335,35 +428,10 @@ static int acs_null_safe(acs_kernel f, const casadi_real** arg, int n_in, casadi
 def ensure_generated(arm_type: str) -> ArmBuild:
     """Generate the C of an arm type unless the cached copy has the same hash."""
     root = build_dir()
-    gen_dir = root / "gen" / arm_type
-    info = ArmBuild(arm_type, gen_dir, root / "lib" / f"libarmcosim_{arm_type}.so")
-    want = generation_hash(arm_type)
-    stamp = gen_dir / "HASH"
-    with build_lock(f"gen_{arm_type}"):
-        if stamp.exists() and stamp.read_text() == want and info.source.exists() \
-                and info.header.exists():
-            return info
-        tmp = Path(tempfile.mkdtemp(prefix=f"gen_{arm_type}_", dir=root))
-        try:
-            generate(arm_type, tmp)
-            (tmp / "HASH").write_text(want)
-            if gen_dir.exists():
-                shutil.rmtree(gen_dir)
-            gen_dir.parent.mkdir(parents=True, exist_ok=True)
-            tmp.rename(gen_dir)
-        finally:
-            if tmp.exists():
-                shutil.rmtree(tmp)
+    info = ArmBuild(arm_type, root / "gen" / arm_type, root / "lib" / f"libarmcosim_{arm_type}.so")
+    cached_directory(f"gen_{arm_type}", info.gen_dir, generation_hash(arm_type),
+                     [info.source.name, info.header.name], lambda tmp: generate(arm_type, tmp))
     return info
-
-
-def _run(cmd: list[str], what: str) -> None:
-    try:
-        res = subprocess.run(cmd, capture_output=True, text=True, timeout=600, check=False)
-    except (OSError, subprocess.SubprocessError) as err:
-        raise CodegenError(f"{what}: {err}") from err
-    if res.returncode != 0:
-        raise CodegenError(f"{what} failed ({' '.join(cmd)}):\n{res.stderr.strip()}")
 
 
 def library_hash(info: ArmBuild) -> str:
@@ -371,36 +439,29 @@ def library_hash(info: ArmBuild) -> str:
     headers = sorted(CSRC_DIR.glob("*.h"))
     return _sha256_files(
         [info.source, info.header, *csrc_files(), *headers],
-        (GENERATOR_VERSION, _compiler_version(), *STRICT_FLAGS, *generated_flags()),
+        (GENERATOR_VERSION, compiler_version(), *STRICT_FLAGS, *generated_flags()),
     )
 
 
 def ensure_library(arm_type: str) -> ArmBuild:
     """Generate (if needed) and compile ``libarmcosim_<T>.so`` (if needed)."""
     info = ensure_generated(arm_type)
-    want = library_hash(info)
-    stamp = info.library.with_name(info.library.name + ".hash")
-    with build_lock(f"lib_{arm_type}"):
-        if stamp.exists() and stamp.read_text() == want and info.library.exists():
-            return info
-        info.library.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f"cc_{arm_type}_", dir=info.library.parent))
-        try:
-            objs = [tmp / f"{GEN_NAME}.o"]
-            _run([CC, *STRICT_FLAGS, *generated_flags(), "-c", str(info.source),
-                  "-o", str(objs[0])], f"compiling {info.source}")
-            for src in csrc_files():
-                obj = tmp / (src.stem + ".o")
-                _run([CC, *STRICT_FLAGS, "-I", str(info.gen_dir), "-I", str(CSRC_DIR), "-c",
-                      str(src), "-o", str(obj)], f"compiling {src}")
-                objs.append(obj)
-            out = tmp / info.library.name
-            _run([CC, "-shared", "-o", str(out), *map(str, objs), "-lm"],
-                 f"linking {info.library.name}")
-            out.replace(info.library)
-            stamp.write_text(want)
-        finally:
-            shutil.rmtree(tmp, ignore_errors=True)
+
+    def make(tmp: Path) -> Path:
+        objs = [tmp / f"{GEN_NAME}.o"]
+        run([CC, *STRICT_FLAGS, *generated_flags(), "-c", str(info.source), "-o", str(objs[0])],
+            f"compiling {info.source}")
+        for src in csrc_files():
+            obj = tmp / (src.stem + ".o")
+            run([CC, *STRICT_FLAGS, "-I", str(info.gen_dir), "-I", str(CSRC_DIR), "-c",
+                 str(src), "-o", str(obj)], f"compiling {src}")
+            objs.append(obj)
+        out = tmp / info.library.name
+        run([CC, "-shared", "-o", str(out), *map(str, objs), "-lm"],
+            f"linking {info.library.name}")
+        return out
+
+    cached_file(f"lib_{arm_type}", info.library, library_hash(info), make)
     return info
 
 

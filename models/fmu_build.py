@@ -16,28 +16,30 @@ With a MinGW cross compiler on the PATH (``x86_64-w64-mingw32-gcc``, Debian pack
 or ``binaries/win64`` (FMI 2), checked with ``objdump -p`` to export only fmi*
 functions; without one it has the Linux binary only (:func:`windows_compiler`).
 
-Each step is skipped when the hash of everything that goes into it is unchanged, so a
-warm :func:`ensure_fmu` costs a table build and some hashing; a file lock per step
-makes concurrent builds (pytest, a CLI run) safe.
+The generated unit goes through the one pipeline of :mod:`.codegen`, as the ctypes
+library's does: CasADi and streamlining (:func:`codegen.generate_c`), one flag set
+(:func:`unit_flags`), one runner, compiler probe, hash and cache
+(:func:`codegen.cached_directory`, :func:`codegen.cached_file`). Each step is skipped
+when the hash of everything that goes into it is unchanged, so a warm
+:func:`ensure_fmu` costs a table build and some hashing; a file lock per step makes
+concurrent builds (pytest, a CLI run) safe.
 """
 
 from __future__ import annotations
 
 import csv
-import hashlib
 import logging
 import os
 import shutil
 import subprocess
 import tempfile
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from . import codegen
-from .errors import ArmcosimError
+from .errors import ArmcosimError, CodegenError
 from .fmu_docs import render_documentation
 from .fmu_interface import VariableTable
 from .fmu_package import (
@@ -62,21 +64,10 @@ CASADI_NAME = "arm_casadi"
 UNIT_SOURCE = "arm_casadi_unit.c"
 FMU_CODEGEN_VERSION = "3"  # 3: arm_casadi.inc, streamlined
 """Bump when the way the FMU's C is generated changes (inputs are hashed anyway)."""
-CODEGEN_OPTIONS: Mapping[str, Any] = {"with_header": True, "casadi_real": "double"}
-GENERATED_RELAXED = codegen.GENERATED_RELAXED
-"""CasADi leaves ``iw``, ``w`` and ``mem`` of small functions unused: the only relaxation."""
 REFERENCE_STOP_TIME = 1.0  # s of free motion in documentation/reference.csv
 REFERENCE_INTERVAL = 0.01  # s
 
 _log = logging.getLogger(__name__)
-
-
-def _sha256(parts: Sequence[bytes | str]) -> str:
-    h = hashlib.sha256()
-    for part in parts:
-        h.update(part.encode() if isinstance(part, str) else part)
-        h.update(b"\0")
-    return h.hexdigest()
 
 
 def _tree_hash(root: Path, extra: Sequence[str] = ()) -> str:
@@ -84,38 +75,18 @@ def _tree_hash(root: Path, extra: Sequence[str] = ()) -> str:
     parts: list[bytes | str] = list(extra)
     for f in files:
         parts += [f.relative_to(root).as_posix(), f.read_bytes()]
-    return _sha256(parts)
+    return codegen.sha256(parts)
 
 
 def _run(command: Sequence[str], what: str, cwd: Path) -> None:
-    _log.debug("%s (in %s): %s", what, cwd, " ".join(command))
+    codegen.run(command, what, cwd=cwd, error=FmuBuildError)
+
+
+def _compiler_version(cc: str | None = None) -> str:
     try:
-        result = subprocess.run(command, capture_output=True, text=True, check=False, cwd=cwd,
-                                timeout=900)
-    except (OSError, subprocess.SubprocessError) as err:
-        raise FmuBuildError(f"{what}: cannot run {command[0]!r}: {err}") from err
-    if result.returncode != 0:
-        raise FmuBuildError(f"{what} failed (exit code {result.returncode}):\n"
-                            f"{' '.join(command)}\n{result.stderr.strip()}")
-
-
-def _version_of(cc: str) -> str:
-    """The first line of ``cc --version``."""
-    try:
-        out = subprocess.run([cc, "--version"], capture_output=True, text=True, check=True,
-                             timeout=60).stdout
-    except (OSError, subprocess.SubprocessError) as err:
-        raise FmuBuildError(f"C compiler {cc!r} is not usable: {err}") from err
-    return out.splitlines()[0] if out else cc
-
-
-def _compiler_version() -> str:
-    try:
-        out = subprocess.run([codegen.CC, "--version"], capture_output=True, text=True,
-                             check=True, timeout=60).stdout
-    except (OSError, subprocess.SubprocessError) as err:
-        raise FmuBuildError(f"C compiler {codegen.CC!r} is not usable: {err}") from err
-    return out.splitlines()[0] if out else codegen.CC
+        return codegen.compiler_version(cc)
+    except CodegenError as err:
+        raise FmuBuildError(str(err)) from err
 
 
 # ---------------------------------------------------------------------------
@@ -151,26 +122,18 @@ class FmuCodegen:
 
 def fmu_codegen_hash(arm_type: str) -> str:
     """Content hash of the FMU's generated C of an arm type (symbolic model, options)."""
-    return _sha256([codegen.generation_hash(arm_type), FMU_CODEGEN_VERSION,
-                    repr(sorted(CODEGEN_OPTIONS.items()))])
+    return codegen.sha256([codegen.generation_hash(arm_type), FMU_CODEGEN_VERSION,
+                           repr(sorted(codegen.CODEGEN_OPTIONS.items()))])
 
 
 def _generate(arm_type: str, out_dir: Path) -> None:
-    import casadi as ca
-
     from .symbolic.fmu_terms import fmu_functions
 
     functions = fmu_functions(arm_type)
-    cg = ca.CodeGenerator(f"{CASADI_NAME}.c", dict(CODEGEN_OPTIONS))
-    for f in functions:
-        cg.add(f)
-    cg.generate(str(out_dir) + os.sep)
+    codegen.generate_c(functions, out_dir, CASADI_NAME, f"the FMU C of arm type {arm_type}")
     # Shipped as an included fragment, not a .c: a tool that compiles every .c file in
     # sources/ (instead of following buildDescription.xml) would define it twice.
-    inc = out_dir / f"{CASADI_NAME}.inc"
-    (out_dir / f"{CASADI_NAME}.c").rename(inc)
-    # the same NULL-check-free kernels as the ctypes library (codegen.streamline)
-    codegen.streamline_file(inc, functions, f"the FMU C of arm type {arm_type}")
+    (out_dir / f"{CASADI_NAME}.c").rename(out_dir / f"{CASADI_NAME}.inc")
     # Work-vector capacities of model.c's one call helper: the maximum over the functions.
     sizes = {
         "ARG": max(f.sz_arg() for f in functions),
@@ -195,44 +158,40 @@ def ensure_fmu_codegen(arm_type: str) -> FmuCodegen:
     FmuBuildError
         If CasADi fails.
     """
-    root = codegen.build_dir()
-    directory = root / "gen_fmu" / arm_type
-    want = fmu_codegen_hash(arm_type)
-    info = FmuCodegen(arm_type, directory, want)
-    stamp = directory / "HASH"
-    with codegen.build_lock(f"gen_fmu_{arm_type}"):
-        if stamp.is_file() and stamp.read_text() == want and all(f.is_file() for f in info.files):
-            return info
-        root.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f"gen_fmu_{arm_type}_", dir=root))
+    directory = codegen.build_dir() / "gen_fmu" / arm_type
+    info = FmuCodegen(arm_type, directory, fmu_codegen_hash(arm_type))
+
+    def make(tmp: Path) -> None:
+        t0 = time.perf_counter()
         try:
-            t0 = time.perf_counter()
             _generate(arm_type, tmp)
-            (tmp / "HASH").write_text(want)
-            if directory.exists():
-                shutil.rmtree(directory)
-            directory.parent.mkdir(parents=True, exist_ok=True)
-            tmp.rename(directory)
-            _log.info("generated the FMU C of arm type %s in %.1f s", arm_type,
-                      time.perf_counter() - t0)
         except Exception as err:
             if isinstance(err, ArmcosimError):
                 raise
             raise FmuBuildError(f"generating the FMU C of arm type {arm_type} failed: "
                                 f"{err}") from err
-        finally:
-            if tmp.exists():
-                shutil.rmtree(tmp)
+        _log.info("generated the FMU C of arm type %s in %.1f s", arm_type,
+                  time.perf_counter() - t0)
+
+    codegen.cached_directory(f"gen_fmu_{arm_type}", directory, info.digest,
+                             [f.name for f in info.files], make)
     return info
+
+
+def unit_flags(cc: str | None = None, *, windows: bool = False) -> tuple[str, ...]:
+    """Flags of the generated unit: the FMU's flags for every file (:data:`CFLAGS`, or
+    :data:`WINDOWS_FLAGS`) plus the pipeline's flags for generated C
+    (:func:`codegen.generated_flags`), the ones the ctypes library's generated file gets."""
+    return (*(WINDOWS_FLAGS if windows else CFLAGS), *codegen.generated_flags(cc))
 
 
 def ensure_fmu_object(arm_type: str, *, windows: bool = False) -> Path:
     """Compile the arm type's generated C (via ``arm_casadi_unit.c``) once; return the object.
 
-    The object does not depend on the robot or the FMI version. It is compiled with the
-    flags of every FMU source plus the library's flags for generated C, in a directory
-    holding exactly the files ``sources/`` will hold, under the same names; with
-    ``windows``, by the MinGW cross compiler (:func:`windows_compiler`).
+    The object does not depend on the robot or the FMI version. It is compiled with
+    :func:`unit_flags`, in a directory holding exactly the files ``sources/`` will
+    hold, under the same names; with ``windows``, by the MinGW cross compiler
+    (:func:`windows_compiler`).
 
     Raises
     ------
@@ -242,36 +201,28 @@ def ensure_fmu_object(arm_type: str, *, windows: bool = False) -> Path:
     gen = ensure_fmu_codegen(arm_type)
     unit = GLUE_DIR / UNIT_SOURCE
     directory = codegen.build_dir() / "fmu_obj" / arm_type
-    cc, version = codegen.CC, _compiler_version()
-    # the library's flags for generated C (kernel scheduling is GCC's, MinGW is GCC)
-    flags: tuple[str, ...] = (*CFLAGS, *codegen.generated_flags())
+    cc = codegen.CC
     if windows:
         found = windows_compiler()
         if found is None:
             raise FmuBuildError(f"no {WINDOWS_CC} on the PATH")
-        cc, version, directory = found, _version_of(found), directory / "windows"
-        flags = (*WINDOWS_FLAGS, *GENERATED_RELAXED, *codegen.GCC_KERNEL_FLAGS)
+        cc, directory = found, directory / "windows"
+    flags = unit_flags(cc, windows=windows)
     obj = directory / "arm_casadi_unit.o"
-    stamp = directory / "arm_casadi_unit.o.hash"
-    want = _sha256([gen.digest, unit.read_bytes(), version, *flags])
-    with codegen.build_lock(f"fmu_obj_{arm_type}{'_windows' if windows else ''}"):
-        if stamp.is_file() and stamp.read_text() == want and obj.is_file():
-            return obj
-        directory.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix="cc_", dir=directory))
-        try:
-            for f in (*gen.files, unit):
-                shutil.copyfile(f, tmp / f.name)
-            t0 = time.perf_counter()
-            _run([cc, *flags, "-I", ".", "-c", UNIT_SOURCE, "-o", "unit.o"],
-                 f"compiling the generated C of arm type {arm_type}"
-                 f"{' for Windows' if windows else ''}", tmp)
-            (tmp / "unit.o").replace(obj)
-            stamp.write_text(want)
-            _log.info("compiled the FMU C of arm type %s in %.1f s", arm_type,
-                      time.perf_counter() - t0)
-        finally:
-            shutil.rmtree(tmp, ignore_errors=True)
+    want = codegen.sha256([gen.digest, unit.read_bytes(), _compiler_version(cc), *flags])
+
+    def make(tmp: Path) -> Path:
+        for f in (*gen.files, unit):
+            shutil.copyfile(f, tmp / f.name)
+        t0 = time.perf_counter()
+        _run([cc, *flags, "-I", ".", "-c", UNIT_SOURCE, "-o", "unit.o"],
+             f"compiling the generated C of arm type {arm_type}"
+             f"{' for Windows' if windows else ''}", tmp)
+        _log.info("compiled the FMU C of arm type %s in %.1f s", arm_type,
+                  time.perf_counter() - t0)
+        return tmp / "unit.o"
+
+    codegen.cached_file(f"fmu_obj_{arm_type}{'_windows' if windows else ''}", obj, want, make)
     return obj
 
 
@@ -361,7 +312,7 @@ def _request(spec: RobotSpec, table: VariableTable, gen: FmuCodegen, work: Path)
         table=table,
         info=info,
         model_sources=(SourceFile(GLUE_DIR / "model.c"),
-                       SourceFile(GLUE_DIR / UNIT_SOURCE, GENERATED_RELAXED)),
+                       SourceFile(GLUE_DIR / UNIT_SOURCE, codegen.GENERATED_RELAXED)),
         model_headers=(GLUE_DIR / "model_data.h", layout, *gen.files),
         documentation=doc,
     )
@@ -372,8 +323,8 @@ def _toolchain() -> list[str]:
 
     headers = fmi_headers_dir()
     cross = windows_compiler()
-    parts = [_compiler_version(), *CFLAGS, *GENERATED_RELAXED, f"fmpy {fmpy.__version__}",
-             f"windows: {_version_of(cross) if cross else 'none'}"]
+    parts = [_compiler_version(), *CFLAGS, f"fmpy {fmpy.__version__}",
+             f"windows: {_compiler_version(cross) if cross else 'none'}"]
     parts += [h.read_text(encoding="utf-8") for h in sorted(headers.glob("fmi[23]*.h"))]
     parts += [Path(__file__).read_text(encoding="utf-8")]
     return parts
@@ -532,13 +483,3 @@ def ensure_fmu(spec: RobotSpec | str | Path, *, fmi_version: int = 3) -> Path:
         stamp.write_text(want)
         _log.info("built %s in %.1f s", output, time.perf_counter() - t0)
     return output
-
-
-def build_robot_fmus(
-    spec: RobotSpec | str | Path, versions: Sequence[int] = (2, 3)
-) -> dict[int, Path]:
-    """Build (or reuse) a robot's FMUs for each FMI version; returns ``{version: path}``."""
-    if not isinstance(spec, RobotSpec):
-        spec = load_robot_spec(spec)
-    return {int(v): ensure_fmu(spec, fmi_version=v) for v in versions}
-

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
+from .codegen import STRICT_FLAGS
 from .errors import ArmcosimError
 from .fmu_interface import (
     ModelInfo,
@@ -39,9 +40,10 @@ FmiVersion = Literal[2, 3]
 WRAPPER_DIR = Path(__file__).resolve().parent.parent / "fmu_src"
 """The generic wrapper: ``include/*.h`` and ``wrapper/*.c``."""
 
-CFLAGS = ("-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra", "-Wpedantic",
-          "-Werror")
-"""Flags every C file is compiled with; per-file extras come after them."""
+CFLAGS = (*STRICT_FLAGS, "-fvisibility=hidden")
+"""Flags every C file of an FMU is compiled with: the pipeline's (the ctypes library's)
+plus hidden visibility, so that only the fmi* functions are exported; per-file extras
+come after them."""
 
 GENERATED_FILES = frozenset({"model_config.h", "buildDescription.xml"})
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)

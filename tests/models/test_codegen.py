@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ctypes
+import shutil
 import subprocess
 import time
 from collections.abc import Sequence
@@ -147,3 +148,48 @@ def test_streamline_refuses_unexpected_c_and_generate_keeps_casadis(
     assert "unexpected form (test)" in caplog.text
     assert "arg[0]? arg[0][0] : 0" in text  # CasADi's own NULL-checked reads
     assert "acs_null_safe" not in text
+
+
+def test_one_pipeline_compiles_both_generated_units_alike(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The ctypes library's generated file and the FMU's generated unit go through the
+    same steps: the same runner, one flag set (-Wpedantic included) and the same cache."""
+    from armcosim.models import fmu_build
+
+    real = codegen.build_dir()
+    lib_gen, fmu_gen = codegen.ensure_generated("RRR"), fmu_build.ensure_fmu_codegen("RRR")
+    monkeypatch.setenv("ARMCOSIM_BUILD_DIR", str(tmp_path))
+    (tmp_path / "gen").mkdir()
+    (tmp_path / "gen_fmu").mkdir()
+    # the generated C is reused (same hash); only the compile steps run, recorded
+    shutil.copytree(lib_gen.gen_dir, tmp_path / "gen" / "RRR")
+    shutil.copytree(fmu_gen.directory, tmp_path / "gen_fmu" / "RRR")
+    assert real != tmp_path
+    commands: list[list[str]] = []
+
+    def record(cmd: Sequence[str], what: str, **kwargs: object) -> None:
+        commands.append(list(cmd))
+        out = Path(cmd[cmd.index("-o") + 1])
+        cwd = kwargs.get("cwd")
+        (out if out.is_absolute() or cwd is None else Path(str(cwd)) / out).write_bytes(b"")
+
+    monkeypatch.setattr(codegen, "run", record)
+    codegen.ensure_library("RRR")
+    fmu_build.ensure_fmu_object("RRR")
+    generated = [c for c in commands
+                 if any(a.endswith(("armcosim_gen.c", fmu_build.UNIT_SOURCE)) for a in c)]
+    assert len(generated) == 2, commands
+    wanted = {*codegen.STRICT_FLAGS, *codegen.generated_flags()}
+    assert "-Wpedantic" in wanted and "-fno-semantic-interposition" in wanted
+    for cmd in generated:
+        assert wanted <= set(cmd), sorted(wanted - set(cmd))
+    # the FMU's unit differs only in hiding its symbols (an FMU exports fmi* only)
+    flags_of = [{a for a in c if a.startswith("-") and a not in ("-c", "-o", "-I")}
+                for c in generated]
+    assert flags_of[1] - flags_of[0] == {"-fvisibility=hidden"}
+    # and a second call is served from the cache, as the library is
+    commands.clear()
+    codegen.ensure_library("RRR")
+    fmu_build.ensure_fmu_object("RRR")
+    assert commands == []
