@@ -439,9 +439,7 @@ def _time_pass(run: Callable[[], None], n_per_pass: int, ms: float) -> float:
 def _ctypes_floor(arm: Arm, T: Array) -> Callable[[], None]:
     """Bare ctypes calls of acs_ikine with prebuilt pointers: the binding floor."""
     dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
-    fn = arm.lib.acs_ikine
-    fn.argtypes = [dp, dp, dp, ip, ip]
-    fn.restype = ctypes.c_int
+    fn = arm.lib.function("acs_ikine")  # declared in models/clib.py
     cols = np.ascontiguousarray(np.swapaxes(T, 1, 2))
     k = np.ascontiguousarray(arm.k)
     q = np.empty(48)

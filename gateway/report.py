@@ -46,6 +46,7 @@ from typing import Any, cast
 import numpy as np
 from numpy.typing import NDArray
 
+from armcosim.models.arm import cached_arm
 from armcosim.models.errors import RobotFileError
 from armcosim.models.robot import N_JOINTS, RobotSpec, load_robot_spec
 
@@ -361,23 +362,9 @@ def load_run(directory: Path) -> RunData:
 # ----------------------------------------------------------------------------- figures
 
 
-def _dh(theta: NDArray[np.float64], d: NDArray[np.float64], a: float,
-        alpha: float) -> NDArray[np.float64]:
-    """Standard DH transforms Rz(θ)·Tz(d)·Tx(a)·Rx(α), (n, 4, 4)."""
-    n = theta.shape[0]
-    ct, st = np.cos(theta), np.sin(theta)
-    ca, sa = math.cos(alpha), math.sin(alpha)
-    A = np.zeros((n, 4, 4))
-    A[:, 0, 0], A[:, 0, 1], A[:, 0, 2], A[:, 0, 3] = ct, -st * ca, st * sa, a * ct
-    A[:, 1, 0], A[:, 1, 1], A[:, 1, 2], A[:, 1, 3] = st, ct * ca, -ct * sa, a * st
-    A[:, 2, 1], A[:, 2, 2], A[:, 2, 3] = sa, ca, d
-    A[:, 3, 3] = 1.0
-    return A
-
-
 def arm_points(spec: RobotSpec, q: NDArray[np.float64]) -> tuple[NDArray[np.float64],
                                                                  NDArray[np.float64]]:
-    """Stick-figure points of the arm from its DH chain, world frame.
+    """Stick-figure points of the arm from its generated frames (``Arm.frames``), world frame.
 
     Parameters
     ----------
@@ -389,26 +376,34 @@ def arm_points(spec: RobotSpec, q: NDArray[np.float64]) -> tuple[NDArray[np.floa
     Returns
     -------
     points:
-        (n, 14, 3) m: the base frame origin, then per joint the point reached after
-        Rz(θ)·Tz(d) and the origin of frame i, then the tool point.
+        (n, 14, 3) m: the base frame origin, then per joint the foot of the common
+        normal on axis z_{i-1} (the point Rz(θ)·Tz(d) reaches) and the origin of frame
+        i, then the tool point.
     tool:
-        (n, 4, 4) tool poses (base · A1 … A6 · tool), equal to ``Arm.fkine(q)``.
+        (n, 4, 4) tool poses, ``Arm.fkine(q)``.
     """
     q = np.atleast_2d(np.asarray(q, dtype=float))
-    n = q.shape[0]
-    T = np.broadcast_to(spec.base_matrix, (n, 4, 4)).copy()
-    pts = [T[:, :3, 3].copy()]
-    for i, j in enumerate(spec.joints):
-        if j.type == "R":
-            theta, d = j.theta + q[:, i] + j.offset, np.full(n, j.d)
-        else:
-            theta, d = np.full(n, j.theta), j.d + q[:, i] + j.offset
-        pts.append(T[:, :3, 3] + d[:, None] * T[:, :3, 2])
-        T = T @ _dh(theta, d, j.a, j.alpha)
-        pts.append(T[:, :3, 3].copy())
-    tool = T @ spec.tool_matrix
-    pts.append(tool[:, :3, 3].copy())
-    return np.stack(pts, axis=1), tool
+    if q.shape[0] == 0:
+        return np.zeros((0, 14, 3)), np.zeros((0, 4, 4))
+    return stick_figure(cached_arm(spec).frames(q).reshape(-1, 8, 4, 4))
+
+
+def stick_figure(frames: NDArray[np.float64]) -> tuple[NDArray[np.float64],
+                                                       NDArray[np.float64]]:
+    """:func:`arm_points` of frames (n, 8, 4, 4) (``Arm.frames``): geometry only.
+
+    Frame i's origin seen from frame i-1 is (a cos θ, a sin θ, d): its component
+    along z_{i-1} is d, so the foot of the common normal is found without the DH table.
+    """
+    origins = frames[:, :, :3, 3]
+    z = frames[:, :7, :3, 2]
+    along = np.einsum("nij,nij->ni", origins[:, 1:7] - origins[:, :6], z[:, :6])
+    feet = origins[:, :6] + along[:, :, None] * z[:, :6]
+    pts = [origins[:, 0]]
+    for i in range(6):
+        pts += [feet[:, i], origins[:, i + 1]]
+    pts.append(origins[:, 7])
+    return np.stack(pts, axis=1), frames[:, 7].copy()
 
 
 _ID = re.compile(r'\bid="([^"]+)"')

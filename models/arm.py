@@ -9,6 +9,7 @@ Every method runs the arm type's generated CasADi C code through one ctypes call
 from __future__ import annotations
 
 import ctypes
+import functools
 import threading
 from dataclasses import replace
 from pathlib import Path
@@ -17,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .clib import Library, check
 from .codegen import ensure_library
 from .errors import InputError, ModelEvalError
 from .ik import ikine, ikine_batch
@@ -24,43 +26,36 @@ from .params import N_K, N_P, robot_params
 from .robot import N_JOINTS, RobotSpec, load_robot_spec
 
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
-_LL = ctypes.c_longlong  # CasADi's default casadi_int
 
 
 class GeneratedFunction:
     """One generated ``acs_*`` function of a loaded library, with its work vectors."""
 
-    def __init__(self, lib: ctypes.CDLL, name: str) -> None:
+    def __init__(self, lib: Library, name: str) -> None:
         self.name = name
-        self._fn = getattr(lib, name)
-        n_in = getattr(lib, f"{name}_n_in")
-        n_out = getattr(lib, f"{name}_n_out")
-        n_in.restype = n_out.restype = _LL
-        self.n_in, self.n_out = int(n_in()), int(n_out())
-        sp_in = getattr(lib, f"{name}_sparsity_in")
-        sp_out = getattr(lib, f"{name}_sparsity_out")
-        sp_in.restype = sp_out.restype = ctypes.POINTER(_LL)
-        sp_in.argtypes = sp_out.argtypes = [_LL]
+        # unchecked: the one-sample call passes the prebuilt pointer arrays below
+        self._fn = lib.function(name, checked=False)
+        ci = lib.casadi_int
+        self.n_in, self.n_out = int(lib.function(f"{name}_n_in")()), \
+            int(lib.function(f"{name}_n_out")())
+        sp_in = lib.function(f"{name}_sparsity_in")
+        sp_out = lib.function(f"{name}_sparsity_out")
         # CasADi's compact sparsity: nrow, ncol, then 1 for a dense pattern (a real
         # column-pointer array starts with 0). All our inputs and outputs are dense.
         self.in_shapes = [self._shape(sp_in(i)) for i in range(self.n_in)]
         self.out_shapes = [self._shape(sp_out(i)) for i in range(self.n_out)]
-        work = getattr(lib, f"{name}_work")
-        sz = [_LL() for _ in range(4)]
-        rc = work(*(ctypes.byref(s) for s in sz))
-        if rc != 0:
-            raise ModelEvalError(f"{name}_work returned {rc}")
+        sz = [ci() for _ in range(4)]
+        check(lib.function(f"{name}_work")(*(ctypes.byref(s) for s in sz)), f"{name}_work")
         sz_arg, sz_res, sz_iw, sz_w = (max(1, int(s.value)) for s in sz)
         self._arg = (_DOUBLE_P * sz_arg)()
         self._res = (_DOUBLE_P * sz_res)()
-        self._iw = (_LL * sz_iw)()
+        self._iw = (ci * sz_iw)()
         self._w = (ctypes.c_double * sz_w)()
         self._in = (_DOUBLE_P * self.n_in)()
         self._out = (_DOUBLE_P * self.n_out)()
         self._in_stride = (ctypes.c_long * self.n_in)()
         self._out_stride = (ctypes.c_long * self.n_out)()
-        self._eval = lib.acs_eval_batch
-        self._eval.restype = ctypes.c_int
+        self._eval = lib.function("acs_eval_batch")
         self._fn_ptr = ctypes.cast(self._fn, ctypes.c_void_p)
         self._failed = ctypes.c_long()
         self._bufs_in = [np.zeros(r * c) for r, c in self.in_shapes]
@@ -71,7 +66,6 @@ class GeneratedFunction:
             self._arg1[j] = buf.ctypes.data_as(_DOUBLE_P)
         for j, buf in enumerate(self._bufs_out):
             self._res1[j] = buf.ctypes.data_as(_DOUBLE_P)
-        self._fn.restype = ctypes.c_int
         self._n_varying = self.n_in
         self._lock = threading.Lock()
 
@@ -106,14 +100,11 @@ class GeneratedFunction:
             self._out[j] = y.ctypes.data_as(_DOUBLE_P)
             self._out_stride[j] = r * c
         rc = self._eval(
-            self._fn_ptr, ctypes.c_long(n), self.n_in, self._in, self._in_stride, self.n_out,
+            self._fn_ptr, n, self.n_in, self._in, self._in_stride, self.n_out,
             self._out, self._out_stride, self._arg, self._res, self._iw, self._w,
             ctypes.byref(self._failed),
         )
-        if rc != 0:
-            raise ModelEvalError(
-                f"{self.name} failed with code {rc} at sample {self._failed.value}"
-            )
+        check(rc, self.name, f" (at sample {self._failed.value})")
         return outs
 
     def set_constant(self, index: int, value: NDArray[np.float64]) -> None:
@@ -128,9 +119,7 @@ class GeneratedFunction:
         # from _n_varying on are constants already in place (see set_constant).
         for j in range(self._n_varying):
             self._bufs_in[j][:] = inputs[j].reshape(-1)
-        rc = self._fn(self._arg1, self._res1, self._iw, self._w, 0)
-        if rc != 0:
-            raise ModelEvalError(f"{self.name} failed with code {rc}")
+        check(self._fn(self._arg1, self._res1, self._iw, self._w, 0), self.name)
         return [buf.copy().reshape(1, -1) for buf in self._bufs_out]
 
 
@@ -178,7 +167,7 @@ class Arm:
     def __init__(self, spec: RobotSpec, library: Path) -> None:
         self.spec = spec
         self.library = library
-        self._lib = ctypes.CDLL(str(library))
+        self._lib = Library(library)
         self._fns: dict[str, GeneratedFunction] = {}
         self.p = robot_params(spec)
         self.k = self._derive(self.p)
@@ -189,8 +178,9 @@ class Arm:
         return self.spec.arm_type
 
     @property
-    def lib(self) -> ctypes.CDLL:
-        """The loaded ``libarmcosim_<T>.so`` (for the IK binding and benchmarks)."""
+    def lib(self) -> Library:
+        """The loaded ``libarmcosim_<T>.so`` with its typed entry points (the IK binding,
+        the servo, benchmarks)."""
         return self._lib
 
     def function(self, name: str) -> GeneratedFunction:
@@ -269,6 +259,13 @@ class Arm:
         """Tool pose in the world frame: (4, 4), or (n, 4, 4) for q of shape (n, 6)."""
         return self._call("fkine", ("q", q))[0]
 
+    def frames(self, q: ArrayLike) -> NDArray[np.float64]:
+        """World transforms of the DH frames 0 … 6 and of the tool: (8, 4, 4), or
+        (n, 8, 4, 4) for q of shape (n, 6). Frame 0 is the base, frame i is
+        ``base · A_1 ⋯ A_i``, the last is ``fkine(q)``."""
+        outs = self._call("frames", ("q", q))
+        return np.stack(outs, axis=-3)
+
     def wrist_centre(self, q: ArrayLike) -> NDArray[np.float64]:
         """Wrist centre in the world frame, m: (3,) or (n, 3)."""
         return self._call("wrist", ("q", q))[0]
@@ -324,6 +321,13 @@ def arm_from_spec(spec: RobotSpec) -> Arm:
     """An :class:`Arm` for a spec built in code (the arm type's library is built if needed)."""
     info = ensure_library(spec.arm_type)
     return Arm(spec, info.library)
+
+
+@functools.lru_cache(maxsize=16)
+def cached_arm(spec: RobotSpec) -> Arm:
+    """One shared :class:`Arm` per spec, for figures and views that draw many runs
+    (the report, the monitor); code that changes an arm's parameters makes its own."""
+    return arm_from_spec(spec)
 
 
 def load_robot(name_or_path: str | Path) -> Arm:

@@ -8,8 +8,8 @@ wrist-singular or not.
 
 Example
 -------
->>> import ctypes                                   # doctest: +SKIP
->>> lib = ctypes.CDLL("build/lib/libarmcosim_RRR.so")  # doctest: +SKIP
+>>> from armcosim.models.clib import Library        # doctest: +SKIP
+>>> lib = Library("build/lib/libarmcosim_RRR.so")    # doctest: +SKIP
 >>> result = ikine(lib, k, T)                       # doctest: +SKIP
 >>> result.q.shape                                  # doctest: +SKIP
 (8, 6)
@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .clib import Library, check
 from .errors import InputError, ModelEvalError
 from .params import N_K
 
@@ -148,20 +149,15 @@ class _Single:
     The result is one copy of the solution rows and one of the flag rows.
     """
 
-    def __init__(self, lib: ctypes.CDLL) -> None:
-        # A function object of our own (lib[...] is not cached): argument types that
-        # other code sets on lib.acs_ikine_ws cannot change how this one is called.
-        self.fn = lib["acs_ikine_ws"]
-        self.fn.restype = ctypes.c_int
-        layout_fn = lib["acs_ikine_ws_layout"]
-        layout_fn.restype = None
+    def __init__(self, lib: Library) -> None:
+        self.fn = lib.function("acs_ikine_ws", checked=False)  # one prebuilt c_void_p
         layout = (ctypes.c_long * 6)()
-        layout_fn(layout)
+        lib.function("acs_ikine_ws_layout")(layout)
         names = ("T", "k", "q", "flags", "reason")
         ours = [ctypes.sizeof(_Workspace)] + [getattr(_Workspace, f).offset for f in names]
         if list(layout) != ours:
-            raise ModelEvalError(f"{lib._name}: acs_ik_workspace layout {list(layout)} is not "
-                                 f"the binding's {ours} (rebuild the library)")
+            raise ModelEvalError(f"{lib.path.name}: acs_ik_workspace layout {list(layout)} is "
+                                 f"not the binding's {ours} (rebuild the library)")
         self.ws = _Workspace()
         self.pws = ctypes.c_void_p(ctypes.addressof(self.ws))  # self.ws keeps it valid
         self.T = np.ctypeslib.as_array(self.ws.T).reshape(4, 4)  # views into ws
@@ -174,33 +170,22 @@ class _Single:
 
 # The binding of a library is kept on the library object itself: it lives and dies
 # with it (no id() reuse by a later library), and finding it is one dict lookup.
-_BINDING_ATTR = "_armcosim_ik_binding"
+_BINDING_KEY = "ik"
 
 
-def _binding(lib: ctypes.CDLL) -> _Binding:
+def _binding(lib: Library) -> _Binding:
     """The typed entry points of a library (cached on the library object)."""
-    cached: _Binding | None = lib.__dict__.get(_BINDING_ATTR)
+    cached: _Binding | None = lib.cache.get(_BINDING_KEY)
     if cached is not None:
         return cached
-    try:
-        batch = lib.acs_ikine_batch
-        constants = lib.acs_ikine_constants
-        reason_name = lib.acs_ikine_reason_name
-        first = _Single(lib)  # this thread's workspace; checks the layout against the C
-    except AttributeError as err:
-        raise ModelEvalError(f"{lib._name} has no inverse kinematics (acs_ikine_*): {err}") \
-            from err
-    batch.argtypes = [ctypes.c_long, _c_double_p, _c_double_p, _c_double_p, _c_int_p, _c_int_p,
-                      _c_int_p]
-    batch.restype = ctypes.c_int
-    constants.argtypes = [_c_int_p, _c_int_p, _c_int_p]
-    constants.restype = None
-    reason_name.argtypes = [ctypes.c_int]
-    reason_name.restype = ctypes.c_char_p
+    batch = lib.function("acs_ikine_batch")
+    constants = lib.function("acs_ikine_constants")
+    reason_name = lib.function("acs_ikine_reason_name")
+    first = _Single(lib)  # this thread's workspace; checks the layout against the C
     m, f_lim, f_sing = ctypes.c_int(), ctypes.c_int(), ctypes.c_int()
     constants(ctypes.byref(m), ctypes.byref(f_lim), ctypes.byref(f_sing))
     if m.value != ACS_IK_MAX_SOLUTIONS:
-        raise ModelEvalError(f"{lib._name}: {m.value} IK solutions at most, this binding "
+        raise ModelEvalError(f"{lib.path.name}: {m.value} IK solutions at most, this binding "
                              f"expects {ACS_IK_MAX_SOLUTIONS} (rebuild the library)")
     names = []
     code = 0
@@ -214,7 +199,7 @@ def _binding(lib: ctypes.CDLL) -> _Binding:
     local = threading.local()
     local.single = first
     binding = _Binding(batch, m.value, f_lim.value, f_sing.value, tuple(names), local)
-    lib.__dict__[_BINDING_ATTR] = binding
+    lib.cache[_BINDING_KEY] = binding
     return binding
 
 
@@ -256,7 +241,7 @@ def _check_poses(T: ArrayLike, batch: bool) -> NDArray[np.float64]:
     return TT
 
 
-def ikine_batch(lib: ctypes.CDLL, k: ArrayLike, T: ArrayLike) -> IKBatchResult:
+def ikine_batch(lib: Library, k: ArrayLike, T: ArrayLike) -> IKBatchResult:
     """All closed-form IK solutions of n poses.
 
     Parameters
@@ -292,8 +277,7 @@ def ikine_batch(lib: ctypes.CDLL, k: ArrayLike, T: ArrayLike) -> IKBatchResult:
     rc = b.batch(n, T_cols.ctypes.data_as(_c_double_p), kk.ctypes.data_as(_c_double_p),
                  q.ctypes.data_as(_c_double_p), flags.ctypes.data_as(_c_int_p),
                  nsol.ctypes.data_as(_c_int_p), reasons.ctypes.data_as(_c_int_p))
-    if rc != 0:
-        raise ModelEvalError(f"acs_ikine_batch returned {rc}")
+    check(rc, "acs_ikine_batch")
     failed = reasons == b.reason_names.index("evaluation failed") \
         if "evaluation failed" in b.reason_names else np.zeros(n, dtype=bool)
     if np.any(failed):
@@ -305,7 +289,7 @@ def ikine_batch(lib: ctypes.CDLL, k: ArrayLike, T: ArrayLike) -> IKBatchResult:
                          reasons=reasons, reason_names=b.reason_names)
 
 
-def ikine(lib: ctypes.CDLL, k: ArrayLike, T: ArrayLike) -> IKResult:
+def ikine(lib: Library, k: ArrayLike, T: ArrayLike) -> IKResult:
     """All closed-form IK solutions of one pose.
 
     Parameters
@@ -329,7 +313,7 @@ def ikine(lib: ctypes.CDLL, k: ArrayLike, T: ArrayLike) -> IKResult:
     ModelEvalError
         If the library has no IK entry points or a generated function failed.
     """
-    b = lib.__dict__.get(_BINDING_ATTR) or _binding(lib)
+    b = lib.cache.get(_BINDING_KEY) or _binding(lib)
     try:
         s: _Single = b.local.single
     except AttributeError:  # the first one-pose call from this thread

@@ -124,7 +124,7 @@ class Servo:
 
     def __init__(self, arm: Arm, config: ServoConfig) -> None:
         lib = arm.lib
-        if int(lib.acs_servo_abi()) != SERVO_ABI:
+        if int(lib.function("acs_servo_abi")()) != SERVO_ABI:
             raise GatewayError(f"servo ABI of {arm.library} is not {SERVO_ABI}; rebuild it")
         self.arm = arm
         self.config = config
@@ -142,9 +142,9 @@ class Servo:
         self.tau = np.zeros(N)
         #: live view of the last unsaturated torque (no copy), N·m or N
         self.tau_raw_view: NDArray[np.float64] = np.ctypeslib.as_array(self._s.tau_raw)
-        self._fn = lib.acs_servo_step
-        self._fn.restype = ctypes.c_int
-        self._reset = lib.acs_servo_reset
+        # unchecked: one call per servo period with prebuilt c_void_p arguments
+        self._fn = lib.function("acs_servo_step", checked=False)
+        self._reset = lib.function("acs_servo_reset")
         self._sp = ctypes.byref(self._s)
         self._k = arm.k
         self._ptau = ctypes.c_void_p(self.tau.ctypes.data)
@@ -162,8 +162,7 @@ class Servo:
         lim = np.ascontiguousarray(limits, dtype=np.float64)
         if lim.shape != (4 * N,):
             raise GatewayError(f"limits: expected {4 * N} values, got {lim.shape}")
-        fn = self.arm.lib.acs_servo_limits
-        fn.restype = ctypes.c_int
+        fn = self.arm.lib.function("acs_servo_limits", checked=False)  # per step
         plim = ctypes.c_void_p(lim.ctypes.data)
         ptr = self._ptr
 

@@ -1,34 +1,24 @@
-"""The arm's pose for the live 3-D view: the report's DH chain plus the joint frames."""
+"""The arm's pose for the live 3-D view: the generated frames (``Arm.frames``), drawn as
+the report draws them."""
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
 
+from armcosim.models.arm import cached_arm
 from armcosim.models.robot import RobotSpec
 
-from ..report import _dh, arm_points
+from ..report import stick_figure
 
 
 def arm_frames(spec: RobotSpec, q: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Frames 0 … 6 and the tool frame, world coordinates, (n, 8, 4, 4).
+    """Frames 0 … 6 and the tool frame, world coordinates, (n, 8, 4, 4): ``Arm.frames``.
 
-    Frame ``i`` is ``base · A1 … Ai`` (standard DH, as in
-    :func:`armcosim.gateway.report.arm_points`); the last one is ``… · A6 · tool``.
+    Frame ``i`` is ``base · A1 … Ai``; the last one is ``… · A6 · tool``.
     """
     q = np.atleast_2d(np.asarray(q, dtype=float))
-    n = q.shape[0]
-    T = np.broadcast_to(spec.base_matrix, (n, 4, 4)).copy()
-    out = [T.copy()]
-    for i, j in enumerate(spec.joints):
-        if j.type == "R":
-            theta, d = j.theta + q[:, i] + j.offset, np.full(n, j.d)
-        else:
-            theta, d = np.full(n, j.theta), j.d + q[:, i] + j.offset
-        T = T @ _dh(theta, d, j.a, j.alpha)
-        out.append(T.copy())
-    out.append(T @ spec.tool_matrix)
-    return np.stack(out, axis=1)
+    return cached_arm(spec).frames(q).reshape(-1, 8, 4, 4)
 
 
 def pose_message(spec: RobotSpec, q: NDArray[np.float64]) -> dict[str, list[list[float]]]:
@@ -36,10 +26,10 @@ def pose_message(spec: RobotSpec, q: NDArray[np.float64]) -> dict[str, list[list
 
     Each frame row is ``origin, x axis, y axis, z axis`` (unit vectors), m.
     """
-    points, _ = arm_points(spec, q[None, :])
-    frames = arm_frames(spec, q)[0]
-    rows = np.concatenate([frames[:, :3, 3], frames[:, :3, 0], frames[:, :3, 1],
-                           frames[:, :3, 2]], axis=1)
+    frames = arm_frames(spec, q)
+    points, _ = stick_figure(frames)
+    f = frames[0]
+    rows = np.concatenate([f[:, :3, 3], f[:, :3, 0], f[:, :3, 1], f[:, :3, 2]], axis=1)
     return {"points": points[0].tolist(), "frames": rows.tolist()}
 
 
@@ -47,8 +37,7 @@ def tool_positions(spec: RobotSpec, q: NDArray[np.float64]) -> NDArray[np.float6
     """Tool-point positions (n, 3), m, for joint positions (n, 6)."""
     if q.shape[0] == 0:
         return np.zeros((0, 3))
-    points, _ = arm_points(spec, q)
-    return points[:, -1, :]
+    return arm_frames(spec, q)[:, 7, :3, 3].copy()
 
 
 def reach(spec: RobotSpec) -> float:

@@ -31,3 +31,7 @@ int acs_eval_batch(acs_fn f, long n, int n_in, const casadi_real *const *in,
     *failed = -1;
     return 0;
 }
+
+/* sizeof(casadi_int) as this library was compiled: the ctypes binding (models/clib.py)
+ * reads it instead of assuming CasADi's default. */
+int acs_casadi_int_size(void) { return (int)sizeof(casadi_int); }

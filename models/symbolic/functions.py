@@ -246,6 +246,10 @@ def _functions(arm_type: str) -> list[ca.Function]:
 
     kernels = [
         fn("fkine", [("q", q), ("k", k)], [("T", kin.fkine(t, q, k))]),
+        # T_0 = base, T_1 … T_6, and the tool: the one DH chain for every figure
+        fn("frames", [("q", q), ("k", k)],
+           [*((f"T{i}", T) for i, T in enumerate(kin.frames(t, q, k))),
+            ("T_tool", kin.fkine(t, q, k))]),
         fn("wrist", [("q", q), ("k", k)], [("pc", kin.wrist_centre(t, q, k))]),
         fn("jacob0", [("q", q), ("k", k)], [("J", kin.jacob0(t, q, k))]),
         fn("jacob0_dot", [("q", q), ("qd", qd), ("k", k)], [("Jd", kin.jacob0_dot(t, q, qd, k))]),

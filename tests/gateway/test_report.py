@@ -32,6 +32,7 @@ from armcosim.gateway.trajectory import MultiSegmentPath
 from armcosim.models.arm import load_robot
 from armcosim.models.robot import load_robot_spec
 from tests.gateway.browser import chromium_path, open_page
+from tests.reference import numpy_ref
 
 REPO = Path(__file__).resolve().parents[2]
 ARTIFACTS = REPO / "test-artifacts"
@@ -295,6 +296,14 @@ def test_stick_figure_chain_ends_at_the_tool(robot: str, rng: np.random.Generato
     np.testing.assert_allclose(points[:, 10], arm.wrist_centre(q), atol=1e-12)
     flange = T @ np.linalg.inv(arm.spec.tool_matrix)
     np.testing.assert_allclose(points[:, 12], flange[:, :3, 3], atol=1e-12)
+    # every joint point is its frame's origin, and each foot of a common normal is
+    # d_i along z_{i-1}, by the NumPy reference's own DH chain (not Arm.frames)
+    F = numpy_ref.frames(arm.spec, q)
+    np.testing.assert_allclose(points[:, 2:13:2], F[:, 1:7, :3, 3], atol=1e-12)
+    for i, j in enumerate(arm.spec.joints):
+        d = np.full(len(q), j.d) if j.type == "R" else j.d + q[:, i] + j.offset
+        np.testing.assert_allclose(points[:, 1 + 2 * i],
+                                   F[:, i, :3, 3] + d[..., None] * F[:, i, :3, 2], atol=1e-12)
 
 
 def test_report_opens_cleanly_in_chromium(report: Path) -> None:

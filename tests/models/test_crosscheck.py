@@ -120,6 +120,14 @@ def test_fkine(case: Case) -> None:
     assert_close(T, case.pin.fkine(case.q), TOL, "fkine vs Pinocchio")
 
 
+def test_frames(case: Case) -> None:
+    F = case.arm.frames(case.q)
+    assert F.shape == (case.q.shape[0], 8, 4, 4)
+    assert_close(F[:, :7], ref.frames(case.spec, case.q), TOL, "frames vs numpy_ref")
+    assert_close(F[:, 7], case.arm.fkine(case.q), 0.0, "last frame vs fkine")
+    assert case.arm.frames(case.q[0]).shape == (8, 4, 4)
+
+
 def test_wrist_centre(case: Case) -> None:
     assert_close(case.arm.wrist_centre(case.q), ref.wrist_centre(case.spec, case.q), TOL,
                  "wrist_centre vs numpy_ref")

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pytest
 
+from armcosim.models.clib import Library
 from armcosim.models.codegen import ensure_library
 from armcosim.models.errors import InputError
 from armcosim.models.ik import IKBatchResult, IKResult, ikine, ikine_batch
@@ -58,9 +59,9 @@ ANGLES = (0.0, np.pi / 2, -np.pi / 2, np.pi)
 
 
 @pytest.fixture(scope="session")
-def libs() -> dict[str, ctypes.CDLL]:
+def libs() -> dict[str, Library]:
     """The shipped libraries (generated C with models/csrc/ik.c), built if needed."""
-    return {t: ctypes.CDLL(str(ensure_library(t).library)) for t in ARM_TYPES}
+    return {t: Library(ensure_library(t).library) for t in ARM_TYPES}
 
 
 # -- robots ---------------------------------------------------------------------------
@@ -205,7 +206,7 @@ class Sweep:
         return "\n".join(lines)
 
 
-def check_robot(sweep: Sweep, name: str, spec: RobotSpec, lib: ctypes.CDLL,
+def check_robot(sweep: Sweep, name: str, spec: RobotSpec, lib: Library,
                 rng: np.random.Generator, n_poses: int) -> None:
     k = kernel_constants(spec)
     q = random_q(rng, spec, n_poses)
@@ -276,7 +277,7 @@ def check_robot(sweep: Sweep, name: str, spec: RobotSpec, lib: ctypes.CDLL,
 
 
 @pytest.mark.parametrize("arm_type", ARM_TYPES)
-def test_sweep(arm_type: str, libs: dict[str, ctypes.CDLL]) -> None:
+def test_sweep(arm_type: str, libs: dict[str, Library]) -> None:
     """Every pose of every robot: solutions reproduce it, the original q is recovered."""
     rng = np.random.default_rng(ARM_TYPES.index(arm_type) + 2026)
     sweep = Sweep(arm_type)
@@ -294,7 +295,7 @@ def test_sweep(arm_type: str, libs: dict[str, ctypes.CDLL]) -> None:
 
 
 @pytest.mark.parametrize("pattern", [1.0, -1.0])
-def test_wrist_singular(pattern: float, libs: dict[str, ctypes.CDLL]) -> None:
+def test_wrist_singular(pattern: float, libs: dict[str, Library]) -> None:
     """θ5 = 0 and θ5 = π: one flagged solution per arm solution, q up to θ4 ± θ6."""
     rng = np.random.default_rng(7)
     for arm_type in ARM_TYPES:
@@ -324,7 +325,7 @@ def test_wrist_singular(pattern: float, libs: dict[str, ctypes.CDLL]) -> None:
 
 
 @pytest.mark.parametrize("pattern", [1.0, -1.0])
-def test_both_wrist_patterns_generic(pattern: float, libs: dict[str, ctypes.CDLL]) -> None:
+def test_both_wrist_patterns_generic(pattern: float, libs: dict[str, Library]) -> None:
     """(α4, α5) = (+90°, −90°) and (−90°, +90°): two wrist branches, exact q."""
     rng = np.random.default_rng(11)
     spec = random_robot(rng, "RRR", {"alpha4": pattern * np.pi / 2})
@@ -335,7 +336,7 @@ def test_both_wrist_patterns_generic(pattern: float, libs: dict[str, ctypes.CDLL
     assert np.all(res.n_solutions % 2 == 0)
 
 
-def test_puma560_solutions(libs: dict[str, ctypes.CDLL]) -> None:
+def test_puma560_solutions(libs: dict[str, Library]) -> None:
     """The classic Puma: 8 solutions for a generic pose, 4 of each wrist branch."""
     spec = shipped("puma560") or puma560()
     k = kernel_constants(spec)
@@ -349,7 +350,7 @@ def test_puma560_solutions(libs: dict[str, ctypes.CDLL]) -> None:
     assert np.all(dp <= POSE_TOL) and np.all(da <= POSE_TOL)
 
 
-def test_unreachable(libs: dict[str, ctypes.CDLL]) -> None:
+def test_unreachable(libs: dict[str, Library]) -> None:
     """Far poses: no solution, reason 'unreachable' (RRR everywhere; PRR off its z0 line)."""
     rng = np.random.default_rng(3)
     for arm_type in ("RRR", "PRR"):
@@ -366,7 +367,7 @@ def test_unreachable(libs: dict[str, ctypes.CDLL]) -> None:
         assert ikine(libs[arm_type], kernel_constants(spec), T[0]).reason == "unreachable"
 
 
-def test_degenerate_geometry(libs: dict[str, ctypes.CDLL]) -> None:
+def test_degenerate_geometry(libs: dict[str, Library]) -> None:
     """Coincident axes 1 and 2 (a1 = 0, α1 = 0) and parallel prismatic joints."""
     rng = np.random.default_rng(5)
     cases = [("RRR", {"a1": 0.0, "alpha1": 0.0}), ("RRP", {"a1": 0.0, "alpha1": 0.0}),
@@ -380,7 +381,7 @@ def test_degenerate_geometry(libs: dict[str, ctypes.CDLL]) -> None:
         assert {res.reason_names[c] for c in res.reasons} == {"degenerate"}, arm_type
 
 
-def test_deterministic_order(libs: dict[str, ctypes.CDLL]) -> None:
+def test_deterministic_order(libs: dict[str, Library]) -> None:
     rng = np.random.default_rng(9)
     spec = random_robot(rng, "RRR")
     k = kernel_constants(spec)
@@ -394,7 +395,7 @@ def test_deterministic_order(libs: dict[str, ctypes.CDLL]) -> None:
 
 
 @pytest.mark.parametrize("arm_type", ARM_TYPES)
-def test_single_pose_path_matches_batch(arm_type: str, libs: dict[str, ctypes.CDLL]) -> None:
+def test_single_pose_path_matches_batch(arm_type: str, libs: dict[str, Library]) -> None:
     """ikine (one pose, its own C entry point and buffers) returns what ikine_batch does:
     q, both flags and the reason, also for wrist-singular and unreachable poses, as
     fresh arrays that the next call does not overwrite."""
@@ -432,7 +433,7 @@ def test_single_pose_path_matches_batch(arm_type: str, libs: dict[str, ctypes.CD
         np.testing.assert_array_equal(one.within_limits, batch[i].within_limits)
 
 
-def test_bad_input(libs: dict[str, ctypes.CDLL]) -> None:
+def test_bad_input(libs: dict[str, Library]) -> None:
     spec = puma560()
     k = kernel_constants(spec)
     lib = libs["RRR"]
@@ -457,11 +458,9 @@ def test_bad_input(libs: dict[str, ctypes.CDLL]) -> None:
     with pytest.raises(InputError, match=r"^k:"):
         ikine(lib, k_nan, T)
     # the C kernel refuses them on its own too
-    fn = lib.acs_ikine
+    fn = lib.function("acs_ikine")
     dp = ctypes.POINTER(ctypes.c_double)
     ip = ctypes.POINTER(ctypes.c_int)
-    fn.argtypes = [dp, dp, dp, ip, ip]
-    fn.restype = ctypes.c_int
     q_out = np.zeros(48)
     flags = np.zeros(8, dtype=np.int32)
     reason = ctypes.c_int(-1)
@@ -476,7 +475,7 @@ def test_bad_input(libs: dict[str, ctypes.CDLL]) -> None:
     assert n > 0 and reason.value == 0
 
 
-def test_base_and_tool(libs: dict[str, ctypes.CDLL]) -> None:
+def test_base_and_tool(libs: dict[str, Library]) -> None:
     """Base and tool transforms are removed before decoupling (Puma with both)."""
     rng = np.random.default_rng(13)
     spec = replace(puma560(), base=tuple(map(tuple, random_transform(rng))),
@@ -487,7 +486,7 @@ def test_base_and_tool(libs: dict[str, ctypes.CDLL]) -> None:
     assert np.all(res.n_solutions == 8)
 
 
-def test_one_pose_calls_from_threads_do_not_mix(libs: dict[str, ctypes.CDLL]) -> None:
+def test_one_pose_calls_from_threads_do_not_mix(libs: dict[str, Library]) -> None:
     """ctypes releases the GIL during the C call: threads solving at the same time (a
     monitor thread beside a controller, say) each get their own pose's solutions."""
     rng = np.random.default_rng(77)

@@ -1,0 +1,171 @@
+"""The one binding module of the generated libraries: every C prototype, declared once.
+
+In the manner of FMPy's ``fmi2``/``fmi3`` modules, each C function the Python side
+calls is written down once, as its return type and argument types (:func:`prototypes`);
+:class:`Library` loads ``libarmcosim_<T>.so``, reads CasADi's integer size from the
+library itself (``acs_casadi_int_size``, so a CasADi built with 32-bit ``casadi_int``
+is bound correctly) and hands out function objects with ``restype`` and ``argtypes``
+set. :func:`check` turns a non-zero return code into a :class:`ModelEvalError` that
+names the function. Nothing else in the package declares a ctypes prototype.
+
+C sources of the functions: the generated ``armcosim_gen.c`` (``acs_<name>`` and CasADi's
+``_n_in``, ``_n_out``, ``_sparsity_in``, ``_sparsity_out``, ``_work`` helpers),
+``models/csrc/acs_eval.c``, ``ik.c`` and ``servo.c``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import re
+from pathlib import Path
+from typing import Any
+
+from .errors import ModelEvalError
+
+CType = Any  # a ctypes type (c_int, POINTER(c_double), ...) or None for void
+
+_DOUBLE_P = ctypes.POINTER(ctypes.c_double)
+_DOUBLE_PP = ctypes.POINTER(_DOUBLE_P)
+_INT_P = ctypes.POINTER(ctypes.c_int)
+_LONG_P = ctypes.POINTER(ctypes.c_long)
+_VOID_P = ctypes.c_void_p
+
+_CASADI_INT = {4: ctypes.c_int32, 8: ctypes.c_int64}
+
+# acs_<name>_<helper>: CasADi's companions of every generated function
+_HELPER = re.compile(r"^(acs_\w+?)(_n_in|_n_out|_sparsity_in|_sparsity_out|_work)?$")
+
+
+def prototypes(casadi_int: CType) -> dict[str, tuple[CType, list[CType]]]:
+    """``{name: (restype, argtypes)}`` of the hand-written C entry points, for a library
+    whose ``casadi_int`` is ``casadi_int``.
+
+    Pointers the hot loops pass as prebuilt ``c_void_p`` (the servo's struct and NumPy
+    buffers, the IK workspace) are declared ``c_void_p``: the C side's types are in the
+    comments of ``models/csrc/*.h``.
+    """
+    ci_p = ctypes.POINTER(casadi_int)
+    return {
+        "acs_casadi_int_size": (ctypes.c_int, []),
+        # int acs_eval_batch(acs_fn f, long n, int n_in, const double *const *in,
+        #   const long *in_stride, int n_out, double *const *out, const long *out_stride,
+        #   const double **arg, double **res, casadi_int *iw, double *w, long *failed)
+        "acs_eval_batch": (ctypes.c_int, [_VOID_P, ctypes.c_long, ctypes.c_int, _DOUBLE_PP,
+                                          _LONG_P, ctypes.c_int, _DOUBLE_PP, _LONG_P,
+                                          _DOUBLE_PP, _DOUBLE_PP, ci_p, _DOUBLE_P, _LONG_P]),
+        # IK (ik.h)
+        "acs_ikine": (ctypes.c_int, [_DOUBLE_P, _DOUBLE_P, _DOUBLE_P, _INT_P, _INT_P]),
+        "acs_ikine_ws": (ctypes.c_int, [_VOID_P]),
+        "acs_ikine_ws_layout": (None, [_LONG_P]),
+        "acs_ikine_batch": (ctypes.c_int, [ctypes.c_long, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P,
+                                           _INT_P, _INT_P, _INT_P]),
+        "acs_ikine_constants": (None, [_INT_P, _INT_P, _INT_P]),
+        "acs_ikine_reason_name": (ctypes.c_char_p, [ctypes.c_int]),
+        # servo (servo.h)
+        "acs_servo_abi": (ctypes.c_int, []),
+        "acs_servo_reset": (None, [_VOID_P]),
+        "acs_servo_step": (ctypes.c_int, [_VOID_P] * 8),
+        "acs_servo_limits": (ctypes.c_int, [_VOID_P] * 4),
+    }
+
+
+def generated_prototype(helper: str | None, casadi_int: CType) -> tuple[CType, list[CType]]:
+    """Prototype of a CasADi-generated ``acs_<name>`` (``helper`` None) or of one of its
+    helpers (``"_n_in"``, ``"_n_out"``, ``"_sparsity_in"``, ``"_sparsity_out"``,
+    ``"_work"``), as CasADi's code generator writes them."""
+    ci_p = ctypes.POINTER(casadi_int)
+    return {
+        # int f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
+        #       int mem)
+        None: (ctypes.c_int, [_DOUBLE_PP, _DOUBLE_PP, ci_p, _DOUBLE_P, ctypes.c_int]),
+        "_n_in": (casadi_int, []),
+        "_n_out": (casadi_int, []),
+        "_sparsity_in": (ci_p, [casadi_int]),
+        "_sparsity_out": (ci_p, [casadi_int]),
+        # int f_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+        #            casadi_int *sz_w)
+        "_work": (ctypes.c_int, [ci_p, ci_p, ci_p, ci_p]),
+    }[helper]
+
+
+class Library:
+    """A loaded ``libarmcosim_<T>.so`` with typed entry points.
+
+    Attributes
+    ----------
+    path:
+        The shared library.
+    casadi_int:
+        The ctypes type of the library's ``casadi_int`` (read from the library).
+    """
+
+    def __init__(self, path: Path | str) -> None:
+        self.path = Path(path)
+        try:
+            self.cdll = ctypes.CDLL(str(self.path))
+        except OSError as err:
+            raise ModelEvalError(f"cannot load {self.path}: {err}") from err
+        size = self._raw("acs_casadi_int_size")
+        size.restype, size.argtypes = ctypes.c_int, []
+        n = int(size())
+        if n not in _CASADI_INT:
+            raise ModelEvalError(f"{self.path}: casadi_int has {n} bytes, expected 4 or 8")
+        self.casadi_int: CType = _CASADI_INT[n]
+        self._table = prototypes(self.casadi_int)
+        #: per-library caches of the bindings built on it (e.g. the IK workspace)
+        self.cache: dict[str, Any] = {}
+
+    def _raw(self, name: str) -> Any:
+        try:
+            # a function object of our own (cdll[...] is not cached): types set here
+            # cannot be changed by other code that binds the same symbol
+            return self.cdll[name]
+        except AttributeError as err:
+            raise ModelEvalError(f"{self.path.name} has no function {name} (rebuild the "
+                                 f"library)") from err
+
+    def declared(self) -> list[str]:
+        """The hand-written entry points this module declares (for the binding test)."""
+        return sorted(self._table)
+
+    def function(self, name: str, *, checked: bool = True) -> Any:
+        """The C function ``name`` with its declared ``restype`` and ``argtypes``.
+
+        With ``checked=False`` the declared ``argtypes`` are left off: for the per-step
+        calls (servo, one-pose IK, one-sample evaluation) whose callers pass prebuilt
+        ``c_void_p`` and pointer arrays, where ctypes' per-argument conversion would
+        cost more than the C (8 arguments: +0.95 µs on a 3.4 µs servo step, measured).
+        The prototype is still the one declared here, and tested against the headers.
+
+        Raises
+        ------
+        ModelEvalError
+            If the library lacks it, or it is not declared in this module.
+        """
+        if name in self._table:
+            restype, argtypes = self._table[name]
+        else:
+            m = _HELPER.match(name)
+            if m is None:
+                raise ModelEvalError(f"{name} is not a function of the generated libraries")
+            restype, argtypes = generated_prototype(m.group(2), self.casadi_int)
+        fn = self._raw(name)
+        fn.restype = restype
+        if checked:
+            fn.argtypes = argtypes
+        return fn
+
+    def arity(self, name: str) -> int:
+        """The number of arguments declared for ``name``."""
+        if name in self._table:
+            return len(self._table[name][1])
+        m = _HELPER.match(name)
+        if m is None:
+            raise ModelEvalError(f"{name} is not a function of the generated libraries")
+        return len(generated_prototype(m.group(2), self.casadi_int)[1])
+
+
+def check(rc: int, name: str, detail: str = "") -> None:
+    """Raise :class:`ModelEvalError` naming ``name`` if its return code ``rc`` is not 0."""
+    if rc != 0:
+        raise ModelEvalError(f"{name} returned {rc}, expected 0{detail}")
