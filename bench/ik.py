@@ -67,7 +67,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from armcosim.models import codegen
-from armcosim.models.arm import Arm, load_robot
+from armcosim.models.arm import Arm, cached_arm, load_robot
 from armcosim.models.ik import ikine, ikine_batch
 from armcosim.models.robot import RobotSpec
 from bench._harness import bench_dir, content_key, exit_timed, run_checked
@@ -135,27 +135,6 @@ def parse_check(text: str) -> list[tuple[Array, list[int], int]]:
 # --------------------------------------------------------------------------- conversion
 
 
-def _dh(a: float, alpha: float, d: float, theta: float) -> Array:
-    ct, st, ca, sa = math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha)
-    return np.array([[ct, -st * ca, st * sa, a * ct],
-                     [st, ct * ca, -ct * sa, a * st],
-                     [0.0, sa, ca, d],
-                     [0.0, 0.0, 0.0, 1.0]])
-
-
-def dh_frames(spec: RobotSpec, q: Array) -> list[Array]:
-    """World poses of frames 0..6 (base included) and of the tool at q: 8 4x4 matrices."""
-    T = spec.base_matrix.copy()
-    frames = [T]
-    for j, qi in zip(spec.joints, q, strict=True):
-        var = float(qi) + j.offset
-        theta, d = (j.theta + var, j.d) if j.type == "R" else (j.theta, j.d + var)
-        T = T @ _dh(j.a, j.alpha, d, theta)
-        frames.append(T)
-    frames.append(T @ spec.tool_matrix)
-    return frames
-
-
 def _closest_point(points: Array, axes: Array) -> Array:
     """The point nearest (least squares) to the lines ``points[i] + t · axes[i]``."""
     A = np.zeros((3, 3))
@@ -192,7 +171,7 @@ def poe_model(spec: RobotSpec) -> PoEModel:
     """Our standard-DH robot (base, offsets, tool) as a product-of-exponentials model."""
     if any(j.type != "R" for j in spec.joints):
         raise SystemExit(f"{spec.name}: IK-Geo and EAIK are compared on 6R arms only")
-    F = dh_frames(spec, np.zeros(6))
+    F = cached_arm(spec).frames(np.zeros(6))  # the generated chain, (8, 4, 4)
     # Standard DH: joint i turns about z of frame i-1, through that frame's origin.
     H = np.array([F[i][:3, 2] for i in range(6)])
     pts = np.array([F[i][:3, 3] for i in range(6)])
