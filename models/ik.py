@@ -8,11 +8,15 @@ wrist-singular or not.
 
 Example
 -------
->>> from armcosim.models.clib import Library        # doctest: +SKIP
->>> lib = Library("build/lib/libarmcosim_RRR.so")    # doctest: +SKIP
->>> result = ikine(lib, k, T)                       # doctest: +SKIP
->>> result.q.shape                                  # doctest: +SKIP
-(8, 6)
+>>> import numpy as np
+>>> from armcosim.models import load_robot
+>>> arm = load_robot("puma560")                  # builds libarmcosim_RRR.so if needed
+>>> q = np.array([0.1, -0.4, 0.3, 0.2, 0.5, -0.1])
+>>> result = ikine(arm.lib, arm.k, arm.fkine(q))
+>>> result.q.shape, result.reason
+((8, 6), 'ok')
+>>> bool(np.any(np.all(np.isclose(result.q, q, atol=1e-9), axis=1)))
+True
 """
 
 from __future__ import annotations

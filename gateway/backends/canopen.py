@@ -1352,7 +1352,9 @@ class CanopenBackend(ArmBackend):
         """The SYNC intervals as the drives saw them, over every enabled cycle.
 
         ``missed_cycles`` counts what a drive would call missed: an interval longer
-        than 1.5 periods, or a cycle without every axis's feedback. Intervals in ms.
+        than 1.5 periods, or a cycle without every axis's feedback;
+        ``intervals_under_0.5T`` the SYNCs sent less than half a period after the one
+        before (a burst). Intervals in ms.
         """
         t = np.frombuffer(self._sync_log, dtype=float) if len(self._sync_log) else np.zeros(0)
         out: dict[str, float] = {
@@ -1360,15 +1362,19 @@ class CanopenBackend(ArmBackend):
             "late_cycles": float(self.stats["missed_deadlines"]),
             "skipped_slots": float(self.stats["skipped_slots"]),
             "cycles_incomplete": float(self.stats["cycles_incomplete"])}
-        long = 0
+        long = short = 0
         if len(t) >= 2:
             d = np.diff(t)
             long = int(np.count_nonzero(d > 1.5 * self.period))
+            # catching up after a late cycle would send SYNCs back to back: one short
+            # interval per skipped slot; one can also follow a send the OS delayed
+            short = int(np.count_nonzero(d < 0.5 * self.period))
             out |= {"interval_min_ms": float(d.min() * 1e3),
                     "interval_p50_ms": float(np.percentile(d, 50) * 1e3),
                     "interval_p99_ms": float(np.percentile(d, 99) * 1e3),
                     "interval_max_ms": float(d.max() * 1e3)}
         out["intervals_over_1.5T"] = float(long)
+        out["intervals_under_0.5T"] = float(short)
         out["missed_cycles"] = float(long + self.stats["cycles_incomplete"]) if self.pace \
             else float(self.stats["cycles_incomplete"])
         return out

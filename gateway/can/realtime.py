@@ -106,19 +106,6 @@ def _nice() -> int:
     return os.nice(0) if hasattr(os, "nice") else 0
 
 
-def current_scheduling() -> str:
-    """The calling thread's policy, e.g. ``"SCHED_OTHER nice 0"`` or ``"SCHED_FIFO 50"``."""
-    if not hasattr(os, "sched_getscheduler"):
-        return "unknown"
-    pol = os.sched_getscheduler(0)
-    names = {getattr(os, n): n for n in ("SCHED_OTHER", "SCHED_FIFO", "SCHED_RR",
-                                          "SCHED_BATCH", "SCHED_IDLE") if hasattr(os, n)}
-    name = names.get(pol, str(pol))
-    if pol in (getattr(os, "SCHED_FIFO", -1), getattr(os, "SCHED_RR", -1)):
-        return f"{name} {os.sched_getparam(0).sched_priority}"
-    return f"{name} nice {_nice()}"
-
-
 class RealtimeSession:
     """Short GIL switch interval and no full GC collections between :meth:`start` and
     :meth:`stop` (see the module docstring).

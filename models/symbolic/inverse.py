@@ -724,10 +724,6 @@ def _poly_coefficients(F: SX, x: SX) -> list[SX]:
     return out
 
 
-def _rot_cols(M: SX) -> list[Vec]:
-    return [[M[0, j], M[1, j], M[2, j]] for j in range(3)]
-
-
 def _rotation_03(r: _Robot, cs: SX) -> SX:
     """R03 from (cθ1, sθ1, cθ2, sθ2, cθ3, sθ3)."""
     R = ca.SX.eye(3)

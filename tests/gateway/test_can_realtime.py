@@ -21,11 +21,10 @@ from armcosim.gateway.backends.canopen_sim import CanopenSimBackend
 from armcosim.gateway.can.frames import FastCopyMessage, fast_message
 from armcosim.gateway.can.realtime import RealtimeSession, SchedulingResult, set_scheduling
 from armcosim.gateway.errors import ConfigError
-from armcosim.models.arm import arm_from_spec
+from armcosim.models.arm import cached_arm  # built in the first test that needs it, once
 from armcosim.models.robot import load_robot_spec
 
 SPEC = load_robot_spec("puma560")
-ARM = arm_from_spec(SPEC)
 _CH = itertools.count()
 T = TypeVar("T")
 
@@ -79,7 +78,8 @@ def test_cst_fast_path_matches_the_general_inner_loop() -> None:
             for kick in kicks:  # gravity held, plus a random push: the arm moves
                 state = be.read_state()
                 qd_before = state.qd.copy()
-                be.write_torque(np.clip(ARM.gravload(state.q) + kick, -tau_max, tau_max))
+                g = cached_arm(SPEC).gravload(state.q)
+                be.write_torque(np.clip(g + kick, -tau_max, tau_max))
                 be.advance()
                 # the gateway's view (vectorised feedback path): the measurement is the
                 # state, and qdd its finite difference over the period
