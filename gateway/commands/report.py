@@ -2,7 +2,9 @@
 
 Several runs are compared side by side (a comparison table first, then one
 section per run). The output defaults to ``<first RUN>/report.html``; its path is
-printed. Exit 0 on success, 2 if a run directory is missing, incomplete or
+printed. With ``--format png|svg|pdf`` every figure is also saved as a file of its own,
+with a CSV of every plotted series, in ``<OUT without .html>_figures/`` (for pasting
+into reviews). Exit 0 on success, 2 if a run directory is missing, incomplete or
 malformed (the message names the file).
 """
 
@@ -18,12 +20,15 @@ EXIT_OK, EXIT_INPUT, EXIT_FAIL = 0, 2, 1  # as in armcosim.gateway.cli
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    """Add ``runs``, ``-o/--output`` and ``--title``."""
+    """Add ``runs``, ``-o/--output``, ``--title`` and ``--format``."""
     p.add_argument("runs", nargs="+", type=Path, metavar="RUN",
                    help="run directory (run.parquet or run.csv, events.json, run.json)")
     p.add_argument("-o", "--output", type=Path, metavar="OUT.html",
                    help="output file (default: <first RUN>/report.html)")
     p.add_argument("--title", help="report title (default: from the robot and controllers)")
+    p.add_argument("--format", choices=("png", "svg", "pdf"), default=None,
+                   help="also save each figure in this format, with a CSV of every plotted "
+                        "series, in <OUT without .html>_figures/")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -40,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
 
     out = args.output if args.output is not None else args.runs[0] / "report.html"
     try:
-        path = render_report(list(args.runs), out, title=args.title)
+        path = render_report(list(args.runs), out, title=args.title, figures=args.format)
     except RunDirectoryError as err:
         print(f"armcosim report: {err}", file=sys.stderr)
         return EXIT_INPUT
@@ -48,4 +53,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"armcosim report: {err}", file=sys.stderr)
         return EXIT_FAIL
     print(path)
+    if args.format is not None:
+        from armcosim.gateway.report import figures_dir
+
+        print(figures_dir(path))
     return EXIT_OK

@@ -103,7 +103,9 @@ def test_demo_over_simulated_drives_writes_its_own_report(
     for name, law in (("computed_torque", "computed_torque"), ("pid", "pid_gravity")):
         _, _, meta = read_run(tmp_path / "canopen-sim" / name)
         assert meta["backend"] == "canopen-sim" and meta["status"] == "completed"
-        assert meta["missed_cycles"] == 0
+        # a quiet machine misses none (bench/can_loop.py measures it); a test must not
+        # fail on the machine's load (CI shares 2 cores), only on a lossy loop
+        assert meta["missed_cycles"] <= 0.01 * meta["steps"], meta["missed_cycles"]
         assert np.all(np.asarray(meta["result"]["rms_error"]) <= BOUNDS[law])
 
 

@@ -474,3 +474,69 @@ def test_source_date_epoch_makes_the_report_reproducible(
     monkeypatch.setenv("SOURCE_DATE_EPOCH", "yesterday")
     with pytest.raises(GatewayError, match="SOURCE_DATE_EPOCH = 'yesterday'"):
         render_report([runs["ct"]], tmp_path / "c.html")
+
+
+def test_cli_format_svg_writes_every_figure_and_its_series_and_keeps_the_html(
+        runs: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import csv
+    import xml.etree.ElementTree as ET
+
+    import pyarrow.parquet as pq
+
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1000000000")  # both renders alike
+    plain, with_figs = tmp_path / "a" / "r.html", tmp_path / "b" / "r.html"
+    assert main(["report", str(runs["ct"]), str(runs["pid"]), "-o", str(plain)]) == 0
+    assert main(["report", str(runs["ct"]), str(runs["pid"]), "-o", str(with_figs),
+                 "--format", "svg"]) == 0
+    out = capsys.readouterr().out.split()
+    figs = tmp_path / "b" / "r_figures"
+    assert out[-2:] == [str(with_figs), str(figs)]
+    assert plain.read_bytes() == with_figs.read_bytes()  # the HTML is unchanged
+    svgs = sorted(p.name for p in figs.glob("*.svg"))
+    assert svgs == ["comparison.svg", "run1_computed_torque_arm.svg",
+                    "run1_computed_torque_joints.svg", "run2_pid_arm.svg",
+                    "run2_pid_joints.svg"]
+    for name in svgs:  # a standalone SVG document, by the standard library's XML parser
+        assert ET.parse(figs / name).getroot().tag == "{http://www.w3.org/2000/svg}svg"
+    # the joints' series are the recording itself, read back by Python's csv module and
+    # compared with the run's Parquet file read by pyarrow (not through armcosim)
+    with (figs / "run1_computed_torque_joints_series.csv").open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    header, body = rows[0], np.array(rows[1:], dtype=float)
+    table = pq.read_table(runs["ct"] / "run.parquet").to_pydict()
+    col = {name: body[:, k] for k, name in enumerate(header)}
+    np.testing.assert_array_equal(col["t"], table["t"])
+    for j in range(1, 7):
+        np.testing.assert_array_equal(col[f"q_{j}"], table[f"q_{j}"])
+        np.testing.assert_array_equal(col[f"q_ref_{j}"], table[f"q_ref_{j}"])
+        np.testing.assert_array_equal(col[f"abs_e_{j}"], np.abs(table[f"e_{j}"]))
+        np.testing.assert_array_equal(col[f"tau_{j}"], table[f"tau_{j}"])
+    tool = np.loadtxt(figs / "run1_computed_torque_arm_tool.csv", delimiter=",", skiprows=1)
+    arm = load_robot("puma560")
+    np.testing.assert_allclose(tool[:, 1:4], arm.fkine(np.column_stack(
+        [table[f"q_{j}"] for j in range(1, 7)]))[:, :3, 3], rtol=0, atol=1e-12)
+    assert {p.name for p in figs.glob("comparison_*.csv")} == {
+        "comparison_run1_computed_torque.csv", "comparison_run2_pid.csv"}
+
+
+@pytest.mark.parametrize(("fmt", "magic"), [("png", b"\x89PNG\r\n\x1a\n"), ("pdf", b"%PDF-")])
+def test_figures_save_as_png_and_pdf_and_work_on_their_own(
+        runs: dict[str, Path], tmp_path: Path, fmt: str, magic: bytes) -> None:
+    from armcosim.gateway.report import joint_figure, load_run, summarize, write_figures
+
+    run = load_run(runs["pid"])
+    fig = joint_figure(run, summarize(run))  # a Matplotlib Figure of its own
+    assert len(fig.figure.axes) == 18 and fig.name == "joints"
+    paths = write_figures([run], [summarize(run)], tmp_path, fmt)
+    pictures = [p for p in paths if p.suffix == f".{fmt}"]
+    assert len(pictures) == 2
+    for p in pictures:
+        assert p.read_bytes().startswith(magic)
+
+
+def test_an_unknown_figure_format_is_refused_before_anything_is_written(
+        runs: dict[str, Path], tmp_path: Path) -> None:
+    with pytest.raises(GatewayError, match=r"figures = 'bmp': expected one of png, svg, pdf"):
+        render_report([runs["ct"]], tmp_path / "r.html", figures="bmp")
+    assert not (tmp_path / "r.html").exists()
