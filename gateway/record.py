@@ -9,8 +9,6 @@ tau_raw_*, saturated``; ``<dir>/events.json`` with the supervisor's events;
 
 from __future__ import annotations
 
-import json
-import math
 from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
@@ -21,6 +19,7 @@ from numpy.typing import NDArray
 
 from armcosim.models.robot import N_JOINTS
 
+from . import jsonio
 from .errors import GatewayError
 from .supervisor import Event
 
@@ -71,7 +70,7 @@ class Recorder:
             import pyarrow.parquet as pq
 
             table = pa.table(cols)
-            table = table.replace_schema_metadata({"armcosim": json.dumps(_jsonable(meta))})
+            table = table.replace_schema_metadata({"armcosim": jsonio.dumps(meta)})
             path = directory / "run.parquet"
             pq.write_table(table, path)
         elif fmt == "csv":
@@ -82,26 +81,10 @@ class Recorder:
             np.savetxt(path, stacked, delimiter=",", header=header, comments="", fmt="%.17g")
         else:
             raise GatewayError(f"output.format = {fmt!r}: expected 'parquet' or 'csv'")
-        (directory / "events.json").write_text(
-            json.dumps([_jsonable(asdict(e)) for e in events], indent=1) + "\n"
-        )
-        (directory / "run.json").write_text(json.dumps(_jsonable(meta), indent=1) + "\n")
+        jsonio.write_file(directory / "events.json", [asdict(e) for e in events])
+        # run.json last: a directory with a run.json holds a whole recording
+        jsonio.write_file(directory / "run.json", meta)
         return path
-
-
-def _jsonable(x: Any) -> Any:
-    """JSON-safe copy: NaN/inf become strings, numpy scalars and arrays become lists."""
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, np.generic):
-        return _jsonable(x.item())
-    if isinstance(x, float) and not math.isfinite(x):
-        return str(x)
-    return x
 
 
 def read_run(directory: Path) -> tuple[dict[str, NDArray[Any]], list[dict[str, Any]],
@@ -144,11 +127,9 @@ def read_run_json(path: Path, kind: type) -> Any:
     except (OSError, UnicodeDecodeError) as err:
         raise RunDirectoryError(f"{path}: cannot be read: {err}") from err
     try:
-        data = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise RunDirectoryError(
-            f"{path}: not valid JSON (line {err.lineno}, column {err.colno}: {err.msg})"
-        ) from err
+        data = jsonio.loads(text)
+    except jsonio.JsonError as err:
+        raise RunDirectoryError(f"{path}: {err}") from err
     if not isinstance(data, kind):
         want = "an object" if kind is dict else "a list"
         raise RunDirectoryError(f"{path}: expected {want} at the top level, "

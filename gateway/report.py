@@ -262,7 +262,8 @@ def _tau_max(where: Path, meta: dict[str, Any], spec: RobotSpec) -> NDArray[np.f
         return np.array([j.tau_max if j.tau_max is not None else math.inf
                          for j in spec.joints])
     values = raw if isinstance(raw, list) else [raw] * N_JOINTS
-    nums = [_num(v) for v in values]
+    # null: no limit (the JSON writer writes inf as null)
+    nums = [math.inf if v is None else _num(v) for v in values]
     if len(nums) != N_JOINTS or any(v is None or math.isnan(v) or v <= 0 for v in nums):
         raise RunDirectoryError(f"{where}: tau_max = {raw!r}: expected {N_JOINTS} limits > 0 "
                                 "(numbers or \"inf\")")

@@ -34,6 +34,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import IO, Any
 
+from .. import jsonio
 from ..errors import GatewayError
 from .metrics import verdict
 from .spec import Campaign
@@ -64,6 +65,10 @@ class Journal:
             except json.JSONDecodeError:
                 continue  # a line cut short by an interruption
             if isinstance(entry, dict) and isinstance(entry.get("run_id"), str):
+                metrics = entry.get("metrics")
+                if isinstance(metrics, dict):  # the JSON writer writes NaN as null
+                    entry["metrics"] = {k: math.nan if v is None else v
+                                        for k, v in metrics.items()}
                 out[entry["run_id"]] = entry
         return out
 
@@ -72,7 +77,7 @@ class Journal:
         if self._fh is None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._fh = self.path.open("a", encoding="utf-8")
-        self._fh.write(json.dumps(entry, separators=(",", ":")) + "\n")
+        self._fh.write(jsonio.dumps(entry, compact=True) + "\n")
         self._fh.flush()
         now = time.monotonic()
         if now - self._synced > 1.0:

@@ -9,13 +9,13 @@ human-readable by default and one JSON object with ``--json``.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from armcosim.gateway import jsonio
 from armcosim.models.arm import Arm, load_robot
 from armcosim.models.errors import InputError
 
@@ -100,8 +100,7 @@ def fmt(v: Any, digits: int = 9) -> str:
 def emit(args: argparse.Namespace, data: dict[str, Any], lines: list[str]) -> int:
     """Print JSON or the human lines; returns exit code 0."""
     if args.json:
-        print(json.dumps({k: (v.tolist() if isinstance(v, np.ndarray) else v)
-                          for k, v in data.items()}))
+        print(jsonio.dumps(data))
     else:
         print("\n".join(lines))
     return 0

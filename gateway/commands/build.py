@@ -11,8 +11,9 @@ shipped robot is built.
 from __future__ import annotations
 
 import argparse
-import json
 import time
+
+from armcosim.gateway import jsonio
 
 HELP = "build robot FMUs (FMI 2 and/or 3) into build/fmu, cached by content hash"
 
@@ -57,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     total = time.perf_counter() - t_start
     windows = windows_compiler() is not None
     if args.json:
-        print(json.dumps({"fmus": rows, "seconds": round(total, 3), "windows": windows}))
+        print(jsonio.dumps({"fmus": rows, "seconds": round(total, 3), "windows": windows}))
         return EXIT_OK
     if not windows:
         print(f"no Windows binaries: {WINDOWS_CC} is not installed (Debian: apt install "

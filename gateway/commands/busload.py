@@ -9,9 +9,10 @@ Hz that fits; exit 1 if it does not fit.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from typing import TYPE_CHECKING
+
+from armcosim.gateway import jsonio
 
 if TYPE_CHECKING:
     from armcosim.gateway.can.busload import BusLoad
@@ -46,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     r = bus_load(layout, args.rate, bitrate=args.bitrate, data_bitrate=args.data_bitrate,
                  fd=args.fd)
     if args.json:
-        print(json.dumps({"rate_hz": r.rate_hz, "load": r.load, "fits": r.fits,
+        print(jsonio.dumps({"rate_hz": r.rate_hz, "load": r.load, "fits": r.fits,
                           "max_rate_hz": r.max_rate_hz, "max_fitting_rate_hz": max_fitting_rate(r),
                           "cycle_time_s": r.cycle_time,
                           "frames": [{"name": n, "count": c, "time_s": t}

@@ -10,9 +10,10 @@ writes ``build/demo/report.html`` and prints the summary. With another backend
 from __future__ import annotations
 
 import argparse
-import json
 from importlib import resources
 from pathlib import Path
+
+from armcosim.gateway import jsonio
 
 HELP = "build the puma560 FMU, run computed torque and PID through it, write the report"
 CONFIGS = ("demo_computed_torque.toml", "demo_pid.toml")
@@ -73,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         runs = [{k: s[k] for k in ("controller", "backend", "rms_error", "max_error",
                                    "real_time_factor", "missed_cycles")} for s in summaries]
-        print(json.dumps({"runs": runs, "report": report_path}))
+        print(jsonio.dumps({"runs": runs, "report": report_path}))
     else:
         print(format_summary(summaries))
         print(f"report: {report_path or '(renderer not installed)'}")

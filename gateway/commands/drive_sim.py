@@ -14,9 +14,10 @@ Stops on Ctrl-C or after ``--duration`` seconds and prints what it did.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
+
+from armcosim.gateway import jsonio
 
 HELP = "run a simulated 6-axis CiA 402 drive (one CANopen node per joint) on a CAN bus"
 
@@ -93,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     finally:
         bus.shutdown()
     if args.json:
-        print(json.dumps(summary))
+        print(jsonio.dumps(summary))
     else:
         print(f"drive-sim: {summary['syncs']} SYNCs, final q = "
               f"{', '.join(f'{x:.4f}' for x in q)}")

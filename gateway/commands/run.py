@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
+
+from armcosim.gateway import jsonio
 
 HELP = "run one closed-loop experiment from a RUN.toml and record it"
 
@@ -29,7 +30,7 @@ def run(args: argparse.Namespace) -> int:
         "missed_cycles": r.missed_cycles, "steps": r.steps, "recording": str(out.data_file),
     }
     if args.json:
-        print(json.dumps(summary))
+        print(jsonio.dumps(summary))
     else:
         print(format_summary([summary]))
     return 0 if r.status == "completed" else 1

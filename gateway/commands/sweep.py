@@ -14,12 +14,13 @@ code 0 when every run passes, 1 when one fails, 2 for an invalid campaign.
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
 import sys
 from pathlib import Path
 from typing import Any
+
+from armcosim.gateway import jsonio
 
 HELP = "run a campaign of closed-loop runs (grid, Latin hypercube, Monte Carlo) on Dask"
 
@@ -88,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
     if args.json:
-        print(json.dumps(summary.to_json()))
+        print(jsonio.dumps(summary.to_json()))
     else:
         print(f"sweep {summary.name}: {summary.total} runs ({summary.skipped} finished before, "
               f"{summary.executed} run now in {summary.wall_time:.1f} s on "

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 import numpy as np
 
+from armcosim.gateway import jsonio
 from armcosim.gateway.commands import _task
 from armcosim.models.errors import InputError
 
@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
                            qdd0=np.zeros(6), qddf=np.zeros(6))
     s = traj.sample(args.rate)
     if args.json:
-        print(json.dumps({"t": s.t.tolist(), "q": s.q.tolist(), "qd": s.qd.tolist(),
+        print(jsonio.dumps({"t": s.t.tolist(), "q": s.q.tolist(), "qd": s.qd.tolist(),
                           "qdd": s.qdd.tolist()}))
         return 0
     head = ["t"] + [f"{c}{j}" for c in ("q", "qd", "qdd") for j in range(1, 7)]

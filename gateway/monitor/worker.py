@@ -25,7 +25,6 @@ import asyncio
 import contextlib
 import dataclasses
 import ipaddress
-import json
 import logging
 import os
 import secrets
@@ -42,6 +41,7 @@ from websockets.datastructures import Headers
 from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
 
+from .. import jsonio
 from .hub import Cursor, Hub
 from .protocol import ProtocolError, parse_request
 
@@ -67,7 +67,7 @@ def is_loopback(host: str) -> bool:
 
 
 def _json(msg: dict[str, Any]) -> str:
-    return json.dumps(msg, separators=(",", ":"), allow_nan=False)
+    return jsonio.dumps(msg, compact=True)
 
 
 def load_assets() -> dict[str, tuple[bytes, str]]:

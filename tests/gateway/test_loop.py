@@ -100,7 +100,7 @@ def test_recording_round_trip(tmp_path: Path) -> None:
         cols, events, meta = read_run(d)
         np.testing.assert_array_equal(cols["q_2"], loop.recorder.arrays()["q"][:, 1])
         assert len(events) == len(loop.supervisor.events)
-        assert meta == {"x": "inf"}
+        assert meta == {"x": None}  # the one NaN/inf policy: null
         json.dumps(events)
 
 

@@ -1,0 +1,105 @@
+"""The project's one JSON writer: strict JSON (RFC 8259), NaN and ±inf written as ``null``.
+
+Every JSON armcosim writes goes through :func:`dumps` (or :func:`write_file`):
+``run.json`` and ``events.json`` of a recording, a campaign's ``journal.jsonl``, the
+monitor's messages and every ``--json`` output. Python's ``json.dumps`` writes bare
+``NaN``/``Infinity`` by default, which ``JSON.parse`` and other strict parsers refuse;
+here a non-finite float becomes ``null`` (one policy everywhere, the one the monitor
+always had), NumPy scalars and arrays become numbers and lists, tuples become lists
+and paths become strings. Anything else that JSON cannot hold is a :class:`JsonError`,
+never a silent ``str()``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping
+from pathlib import Path, PurePath
+from typing import Any
+
+from .errors import GatewayError
+
+__all__ = ["JsonError", "dumps", "jsonable", "loads", "write_file"]
+
+
+class JsonError(GatewayError, ValueError):
+    """A value cannot be written as JSON, or a text is not strict JSON."""
+
+
+def jsonable(x: Any) -> Any:
+    """A copy of ``x`` made only of JSON types; non-finite floats become ``None``.
+
+    Raises
+    ------
+    JsonError
+        For a value of a type JSON cannot hold (a set, an object, bytes, ...).
+    """
+    if x is None or isinstance(x, bool | str):
+        return x
+    if isinstance(x, int):
+        return int(x)
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, Mapping):
+        return {_key(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [jsonable(v) for v in x]
+    if type(x).__module__ == "numpy" and hasattr(x, "tolist"):
+        # an ndarray or a NumPy scalar (numpy is not imported here: the CLI stays light)
+        return jsonable(x.tolist())
+    if isinstance(x, PurePath):
+        return str(x)
+    raise JsonError(f"{type(x).__name__} value {x!r:.80}: JSON cannot hold it")
+
+
+def _key(k: Any) -> str:
+    if isinstance(k, str):
+        return k
+    if isinstance(k, int | float | bool) or k is None:
+        return json.dumps(k)
+    raise JsonError(f"key {k!r:.80}: a JSON object's keys are strings")
+
+
+def dumps(x: Any, *, indent: int | None = None, compact: bool = False,
+          sort_keys: bool = False) -> str:
+    """Strict JSON text of ``x`` (see the module docstring); ``compact``: no spaces."""
+    separators = (",", ":") if compact else None
+    return json.dumps(jsonable(x), indent=indent, separators=separators, sort_keys=sort_keys,
+                      allow_nan=False)
+
+
+def write_file(path: Path, x: Any, *, indent: int | None = 1) -> Path:
+    """Write ``x`` as one JSON document (plus a newline) to ``path``, atomically.
+
+    The text goes to a temporary file beside ``path`` that then replaces it, so a
+    reader never sees half a file, and an interruption leaves the old one.
+    """
+    text = dumps(x, indent=indent) + "\n"
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        tmp.replace(path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def _reject_constant(name: str) -> Any:
+    raise JsonError(f"{name} is not JSON (strict JSON has no NaN or Infinity)")
+
+
+def loads(text: str) -> Any:
+    """Parse strict JSON: ``NaN``, ``Infinity`` and ``-Infinity`` are refused.
+
+    Raises
+    ------
+    JsonError
+        For a text that is not strict JSON (the message gives line and column).
+    """
+    try:
+        return json.loads(text, parse_constant=_reject_constant)
+    except json.JSONDecodeError as err:
+        raise JsonError(f"not valid JSON (line {err.lineno}, column {err.colno}: "
+                        f"{err.msg})") from err
