@@ -1,7 +1,11 @@
 """Run configuration (``RUN.toml``): parse, validate, and build the run.
 
-Every problem is a :class:`ConfigError` naming the key (``controller.kp[2]``),
-the value and what was expected; unknown keys are errors. Units are SI.
+Every problem is collected (:class:`~armcosim.gateway.checks.Checker`) and reported
+at once, each naming the key (``controller.kp[2]`` is joint 2's gain: indices count
+from 1), the value and what was expected; unknown keys are errors with the nearest
+known key. ``[backend_options]`` is checked against the options the chosen backend
+declares in the registry. Non-finite values, runs too long to record, and files that
+are binary, not UTF-8 or larger than 1 MiB are refused. Units are SI.
 
 Example::
 
@@ -23,8 +27,8 @@ Example::
 
 from __future__ import annotations
 
+import importlib
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -34,6 +38,7 @@ import numpy as np
 from armcosim.models.errors import RobotFileError
 from armcosim.models.robot import N_JOINTS, RobotSpec, load_robot_spec
 
+from .checks import Checker, did_you_mean, parse_toml, read_config_text
 from .control.servo import LAWS, Gains
 from .errors import ConfigError
 from .supervisor import REACTIONS, Limits
@@ -92,142 +97,110 @@ class RunConfig:
         }
 
 
-def _known(section: str, data: dict[str, Any], keys: set[str]) -> None:
-    for key in sorted(set(data) - keys):
-        where = f"{section}.{key}" if section else key
-        raise ConfigError(f"{where}: unknown key (expected one of {', '.join(sorted(keys))})")
-
-
-def _table(data: dict[str, Any], key: str, required: bool = True) -> dict[str, Any]:
-    value = data.get(key)
-    if value is None:
-        if required:
-            raise ConfigError(f"[{key}]: missing table")
-        return {}
-    if not isinstance(value, dict):
-        raise ConfigError(f"{key} = {value!r}: expected a table [{key}]")
-    return value
-
-
-def _number(key: str, value: Any, *, positive: bool = False, minimum: float | None = None) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(f"{key} = {value!r}: expected a number")
-    x = float(value)
-    if math.isnan(x) or (positive and not x > 0) or (minimum is not None and x < minimum):
-        want = "> 0" if positive else f">= {minimum}" if minimum is not None else "a number"
-        raise ConfigError(f"{key} = {value!r}: expected a number {want}")
-    return x
-
-
-def _six(key: str, value: Any, *, positive: bool = False) -> tuple[float, ...]:
-    if isinstance(value, int | float) and not isinstance(value, bool):
-        value = [value] * N_JOINTS
-    if not isinstance(value, list) or len(value) != N_JOINTS:
-        raise ConfigError(f"{key} = {value!r}: expected a number or a list of {N_JOINTS} numbers")
-    return tuple(_number(f"{key}[{i}]", v, positive=positive) for i, v in enumerate(value))
+#: the most servo steps a run may have: the recording is kept in memory (about 450 bytes
+#: a step), so a run of 2e6 steps (33 min at 1 kHz) needs about 1 GB
+MAX_RUN_STEPS = 2_000_000
+MAX_SERVO_HZ = 100_000.0  # Hz; a servo period below 10 µs is no arm's
 
 
 def load_run_config(path: Path) -> RunConfig:
-    """Read and validate a ``RUN.toml`` file."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ConfigError(f"{path}: cannot read the run configuration ({err.strerror})") from err
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{path}: not valid TOML ({err})") from err
+    """Read and validate a ``RUN.toml`` file (see :func:`parse_run_config`).
+
+    Raises
+    ------
+    ConfigError
+        If the file cannot be read, is oversized, binary, not UTF-8 or not TOML, or
+        fails validation (then a :class:`~armcosim.gateway.checks.ConfigFileError`
+        listing every problem).
+    """
+    text = read_config_text(path, "a run configuration")
+    data = parse_toml(text, path)
     return parse_run_config(data, default_name=path.stem, source=str(path))
 
 
 def parse_run_config(data: dict[str, Any], *, default_name: str = "run",
                      source: str = "") -> RunConfig:
-    """Validate a parsed run configuration (see the module docstring)."""
-    _known("", data, TOP_KEYS)
+    """Validate a parsed run configuration (see the module docstring).
+
+    Every problem is collected before anything is raised: one
+    :class:`~armcosim.gateway.checks.ConfigFileError` lists them all, each with the
+    field path (indices from 1), the value and what was expected.
+    """
+    c = Checker(source)
+    c.known("", data, TOP_KEYS)
     name = data.get("name", default_name)
     if not isinstance(name, str) or not name or not name.replace("_", "").replace("-", "") \
             .isalnum():
-        raise ConfigError(f"name = {name!r}: expected letters, digits, '_' or '-'")
-    robot_name = data.get("robot")
-    if not isinstance(robot_name, str):
-        raise ConfigError(f"robot = {robot_name!r}: expected a robot name or .toml path")
-    try:
-        spec = load_robot_spec(robot_name)
-    except RobotFileError as err:
-        raise ConfigError(f"robot = {robot_name!r}: {err}") from err
+        c.add("name", name, "letters, digits, '_' or '-'")
+        name = "run"
+    spec = _robot(c, data)
     from .backends import BACKENDS
 
-    backend = data.get("backend", "fmu")
-    if backend not in BACKENDS:
-        raise ConfigError(f"backend = {backend!r}: expected one of {', '.join(sorted(BACKENDS))}")
+    backend = c.choice("backend", data.get("backend", "fmu"), sorted(BACKENDS))
 
-    rates = _table(data, "rates")
-    _known("rates", rates, RATE_KEYS)
-    servo_hz = _number("rates.servo_hz", rates.get("servo_hz", 1000.0), positive=True)
-    path_hz = _number("rates.path_hz", rates.get("path_hz", 100.0), positive=True)
-    if path_hz > servo_hz:
-        raise ConfigError(f"rates.path_hz = {path_hz!r}: expected <= rates.servo_hz = {servo_hz}")
+    rates = c.table(data, "rates")
+    c.known("rates", rates, RATE_KEYS)
+    servo_hz = c.number("rates.servo_hz", rates.get("servo_hz", 1000.0), positive=True,
+                        maximum=MAX_SERVO_HZ, unit="Hz")
+    path_hz = c.number("rates.path_hz", rates.get("path_hz", 100.0), positive=True,
+                       maximum=MAX_SERVO_HZ, unit="Hz")
+    if servo_hz is not None and path_hz is not None and path_hz > servo_hz:
+        c.add("rates.path_hz", path_hz, f"<= rates.servo_hz = {servo_hz!r}")
 
-    options = _table(data, "backend_options", required=False)
-    h_internal = options.get("h_internal", 1e-3)
-    h = _number("backend_options.h_internal", h_internal, positive=True)
-    ratio = (1.0 / servo_hz) / h
-    if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
-        raise ConfigError(
-            f"rates.servo_hz = {servo_hz!r}: the servo period {1.0 / servo_hz!r} s is not a "
-            f"whole multiple of the model step backend_options.h_internal = {h!r} s"
-        )
+    options = c.table(data, "backend_options", required=False)
+    if backend is not None:
+        check_backend_options(c, backend, options, spec, servo_hz)
 
-    traj = _table(data, "trajectory")
-    _known("trajectory", traj, TRAJECTORY_KEYS)
-    kind = traj.get("kind", "multipoint")
-    if kind != "multipoint":
-        raise ConfigError(f"trajectory.kind = {kind!r}: expected 'multipoint'")
-    points = _points(traj.get("points"), spec)
+    traj = c.table(data, "trajectory")
+    c.known("trajectory", traj, TRAJECTORY_KEYS)
+    c.choice("trajectory.kind", traj.get("kind", "multipoint"), ["multipoint"])
+    has_traj = isinstance(data.get("trajectory"), dict)  # else already a problem
+    points = _points(c, traj.get("points"), spec) if has_traj else None
     durations = vmax = None
     if "durations" in traj:
         raw = traj["durations"]
-        if not isinstance(raw, list) or len(raw) != len(points) - 1:
-            raise ConfigError(f"trajectory.durations = {raw!r}: expected {len(points) - 1} "
-                              "segment times in s")
-        durations = tuple(_number(f"trajectory.durations[{i}]", v, minimum=0.0)
-                          for i, v in enumerate(raw))
+        if not isinstance(raw, list) or (points is not None and len(raw) != len(points) - 1):
+            want = f"{len(points) - 1} segment times" if points is not None else "segment times"
+            c.add("trajectory.durations", raw, f"a list of {want} in s")
+        else:
+            got = [c.number(f"trajectory.durations[{i + 1}]", v, minimum=0.0)
+                   for i, v in enumerate(raw)]
+            if all(v is not None for v in got):
+                durations = tuple(v for v in got if v is not None)
+                if not sum(durations) > 0:
+                    c.add("trajectory.durations", raw, "a path longer than 0 s")
     elif "vmax" in traj:
-        vmax = _six("trajectory.vmax", traj["vmax"], positive=True)
-    else:
-        raise ConfigError("trajectory: give durations (s per segment) or vmax (rad/s)")
-    degree = traj.get("degree", 5)
-    if degree not in (3, 5):
-        raise ConfigError(f"trajectory.degree = {degree!r}: expected 3 or 5")
-    via = traj.get("via_velocities", "spline")
-    if via not in ("spline", "heuristic"):
-        raise ConfigError(f"trajectory.via_velocities = {via!r}: expected 'spline' or 'heuristic'")
+        vmax = c.six("trajectory.vmax", traj["vmax"], positive=True)
+    elif has_traj:
+        c.missing("trajectory.durations", "durations (s per segment) or vmax (rad/s)")
+    degree = c.choice("trajectory.degree", traj.get("degree", 5), [3, 5])
+    via = c.choice("trajectory.via_velocities", traj.get("via_velocities", "spline"),
+                   ["spline", "heuristic"])
 
-    ctrl = _table(data, "controller")
-    _known("controller", ctrl, CONTROLLER_KEYS)
-    law = ctrl.get("law", "computed_torque")
-    if law not in LAWS:
-        raise ConfigError(f"controller.law = {law!r}: expected one of {', '.join(sorted(LAWS))}")
-    gains = Gains.from_config("controller", {k: v for k, v in ctrl.items()
-                                             if k in ("kp", "ki", "kd", "kff")})
-    dom = ctrl.get("d_on_measurement", False)
-    if not isinstance(dom, bool):
-        raise ConfigError(f"controller.d_on_measurement = {dom!r}: expected true or false")
-    i_max = _six("controller.i_max", ctrl["i_max"], positive=True) if "i_max" in ctrl \
+    ctrl = c.table(data, "controller")
+    c.known("controller", ctrl, CONTROLLER_KEYS)
+    law = c.choice("controller.law", ctrl.get("law", "computed_torque"), sorted(LAWS))
+    gains = _gains(c, ctrl) if isinstance(data.get("controller"), dict) else None
+    dom = c.boolean("controller.d_on_measurement", ctrl.get("d_on_measurement", False))
+    i_max = c.six("controller.i_max", ctrl["i_max"], positive=True) if "i_max" in ctrl \
         else (math.inf,) * N_JOINTS
 
-    limits = _limits(_table(data, "limits", required=False), spec)
-    out = _table(data, "output", required=False)
-    _known("output", out, OUTPUT_KEYS)
-    fmt = out.get("format", "parquet")
-    if fmt not in ("parquet", "csv"):
-        raise ConfigError(f"output.format = {fmt!r}: expected 'parquet' or 'csv'")
-    out_dir = out.get("dir", f"build/runs/{name}")
-    if not isinstance(out_dir, str):
-        raise ConfigError(f"output.dir = {out_dir!r}: expected a path")
-    duration = None if "duration" not in data else _number("duration", data["duration"],
-                                                             positive=True)
-    settle = _number("settle", data.get("settle", 0.5), minimum=0.0)
+    limits = _limits(c, c.table(data, "limits", required=False), spec)
+    out = c.table(data, "output", required=False)
+    c.known("output", out, OUTPUT_KEYS)
+    fmt = c.choice("output.format", out.get("format", "parquet"), ["parquet", "csv"])
+    out_dir = c.string("output.dir", out.get("dir", f"build/runs/{name}"), "a directory path")
+    duration = None if "duration" not in data else \
+        c.number("duration", data["duration"], positive=True, unit="s")
+    settle = c.number("settle", data.get("settle", 0.5), minimum=0.0, unit="s")
+    if servo_hz is not None:
+        _check_length(c, servo_hz, duration, settle, durations)
+    c.done()
+    assert spec is not None and backend is not None and servo_hz is not None
+    assert path_hz is not None and points is not None and degree is not None
+    assert via is not None and law is not None and gains is not None and dom is not None
+    assert i_max is not None and limits is not None and fmt is not None
+    assert out_dir is not None and settle is not None
     return RunConfig(
         name=name, robot=spec, backend=backend, servo_hz=servo_hz, path_hz=path_hz,
         points=points, durations=durations, vmax=vmax, degree=int(degree), via_velocities=via,
@@ -237,65 +210,206 @@ def parse_run_config(data: dict[str, Any], *, default_name: str = "run",
     )
 
 
-def _points(raw: Any, spec: RobotSpec) -> tuple[tuple[float, ...], ...]:
+def _robot(c: Checker, data: dict[str, Any]) -> RobotSpec | None:
+    robot_name = data.get("robot")
+    if not isinstance(robot_name, str) or not robot_name:
+        if "robot" in data:
+            c.add("robot", robot_name, "a robot name or .toml path")
+        else:
+            c.missing("robot", "a robot name or .toml path")
+        return None
+    try:
+        return load_robot_spec(robot_name)
+    except RobotFileError as err:
+        if err.problems:
+            for p in err.problems:
+                if p.path == "file":  # no such robot
+                    c.add("robot", robot_name, f"{p.expected}; {p.value}")
+                else:
+                    c.note(f"robot {robot_name!r}: {p.path}", p.value, p.expected)
+        else:
+            c.add("robot", robot_name, f"a robot name or .toml path ({err})")
+        return None
+
+
+def check_backend_options(c: Checker, backend: str, options: dict[str, Any],
+                          spec: RobotSpec | None, servo_hz: float | None) -> None:
+    """Check ``[backend_options]`` against the options ``backend`` declares.
+
+    The keys come from the registry's table (``BACKEND_OPTIONS``), never from a
+    constructor's signature; the values are checked here, or by the backend's own
+    check (``OPTION_CHECKS``) for the CAN backends. A sweep's runs go through this too
+    (each expanded run is parsed by :func:`parse_run_config`).
+    """
+    from .backends import BACKEND_OPTIONS, OPTION_CHECKS
+
+    declared = BACKEND_OPTIONS.get(backend, {})  # a backend without a table takes none
+    unknown = [k for k in options if k not in declared]
+    for key in unknown:
+        c.note(f"backend_options.{key}", "(unknown option)",
+               f"an option of the {backend} backend: {', '.join(sorted(declared))}"
+               f"{did_you_mean(key, declared)}")
+    h: float | None = 1e-3
+    if "h_internal" in declared:
+        h = c.number("backend_options.h_internal", options.get("h_internal", 1e-3),
+                     positive=True, unit="s")
+        if h is not None and servo_hz is not None:
+            ratio = (1.0 / servo_hz) / h
+            if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+                c.add("rates.servo_hz", servo_hz,
+                      f"a servo period (here {1.0 / servo_hz!r} s) that is a whole multiple "
+                      f"of the model step backend_options.h_internal = {h!r} s")
+    if "qd0" in options and "qd0" in declared:
+        c.six("backend_options.qd0", options["qd0"])
+    if backend == "fmu":
+        if "fmi" in options:
+            c.choice("backend_options.fmi", options["fmi"], [2, 3])
+        if "fmu" in options:
+            _fmu_file(c, options["fmu"])
+        if "parameters" in options:
+            params = options["parameters"]
+            if not isinstance(params, dict):
+                c.add("backend_options.parameters", params, "a table name = value")
+            else:
+                for key, v in params.items():
+                    c.number(f"backend_options.parameters.{key}", v)
+    check = OPTION_CHECKS.get(backend)
+    if check is not None and not unknown and spec is not None and servo_hz is not None:
+        module, function = check.split(":")
+        try:
+            getattr(importlib.import_module(module), function)(spec, 1.0 / servo_hz, options)
+        except ConfigError as err:
+            c.merge(err, "backend_options")
+
+
+def _fmu_file(c: Checker, raw: Any) -> None:
+    if not isinstance(raw, str) or not raw:
+        c.add("backend_options.fmu", raw, "the path of an .fmu file")
+        return
+    path = Path(raw)
+    if not path.is_file():
+        c.add("backend_options.fmu", raw, "an existing .fmu file" +
+              (" (it is a directory)" if path.is_dir() else " (no such file)"))
+        return
+    try:
+        with path.open("rb") as fh:
+            magic = fh.read(4)
+    except OSError as err:
+        c.add("backend_options.fmu", raw, f"a readable .fmu file ({err.strerror})")
+        return
+    if magic != b"PK\x03\x04":
+        c.add("backend_options.fmu", raw, "an FMU (a zip archive); this file is not one")
+
+
+def _check_length(c: Checker, servo_hz: float, duration: float | None, settle: float | None,
+                  durations: tuple[float, ...] | None) -> None:
+    """A run's recording must fit in memory: refuse absurd durations before allocating."""
+    total = duration if duration is not None else \
+        (sum(durations) + (settle or 0.0) if durations is not None else None)
+    if total is None:
+        return  # vmax: the path's length is known once it is planned (checked there)
+    steps = total * servo_hz
+    if steps > MAX_RUN_STEPS:
+        where, value = ("duration", duration) if duration is not None else \
+            ("trajectory.durations", list(durations or ()))
+        c.add(where, value, f"a run of at most {MAX_RUN_STEPS:g} servo steps "
+              f"({MAX_RUN_STEPS / servo_hz:g} s at {servo_hz:g} Hz, with settle): the "
+              f"recording is kept in memory (this is {steps:.3g} steps)")
+
+
+def _points(c: Checker, raw: Any, spec: RobotSpec | None) -> tuple[tuple[float, ...], ...] | None:
     if not isinstance(raw, list) or len(raw) < 2:
-        raise ConfigError(f"trajectory.points = {raw!r}: expected >= 2 joint vectors")
-    pts = []
-    qlim = spec.qlim
+        if raw is None:
+            c.missing("trajectory.points", ">= 2 joint vectors")
+        else:
+            c.add("trajectory.points", raw, ">= 2 joint vectors")
+        return None
+    pts: list[tuple[float, ...]] = []
+    ok = True
     for i, row in enumerate(raw):
-        vals = _six(f"trajectory.points[{i}]", row)
-        for j, v in enumerate(vals):
-            if not qlim[j, 0] <= v <= qlim[j, 1]:
-                raise ConfigError(
-                    f"trajectory.points[{i}][{j}] = {v!r}: outside joint {j + 1}'s limits "
-                    f"[{qlim[j, 0]:.6g}, {qlim[j, 1]:.6g}] in {spec.path}"
-                )
+        where = f"trajectory.points[{i + 1}]"
+        if not isinstance(row, list):
+            c.add(where, row, f"a list of {N_JOINTS} joint positions (rad or m)")
+            ok = False
+            continue
+        vals = c.six(where, row)
+        if vals is None:
+            ok = False
+            continue
+        if spec is not None:
+            for j, v in enumerate(vals):
+                lo, hi = spec.qlim[j]
+                if not lo <= v <= hi:
+                    c.add(f"{where}[{j + 1}]", v, f"within joint {j + 1}'s limits "
+                          f"[{lo:.6g}, {hi:.6g}] in {spec.path}")
+                    ok = False
         pts.append(vals)
-    return tuple(pts)
+    return tuple(pts) if ok else None
 
 
-def _limits(raw: dict[str, Any], spec: RobotSpec) -> Limits:
-    _known("limits", raw, LIMIT_KEYS)
-    robot = Limits.from_robot(spec)
+def _gains(c: Checker, ctrl: dict[str, Any]) -> Gains | None:
+    vals: dict[str, tuple[float, ...] | None] = {}
+    for key in ("kp", "ki", "kd", "kff"):
+        if key not in ctrl:
+            if key in ("kp", "kd"):
+                c.missing(f"controller.{key}", "a gain >= 0 or a list of 6 (one per joint)")
+                vals[key] = None
+            else:
+                vals[key] = (0.0,) * N_JOINTS
+            continue
+        vals[key] = c.six(f"controller.{key}", ctrl[key], minimum=0.0)
+    kp, ki, kd, kff = (vals[k] for k in ("kp", "ki", "kd", "kff"))
+    if kp is None or ki is None or kd is None or kff is None:
+        return None
+    return Gains(kp=kp, ki=ki, kd=kd, kff=kff)
+
+
+def _limits(c: Checker, raw: dict[str, Any], spec: RobotSpec | None) -> Limits | None:
+    c.known("limits", raw, LIMIT_KEYS)
     over: dict[str, Any] = {}
+    ok = True
+    robot = Limits.from_robot(spec) if spec is not None else None
     for key in ("tau_max", "qd_max", "stop_deceleration"):
-        if key in raw:
-            vals = _six(f"limits.{key}", raw[key], positive=True)
-            base = getattr(robot, key)
-            if key != "stop_deceleration":
-                for j, (v, b) in enumerate(zip(vals, base, strict=True)):
-                    if v > b:
-                        raise ConfigError(
-                            f"limits.{key}[{j}] = {v!r}: exceeds the robot file's "
-                            f"{key} = {b!r} for joint {j + 1} ({spec.path})"
-                        )
-            over[key] = vals
+        if key not in raw:
+            continue
+        vals = c.six(f"limits.{key}", raw[key], positive=True)
+        if vals is None:
+            ok = False
+            continue
+        if key != "stop_deceleration" and robot is not None and spec is not None:
+            for j, (v, b) in enumerate(zip(vals, getattr(robot, key), strict=True)):
+                if v > b:
+                    c.add(f"limits.{key}[{j + 1}]", v, f"<= the robot file's {key} = {b!r} "
+                          f"for joint {j + 1} ({spec.path})")
+                    ok = False
+        over[key] = vals
     for key in ("q_lo", "q_hi"):
-        if key in raw:
-            vals = _six(f"limits.{key}", raw[key])
+        if key not in raw:
+            continue
+        vals = c.six(f"limits.{key}", raw[key])
+        if vals is None:
+            ok = False
+            continue
+        if spec is not None:
             for j, v in enumerate(vals):
                 lo, hi = spec.joints[j].qlim
                 if not lo <= v <= hi:
-                    raise ConfigError(
-                        f"limits.{key}[{j}] = {v!r}: outside the robot file's qlim "
-                        f"[{lo!r}, {hi!r}] for joint {j + 1} ({spec.path})"
-                    )
-            over[key] = vals
+                    c.add(f"limits.{key}[{j + 1}]", v, f"within the robot file's qlim "
+                          f"[{lo!r}, {hi!r}] for joint {j + 1} ({spec.path})")
+                    ok = False
+        over[key] = vals
     if "tracking_error_max" in raw:
-        over["tracking_error_max"] = _number("limits.tracking_error_max",
-                                             raw["tracking_error_max"], positive=True)
+        over["tracking_error_max"] = c.number("limits.tracking_error_max",
+                                              raw["tracking_error_max"], positive=True)
     if "torque_reaction" in raw:
-        reaction = raw["torque_reaction"]
-        if reaction not in REACTIONS:
-            raise ConfigError(
-                f"limits.torque_reaction = {reaction!r}: expected one of {', '.join(REACTIONS)}"
-            )
-        over["torque_reaction"] = reaction
+        over["torque_reaction"] = c.choice("limits.torque_reaction", raw["torque_reaction"],
+                                           REACTIONS)
     if "max_feedback_age" in raw:
-        age = raw["max_feedback_age"]
-        if isinstance(age, bool) or not isinstance(age, int) or age < 1:
-            raise ConfigError(f"limits.max_feedback_age = {age!r}: expected an integer >= 1")
-        over["max_feedback_age"] = age
+        over["max_feedback_age"] = c.integer("limits.max_feedback_age",
+                                             raw["max_feedback_age"], 1, 1_000_000)
+    if robot is None or spec is None or not ok or any(v is None for v in over.values()):
+        return None
     if not any(np.isfinite(over.get("tau_max", robot.tau_max))):
-        raise ConfigError("limits.tau_max: the robot file has no tau_max; give one here (N·m)")
+        c.missing("limits.tau_max", "a torque limit per joint (N·m): the robot file has none")
+        return None
     return Limits.from_robot(spec, **over)

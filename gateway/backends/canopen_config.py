@@ -11,8 +11,6 @@ its options only from these.
 
 from __future__ import annotations
 
-import difflib
-import inspect
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -26,6 +24,7 @@ from armcosim.models.robot import N_JOINTS, RobotSpec
 
 from ..can.faults import FaultConfig
 from ..can.units import DriveUnits, axis_scalings
+from ..checks import did_you_mean
 from ..errors import ConfigError
 
 KEY = "backend_options"
@@ -145,17 +144,20 @@ class CanopenConfig:
         ``period`` is the SYNC period, s. Every problem is a ``ConfigError`` naming
         the key, the value and what was expected.
         """
-        known = list(inspect.signature(_resolve).parameters)[2:]
-        unknown = [k for k in options if k not in known]
+        from . import CANOPEN_OPTIONS
+
+        unknown = [k for k in options if k not in CANOPEN_OPTIONS]
         if unknown:
-            hints = []
-            for k in unknown:
-                near = difflib.get_close_matches(k, known, n=1)
-                hints.append(f"{KEY}.{k}" + (f" (did you mean {near[0]!r}?)" if near else ""))
+            hints = [f"{KEY}.{k}{did_you_mean(k, CANOPEN_OPTIONS)}" for k in unknown]
             raise ConfigError(f"unknown option{'s' if len(unknown) > 1 else ''} "
                               f"{', '.join(hints)}: the canopen backend takes "
-                              f"{', '.join(known)}")
+                              f"{', '.join(CANOPEN_OPTIONS)}")
         return _resolve(spec, period, **options)
+
+
+def check_options(spec: RobotSpec, period: float, options: Mapping[str, Any]) -> None:
+    """Check a run's ``[backend_options]`` for ``canopen`` when its file is parsed."""
+    CanopenConfig.from_options(spec, period, options)
 
 
 def number(key: str, value: Any, *, minimum: float = 0.0, allow_zero: bool = False) -> float:

@@ -55,11 +55,7 @@ class CanopenSimBackend(CanopenBackend):
                  channel: Any = None, plant: str = "sim",
                  plant_options: Mapping[str, Any] | None = None, inner_steps: int = 4,
                  drive: Mapping[str, Any] | None = None, **options: Any) -> None:
-        interface = options.pop("interface", "virtual")
-        if interface != "virtual":
-            raise ConfigError(f"{KEY}.interface = {interface!r}: canopen-sim runs on "
-                              "python-can's 'virtual' bus (for drives on another bus, run "
-                              "`armcosim drive-sim` there and use backend 'canopen')")
+        _check_interface(options.pop("interface", "virtual"))
         if channel is None:
             channel = f"armcosim-sim-{next(_CHANNELS)}"
         options.setdefault("pace", False)
@@ -97,3 +93,29 @@ class CanopenSimBackend(CanopenBackend):
             if self._sim is not None:
                 self._sim.shutdown()
                 self._sim = None
+
+
+def _check_interface(interface: Any) -> None:
+    if interface != "virtual":
+        raise ConfigError(f"{KEY}.interface = {interface!r}: canopen-sim runs on "
+                          "python-can's 'virtual' bus (for drives on another bus, run "
+                          "`armcosim drive-sim` there and use backend 'canopen')")
+
+
+def check_options(spec: RobotSpec, period: float, options: Mapping[str, Any]) -> None:
+    """Check a run's ``[backend_options]`` for ``canopen-sim`` when its file is parsed."""
+    gateway = {k: v for k, v in options.items()
+               if k not in ("plant", "plant_options", "inner_steps", "drive")}
+    _check_interface(gateway.pop("interface", "virtual"))
+    inner = options.get("inner_steps", 4)
+    if isinstance(inner, bool) or not isinstance(inner, int) or not 1 <= inner <= 100:
+        raise ConfigError(f"{KEY}.inner_steps = {inner!r}: expected an integer in 1..100")
+    plant = options.get("plant", "sim")
+    if plant not in ("sim", "fmu"):
+        raise ConfigError(f"{KEY}.plant = {plant!r}: expected 'sim' or 'fmu'")
+    for key in ("plant_options", "drive"):
+        if not isinstance(options.get(key, {}), dict):
+            raise ConfigError(f"{KEY}.{key} = {options[key]!r}: expected a table")
+    gateway.setdefault("pace", False)
+    CanopenConfig.from_options(spec, period, gateway | {"interface": "virtual",
+                                                        "channel": "armcosim-check"})

@@ -85,11 +85,13 @@ class FmuBackend(ArmBackend):
 
         path = Path(fmu) if fmu is not None else default_fmu_path(spec, fmi)
         if not path.exists():
-            raise BackendInitError(f"backend_options.fmu = {str(path)!r}: no such file")
+            raise ConfigError(f"backend_options.fmu = {str(path)!r}: no such file (build it with "
+                              "armcosim build, or name an existing .fmu)")
         try:
             md = read_model_description(str(path))
         except Exception as err:
-            raise BackendInitError(f"{path}: not a readable FMU ({err})") from err
+            raise ConfigError(f"backend_options.fmu = {str(path)!r}: not a readable FMU "
+                              f"({err})") from err
         self.fmi = 3 if md.fmiVersion.startswith("3") else 2
         if md.coSimulation is None:
             raise BackendInitError(f"{path}: the FMU has no co-simulation interface")
@@ -97,7 +99,8 @@ class FmuBackend(ArmBackend):
         self.vrs = {v.name: v.valueReference for v in md.modelVariables}
         missing = [n for n in _INPUTS + _OUTPUTS if n not in self.vrs]
         if missing:
-            raise BackendInitError(f"{path}: not an armcosim arm FMU (missing {missing[:3]})")
+            raise ConfigError(f"backend_options.fmu = {str(path)!r}: not an armcosim arm FMU "
+                              f"(missing {missing[:3]})")
         _check_same_robot(md, spec, path, set(parameters or {}))
         self.arm: Arm = arm_from_spec(spec)  # the same model, for model-based control
         q_init = spec.qlim.mean(axis=1) if q0 is None else np.asarray(q0, dtype=float)

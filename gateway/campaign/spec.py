@@ -69,7 +69,6 @@ import hashlib
 import json
 import math
 import re
-import tomllib
 from dataclasses import dataclass, replace
 from importlib import metadata
 from pathlib import Path
@@ -80,6 +79,7 @@ from armcosim.models.params import param_table, robot_params
 from armcosim.models.robot import N_JOINTS, load_robot_spec
 
 from .. import config as run_config
+from ..checks import parse_toml, read_config_text
 from ..errors import ConfigError
 from .metrics import DEFAULT_SETTLING_BAND, Criterion, parse_criteria
 from .sampling import METHODS, Parameter, parse_parameter, samples
@@ -211,14 +211,7 @@ def _describe_parameter(p: Parameter) -> dict[str, Any]:
 def load_campaign(path: Path, *, output_dir: Path | None = None,
                   timeseries: bool | None = None) -> Campaign:
     """Read and validate a ``SWEEP.toml`` file and expand its runs."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ConfigError(f"{path}: cannot read the campaign ({err.strerror})") from err
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{path}: not valid TOML ({err})") from err
+    data = parse_toml(read_config_text(path, "a campaign (SWEEP.toml)"), path)
     return parse_campaign(data, default_name=path.stem, source=str(path),
                           directory=path.parent, output_dir=output_dir, timeseries=timeseries)
 
@@ -327,11 +320,9 @@ def _base(data: dict[str, Any], directory: Path) -> dict[str, Any]:
         if not path.exists() and "/" not in raw and not raw.endswith(".toml"):
             path = CONFIGS_DIR / f"{raw}.toml"
         try:
-            base = tomllib.loads(path.read_text(encoding="utf-8"))
-        except OSError as err:
-            raise ConfigError(f"base = {raw!r}: cannot read {path} ({err.strerror})") from err
-        except tomllib.TOMLDecodeError as err:
-            raise ConfigError(f"base = {raw!r}: {path} is not valid TOML ({err})") from err
+            base = parse_toml(read_config_text(path, "a run configuration"), path)
+        except ConfigError as err:
+            raise ConfigError(f"base = {raw!r}: {err}") from err
     else:
         raise ConfigError(f"base = {raw!r}: expected the path of a RUN.toml, the name of a "
                           "shipped configuration or an inline [base] table")

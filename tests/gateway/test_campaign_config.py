@@ -125,7 +125,7 @@ def test_every_run_is_validated_before_anything_runs() -> None:
         make(data)
     text = str(info.value)
     assert "run short-0001" in text and "trajectory.points[1][1] = -3.0" in text
-    assert "outside joint 2's limits" in text
+    assert "expected within joint 2's limits" in text
 
 
 def test_base_errors_name_the_key_after_override() -> None:
@@ -258,6 +258,7 @@ def test_a_backend_without_reset_is_refused_before_anything_runs(
 
     monkeypatch.setitem(backends.BACKENDS, "noreset",
                         ("armcosim.gateway.backends.base", "ArmBackend"))
+    monkeypatch.setitem(backends.BACKEND_OPTIONS, "noreset", {"h_internal": "a step, s"})
     data = short_sweep(sampling={"method": "grid"}, parameters={"backend": ["sim", "noreset"]})
     with pytest.raises(ConfigError, match="backend = 'noreset': it cannot be reset"):
         make(data)
