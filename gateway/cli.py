@@ -6,7 +6,8 @@ defines ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``; the list
 only when its command runs or ``--help`` is built.
 
 Exit codes: 0 success, 1 the run failed or problems were found, 2 usage or input
-error. Only the CLI prints.
+error (a missing or unreadable FMU, an output path that cannot be written), 130
+interrupted (Ctrl-C). Only the CLI prints.
 
 An option's value may be a negative number or vector: ``--q -0.5,0,0,0,0,0``.
 """
@@ -25,7 +26,7 @@ from typing import Any
 
 from armcosim.models.errors import ArmcosimError
 
-EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
+EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 # command name -> module in armcosim.gateway.commands
 COMMANDS: dict[str, str] = {
@@ -108,12 +109,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE if isinstance(err, ValueError) else EXIT_FAIL
     except KeyboardInterrupt:
         print(f"armcosim {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except BrokenPipeError:
         # The reader (e.g. `| head`) went away: not an error of ours.
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    except OSError as err:  # a disk full, a device gone: one line, not a traceback
+        print(f"armcosim {args.command}: {err}", file=sys.stderr)
+        return EXIT_FAIL
 
 
 if __name__ == "__main__":

@@ -17,6 +17,7 @@ from .config import RunConfig
 from .control.servo import Servo, ServoConfig
 from .errors import BackendInitError, ConfigError
 from .loop import ControlLoop, RunResult
+from .record import check_output_file, prepare_output_dir
 from .supervisor import Supervisor
 from .trajectory import MultiSegmentPath
 
@@ -65,7 +66,15 @@ def _progress_bar(total: int) -> Any:
 
 def run_experiment(cfg: RunConfig, *, progress: bool = True,
                    output_dir: Path | None = None) -> RunOutput:
-    """Run one configuration to the end and write its recording."""
+    """Run one configuration to the end and write its recording.
+
+    The output directory (and a CAN trace file) are checked for writing first: a
+    refusal is an :class:`~armcosim.gateway.record.OutputError` before any step.
+    """
+    directory = prepare_output_dir(output_dir or cfg.output_dir)
+    trace = cfg.backend_options.get("trace")
+    if isinstance(trace, str) and trace:
+        check_output_file(Path(trace), "backend_options.trace")
     path = make_path(cfg)
     backend = make_backend(cfg)
     try:
@@ -94,7 +103,6 @@ def run_experiment(cfg: RunConfig, *, progress: bool = True,
     finally:
         if bar is not None:
             bar.close()
-    directory = output_dir or cfg.output_dir
     meta = cfg.meta() | {"status": result.status, "reason": result.reason,
                          "real_time_factor": result.real_time_factor,
                          "missed_cycles": result.missed_cycles, "steps": result.steps,

@@ -41,7 +41,8 @@ log = logging.getLogger("armcosim.loop")
 
 @dataclass
 class RunResult:
-    """What a run did. ``status``: ``completed``, ``stopped`` (controlled), ``failed``."""
+    """What a run did. ``status``: ``completed``, ``stopped`` (controlled), ``failed``,
+    ``interrupted`` (Ctrl-C: stopped, the recording kept up to then)."""
 
     status: str
     steps: int
@@ -262,7 +263,9 @@ class ControlLoop:
                 if self.progress is not None and k % self.progress_every == 0:
                     self.progress(k, end_k)
         except KeyboardInterrupt:
-            status, reason = "stopped", "interrupted (Ctrl-C)"
+            # the arm is shut down below and every step so far kept; the caller ends the
+            # command (exit 130) rather than carry on as after a supervisor's stop
+            status, reason = "interrupted", "interrupted (Ctrl-C)"
             sup.event(t0 + k * dt, k, "interrupt", 0, math.nan, math.nan, reason)
         except Exception as err:
             status, reason = "failed", f"{type(err).__name__}: {err}"

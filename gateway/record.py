@@ -9,6 +9,7 @@ tau_raw_*, saturated``; ``<dir>/events.json`` with the supervisor's events;
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
@@ -26,6 +27,62 @@ from .supervisor import Event
 
 class RunDirectoryError(GatewayError, ValueError):
     """A run directory is missing, incomplete or malformed; the message names the file."""
+
+class OutputError(GatewayError, ValueError):
+    """An output path cannot be created or written; found before any work (exit 2)."""
+
+
+def check_output_dir(directory: Path, what: str = "output directory") -> Path:
+    """Create ``directory`` and write (then remove) a file in it, or raise ``OutputError``."""
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except FileExistsError as err:
+        raise OutputError(f"{what} {str(directory)!r}: a file is in the way "
+                          "(expected a directory)") from err
+    except OSError as err:
+        raise OutputError(f"{what} {str(directory)!r}: cannot be created "
+                          f"({err.strerror or err})") from err
+    probe = directory / f".armcosim-write-test-{os.getpid()}"
+    try:
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as err:
+        raise OutputError(f"{what} {str(directory)!r}: cannot be written "
+                          f"({err.strerror or err})") from err
+    return directory
+
+
+def prepare_output_dir(directory: Path, what: str = "output directory") -> Path:
+    """Make sure a run can be recorded in ``directory``, before the run starts.
+
+    Creates it, tests that a file can be written there, and removes an earlier
+    recording's ``run.json``: ``run.json`` is written last, so until the new run is
+    recorded the directory does not look like a complete recording (its earlier
+    files, if any, are overwritten by the new run).
+
+    Raises
+    ------
+    OutputError
+        Naming the path, if it cannot be created or written.
+    """
+    check_output_dir(directory, what)
+    try:
+        (directory / "run.json").unlink(missing_ok=True)
+    except OSError as err:
+        raise OutputError(f"{what} {str(directory)!r}: its earlier run.json cannot be "
+                          f"replaced ({err.strerror or err})") from err
+    return directory
+
+
+def check_output_file(path: Path, what: str) -> Path:
+    """Make sure ``path`` can be written (its folder created, writable; not a folder)."""
+    if path.is_dir():
+        raise OutputError(f"{what} {str(path)!r}: is a directory (expected a file)")
+    check_output_dir(path.parent, what)
+    if path.exists() and not os.access(path, os.W_OK):
+        raise OutputError(f"{what} {str(path)!r}: cannot be written (permission denied)")
+    return path
+
 
 CHANNELS = ("q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref", "e", "tau", "tau_raw")
 

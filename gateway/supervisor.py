@@ -139,7 +139,9 @@ class Supervisor:
         """Record and log one event."""
         ev = Event(t, k, kind, joint, value, limit, message)
         self.events.append(ev)
-        log.warning("t=%.6f s k=%d %s: %s", t, k, kind, message)
+        # an interrupt is the command's to report (one line); the rest are warnings
+        log.log(logging.INFO if kind == "interrupt" else logging.WARNING,
+                "t=%.6f s k=%d %s: %s", t, k, kind, message)
 
     def request_stop(self, t: float, k: int, reason: str) -> None:
         """Ask for a controlled stop (first reason wins)."""

@@ -10,12 +10,14 @@ writes ``build/demo/report.html`` and prints the summary. With another backend
 from __future__ import annotations
 
 import argparse
+import sys
 from importlib import resources
 from pathlib import Path
 
 from armcosim.gateway import jsonio
 
 HELP = "build the puma560 FMU, run computed torque and PID through it, write the report"
+EXIT_INTERRUPTED = 130  # 128 + SIGINT
 CONFIGS = ("demo_computed_torque.toml", "demo_pid.toml")
 
 
@@ -35,6 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from armcosim.gateway.commands.run import format_summary
     from armcosim.gateway.config import parse_run_config
     from armcosim.gateway.experiment import run_experiment
+    from armcosim.gateway.record import check_output_file, prepare_output_dir
     from armcosim.models.errors import InputError
 
     # a real bus needs a RUN.toml naming it (armcosim run), not the demo's defaults
@@ -46,24 +49,36 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"demo --backend {args.backend!r}: expected one of "
                          f"{', '.join(choices)}{hint}")
     root = args.out if args.backend == "fmu" else args.out / args.backend
-    summaries, dirs = [], []
-    for name in CONFIGS:
+    cfgs = []
+    for name in CONFIGS:  # both runs checked before either starts
         text = resources.files("armcosim.gateway.configs").joinpath(name).read_text()
         data = tomllib.loads(text)
         data["backend"] = args.backend
         if args.backend != "fmu":
             data.pop("backend_options", None)
-        cfg = parse_run_config(data, default_name=name, source=name)
+        cfgs.append(parse_run_config(data, default_name=name, source=name))
+    # every output before the first step; an earlier report goes, so that an
+    # interrupted demo never leaves a report that looks like this one's
+    report = check_output_file(root / "report.html", "--out")
+    for cfg in cfgs:
+        prepare_output_dir(root / cfg.name, "--out")
+    report.unlink(missing_ok=True)
+    summaries, dirs = [], []
+    for cfg in cfgs:
         out = run_experiment(cfg, output_dir=root / cfg.name)
         r = out.result
         dirs.append(out.directory)
+        if r.status == "interrupted":
+            print(f"armcosim demo: interrupted during the {cfg.name} run at t = "
+                  f"{r.sim_time:.3f} s; its recording up to then is in {out.directory} "
+                  "(status interrupted); no report written", file=sys.stderr)
+            return EXIT_INTERRUPTED
         summaries.append({
             "name": cfg.name, "controller": cfg.law, "backend": cfg.backend,
             "rms_error": r.rms_error, "max_error": r.max_error,
             "real_time_factor": r.real_time_factor, "missed_cycles": r.missed_cycles,
             "status": r.status, "reason": r.reason,
         })
-    report = root / "report.html"
     try:
         from armcosim.gateway.report import render_report
     except ImportError:

@@ -80,14 +80,16 @@ def run(args: argparse.Namespace) -> int:
                                inner_steps=args.inner_steps, plant=args.plant, q0=args.q0,
                                trace=args.trace)
         with drive:
-            print(f"drive-sim: {spec.name}, nodes {', '.join(map(str, drive.node_ids))} on "
-                  f"{bus.channel_info}, plant {args.plant}; Ctrl-C stops", file=sys.stderr)
             t0 = time.monotonic()
-            try:
+            interrupted = False
+            try:  # from before the line that tells the user Ctrl-C stops
+                print(f"drive-sim: {spec.name}, nodes {', '.join(map(str, drive.node_ids))} "
+                      f"on {bus.channel_info}, plant {args.plant}; Ctrl-C stops",
+                      file=sys.stderr, flush=True)
                 while args.duration is None or time.monotonic() - t0 < args.duration:
                     time.sleep(0.1)
             except KeyboardInterrupt:
-                pass
+                interrupted = True  # the usual end: the summary still follows
             q = [float(x) for x in drive.q]
             summary = {"syncs": drive.stats["syncs"], "stats": drive.stats, "q": q,
                        "states": [drive.state_of(n).value for n in drive.node_ids]}
@@ -98,4 +100,4 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"drive-sim: {summary['syncs']} SYNCs, final q = "
               f"{', '.join(f'{x:.4f}' for x in q)}")
-    return 0
+    return 130 if interrupted else 0

@@ -92,6 +92,9 @@ def run(args: argparse.Namespace) -> int:
     data, name, source = _config_data(args)
     manager = RunManager(data, default_name=name, source=source, out_dir=args.out,
                          pace=not args.fast, sched=args.sched, sched_priority=args.priority)
+    from armcosim.gateway.record import check_output_dir
+
+    check_output_dir(manager.out_root, "--out")  # before the server starts
     server = MonitorServer(manager, host=args.host, port=args.port,
                            allow_remote=args.allow_remote)
     if not is_loopback(args.host):
@@ -130,7 +133,10 @@ def run(args: argparse.Namespace) -> int:
                     code = 0 if last.state == "completed" else 1
                 break
     except KeyboardInterrupt:
-        print("armcosim monitor: stopping", file=sys.stderr, flush=True)
+        # the README's exit code of an interrupt; a run still going ends under control
+        # and keeps its recording (the manager's shutdown below)
+        print("armcosim monitor: interrupted; stopping", file=sys.stderr, flush=True)
+        code = 130
     finally:
         signal.signal(signal.SIGTERM, previous)
         manager.shutdown()

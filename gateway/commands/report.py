@@ -35,13 +35,15 @@ def run(args: argparse.Namespace) -> int:
         0 on success, 2 for a bad run directory, 1 if the report cannot be written.
     """
     from armcosim.gateway.errors import GatewayError
-    from armcosim.gateway.record import RunDirectoryError
+    from armcosim.gateway.record import OutputError, RunDirectoryError, check_output_file
     from armcosim.gateway.report import render_report
 
     out = args.output if args.output is not None else args.runs[0] / "report.html"
     try:
+        if args.output is not None:  # the default is inside the first run, checked on reading
+            check_output_file(out, "--output")
         path = render_report(list(args.runs), out, title=args.title)
-    except RunDirectoryError as err:
+    except (RunDirectoryError, OutputError) as err:
         print(f"armcosim report: {err}", file=sys.stderr)
         return EXIT_INPUT
     except GatewayError as err:

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from armcosim.gateway import jsonio
 
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports a command ended by Ctrl-C
 HELP = "run one closed-loop experiment from a RUN.toml and record it"
 
 
@@ -23,6 +25,10 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_run_config(args.config)
     out = run_experiment(cfg, output_dir=args.out)
     r = out.result
+    if r.status == "interrupted":
+        print(f"armcosim run: interrupted at t = {r.sim_time:.3f} s; the recording up to then "
+              f"is in {out.directory} (status interrupted)", file=sys.stderr)
+        return EXIT_INTERRUPTED
     summary = {
         "name": cfg.name, "controller": cfg.law, "backend": cfg.backend, "status": r.status,
         "reason": r.reason, "rms_error": r.rms_error, "max_error": r.max_error,

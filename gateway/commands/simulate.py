@@ -167,6 +167,10 @@ def run(args: argparse.Namespace) -> int:
     _positive("--tolerance", args.tolerance)
     if args.output is not None and args.output.suffix not in (".csv", ".parquet"):
         raise ConfigError(f"--output {str(args.output)!r}: expected a .csv or .parquet file")
+    if args.output is not None:  # before the simulation, not after it
+        from armcosim.gateway.record import check_output_file
+
+        check_output_file(args.output, "--output")
     path = _resolve(args)
     try:
         md = read_model_description(str(path))

@@ -14,6 +14,7 @@ code 0 when every run passes, 1 when one fails, 2 for an invalid campaign.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import os
 import sys
@@ -68,6 +69,9 @@ def run(args: argparse.Namespace) -> int:
     if args.scheduler is not None:
         check_scheduler("--scheduler", args.scheduler)
     campaign = load_campaign(args.config, output_dir=args.out, timeseries=args.timeseries)
+    from armcosim.gateway.record import check_output_dir
+
+    check_output_dir(campaign.output_dir, "--out" if args.out is not None else "output.dir")
     logging.getLogger("distributed").setLevel(logging.WARNING)  # no INFO chatter on stderr
     bar = _bar(len(campaign.runs), not args.no_progress)
 
@@ -76,10 +80,18 @@ def run(args: argparse.Namespace) -> int:
             bar.n = done
             bar.refresh()
 
+    quiet: Any = contextlib.nullcontext()
+    if not args.serial and args.scheduler is None:
+        import dask
+
+        from armcosim.gateway.interrupts import DASK_PRELOAD
+
+        quiet = dask.config.set(DASK_PRELOAD)  # the local workers ignore Ctrl-C
     try:
-        summary = run_campaign(campaign, workers=args.workers, scheduler=args.scheduler,
-                               serial=args.serial, resume=not args.fresh, chunk=args.chunk,
-                               progress=progress)
+        with quiet:
+            summary = run_campaign(campaign, workers=args.workers, scheduler=args.scheduler,
+                                   serial=args.serial, resume=not args.fresh,
+                                   chunk=args.chunk, progress=progress)
     except KeyboardInterrupt:
         print(f"armcosim sweep: interrupted; the finished runs are kept in "
               f"{campaign.output_dir / 'journal.jsonl'}: run the same command to resume",

@@ -308,6 +308,11 @@ def main(argv: list[str] | None = None) -> int:
                          "(started by armcosim monitor)\n")
         return 2
     logging.basicConfig(level=logging.WARNING, format="monitor: %(levelname)s %(message)s")
+    # a Ctrl-C in the terminal reaches this process too: the parent ends it (it closes
+    # the socket), so it must not print a KeyboardInterrupt traceback of its own
+    from armcosim.gateway.interrupts import ignore_sigint
+
+    ignore_sigint()
     conn = Connection(int(args[0]))
     try:
         init = conn.recv()

@@ -11,14 +11,17 @@ import sys
 import time
 import tomllib
 import xml.etree.ElementTree as ET
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pyarrow.parquet as pq
 import pytest
 
+from armcosim.gateway.backends.sim import SimBackend
 from armcosim.gateway.campaign import CampaignSummary, metric_columns, run_campaign
 from armcosim.gateway.cli import main
+from armcosim.gateway.errors import BackendInitError
 from tests.gateway.test_campaign_config import make, short_sweep
 
 SCHEMA = Path(__file__).resolve().parent.parent / "data" / "junit.xsd"
@@ -28,15 +31,42 @@ REPO = Path(__file__).resolve().parent.parent.parent
 # the others pass or break max_error
 MIXED = {
     "plant.m[6]": [0.0, 1.5, 3.0],
-    "backend_options": [{"h_internal": 1e-3}, {"h_internal": 1e-3, "bogus": 1.0}],
+    "backend_options": [{"h_internal": 1e-3}, {"h_internal": 1e-3, "bogus": True}],
 }
 
 
+class FailingSim(SimBackend):
+    """The sim backend, which fails to open when asked to (an error no parse can foresee:
+    a misspelt option is refused before the campaign starts)."""
+
+    def __init__(self, spec: Any, *, bogus: bool = False, **options: Any) -> None:
+        if bogus:
+            raise BackendInitError("bogus: this backend cannot open (as asked)")
+        super().__init__(spec, **options)
+
+
 @pytest.fixture(scope="module")
-def mixed(tmp_path_factory: pytest.TempPathFactory) -> CampaignSummary:
+def failing_sim() -> Iterator[None]:
+    """``failing-sim`` registered (for this module's tests only)."""
+    from armcosim.gateway import backends
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setitem(backends.BACKENDS, "failing-sim", (__name__, "FailingSim"))
+        mp.setitem(backends.BACKEND_OPTIONS, "failing-sim",
+                   backends.BACKEND_OPTIONS["sim"] | {"bogus": "true: fail to open"})
+        yield
+
+
+def mixed_sweep(**changes: Any) -> dict[str, Any]:
+    data = short_sweep(sampling={"method": "grid"}, parameters=MIXED, **changes)
+    data["override"]["backend"] = "failing-sim"
+    return data
+
+
+@pytest.fixture(scope="module")
+def mixed(tmp_path_factory: pytest.TempPathFactory, failing_sim: None) -> CampaignSummary:
     out = tmp_path_factory.mktemp("mixed")
-    campaign = make(short_sweep(sampling={"method": "grid"}, parameters=MIXED,
-                                output={"timeseries": True}), out)
+    campaign = make(mixed_sweep(output={"timeseries": True}), out)
     return run_campaign(campaign, serial=True, resume=False)
 
 
@@ -126,8 +156,7 @@ def test_html_summary_is_self_contained(mixed: CampaignSummary) -> None:
 
 
 def test_changed_criteria_give_new_verdicts_without_rerunning(mixed: CampaignSummary) -> None:
-    campaign = make(short_sweep(sampling={"method": "grid"}, parameters=MIXED,
-                                criteria={"max_error": 1.0}), mixed.output_dir.parent)
+    campaign = make(mixed_sweep(criteria={"max_error": 1.0}), mixed.output_dir.parent)
     summary = run_campaign(campaign, serial=True)
     assert summary.executed == 0 and summary.skipped == 6
     assert (summary.passed, summary.failed, summary.errors) == (3, 0, 3)

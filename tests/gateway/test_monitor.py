@@ -762,7 +762,8 @@ def test_cli_prints_the_url_serves_and_stops_under_control_on_ctrl_c(tmp_path: P
         if proc.poll() is None:
             proc.kill()
             proc.communicate(timeout=10)
-    assert proc.returncode == 0, err
+    assert proc.returncode == 130, err  # an interrupt, as everywhere
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
     _, events, meta = read_run(tmp_path / "runs" / "run-001")
     assert meta["status"] == "stopped" and meta["reason"] == "monitor closing"
     assert [e["kind"] for e in events] == ["stop"]
