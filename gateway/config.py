@@ -180,7 +180,8 @@ def parse_run_config(data: dict[str, Any], *, default_name: str = "run",
     ctrl = c.table(data, "controller")
     c.known("controller", ctrl, CONTROLLER_KEYS)
     law = c.choice("controller.law", ctrl.get("law", "computed_torque"), sorted(LAWS))
-    gains = _gains(c, ctrl) if isinstance(data.get("controller"), dict) else None
+    gains = Gains.check(c, "controller", ctrl) if isinstance(data.get("controller"), dict) \
+        else None
     dom = c.boolean("controller.d_on_measurement", ctrl.get("d_on_measurement", False))
     i_max = c.six("controller.i_max", ctrl["i_max"], positive=True) if "i_max" in ctrl \
         else (math.inf,) * N_JOINTS
@@ -345,23 +346,6 @@ def _points(c: Checker, raw: Any, spec: RobotSpec | None) -> tuple[tuple[float, 
                     ok = False
         pts.append(vals)
     return tuple(pts) if ok else None
-
-
-def _gains(c: Checker, ctrl: dict[str, Any]) -> Gains | None:
-    vals: dict[str, tuple[float, ...] | None] = {}
-    for key in ("kp", "ki", "kd", "kff"):
-        if key not in ctrl:
-            if key in ("kp", "kd"):
-                c.missing(f"controller.{key}", "a gain >= 0 or a list of 6 (one per joint)")
-                vals[key] = None
-            else:
-                vals[key] = (0.0,) * N_JOINTS
-            continue
-        vals[key] = c.six(f"controller.{key}", ctrl[key], minimum=0.0)
-    kp, ki, kd, kff = (vals[k] for k in ("kp", "ki", "kd", "kff"))
-    if kp is None or ki is None or kd is None or kff is None:
-        return None
-    return Gains(kp=kp, ki=ki, kd=kd, kff=kff)
 
 
 def _limits(c: Checker, raw: dict[str, Any], spec: RobotSpec | None) -> Limits | None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import ctypes
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 
 from armcosim.models.arm import Arm
 
+from ..checks import Checker
 from ..errors import ConfigError, GatewayError
 
 N = 6
@@ -36,21 +37,7 @@ class _ServoStruct(ctypes.Structure):
     ]
 
 
-def _six(name: str, value: object) -> tuple[float, ...]:
-    if isinstance(value, int | float) and not isinstance(value, bool):
-        vals = [float(value)] * N
-    elif isinstance(value, list | tuple) and len(value) == N:
-        vals = []
-        for i, v in enumerate(value):
-            if isinstance(v, bool) or not isinstance(v, int | float):
-                raise ConfigError(f"{name}[{i}] = {v!r}: expected a number")
-            vals.append(float(v))
-    else:
-        raise ConfigError(f"{name} = {value!r}: expected a number or a list of {N} numbers")
-    for i, v in enumerate(vals):
-        if not math.isfinite(v):
-            raise ConfigError(f"{name}[{i}] = {v!r}: expected a finite number")
-    return tuple(vals)
+GAIN_KEYS = ("kp", "ki", "kd", "kff")
 
 
 @dataclass(frozen=True)
@@ -70,22 +57,33 @@ class Gains:
     def from_config(cls, prefix: str, data: dict[str, object]) -> Gains:
         """Gains from a config table, e.g. ``{kp = [...], ki = 0, kd = [...]}``.
 
-        Raises ``ConfigError`` naming ``prefix.key`` for unknown keys, missing keys,
-        wrong types and negative gains.
+        Raises a ``ConfigError`` listing every problem (unknown or missing keys, wrong
+        types, negative or non-finite gains), each naming ``prefix.key[joint]``.
         """
-        allowed = {"kp", "ki", "kd", "kff"}
-        unknown = sorted(set(data) - allowed)
-        if unknown:
-            raise ConfigError(f"{prefix}.{unknown[0]}: unknown key (expected kp, ki, kd, kff)")
-        for key in ("kp", "kd"):
+        c = Checker()
+        c.known(prefix, data, GAIN_KEYS)
+        gains = cls.check(c, prefix, data)
+        c.done()
+        assert gains is not None
+        return gains
+
+    @classmethod
+    def check(cls, c: Checker, prefix: str, data: Mapping[str, object]) -> Gains | None:
+        """The gains of ``data`` (other keys ignored), problems recorded in ``c``."""
+        vals: dict[str, tuple[float, ...] | None] = {}
+        for key in GAIN_KEYS:
             if key not in data:
-                raise ConfigError(f"{prefix}.{key}: missing (a number or a list of 6 numbers)")
-        vals = {k: _six(f"{prefix}.{k}", data.get(k, 0.0)) for k in allowed}
-        for key, v in vals.items():
-            for i, x in enumerate(v):
-                if x < 0:
-                    raise ConfigError(f"{prefix}.{key}[{i}] = {x!r}: expected a gain >= 0")
-        return cls(kp=vals["kp"], ki=vals["ki"], kd=vals["kd"], kff=vals["kff"])
+                if key in ("kp", "kd"):
+                    c.missing(f"{prefix}.{key}", "a gain >= 0 or a list of 6 (one per joint)")
+                    vals[key] = None
+                else:
+                    vals[key] = (0.0,) * N
+                continue
+            vals[key] = c.six(f"{prefix}.{key}", data[key], minimum=0.0)
+        kp, ki, kd, kff = (vals[k] for k in GAIN_KEYS)
+        if kp is None or ki is None or kd is None or kff is None:
+            return None
+        return cls(kp=kp, ki=ki, kd=kd, kff=kff)
 
 
 @dataclass(frozen=True)

@@ -117,11 +117,11 @@ def test_derivative_on_measurement(puma: Arm) -> None:
 @pytest.mark.parametrize(
     ("data", "fragment"),
     [
-        ({"kp": 1, "kd": 1, "kx": 1}, "ctrl.kx: unknown key"),
-        ({"kd": 1}, "ctrl.kp: missing"),
+        ({"kp": 1, "kd": 1, "kx": 1}, r"ctrl.kx = \(unknown key\)"),
+        ({"kd": 1}, r"ctrl.kp = \(missing\)"),
         ({"kp": [1, 2, 3], "kd": 1}, "ctrl.kp = "),
-        ({"kp": -1, "kd": 1}, r"ctrl.kp\[0\] = -1.0: expected a gain >= 0"),
-        ({"kp": 1, "kd": [1, 1, 1, 1, 1, "x"]}, r"ctrl.kd\[5\] = 'x'"),
+        ({"kp": -1, "kd": 1}, r"ctrl.kp = -1: expected a finite number >= 0"),
+        ({"kp": 1, "kd": [1, 1, 1, 1, 1, "x"]}, r"ctrl.kd\[6\] = 'x'"),
         ({"kp": math.nan, "kd": 1}, "finite"),
     ],
 )
