@@ -79,7 +79,7 @@ from armcosim.models.params import param_table, robot_params
 from armcosim.models.robot import N_JOINTS, load_robot_spec
 
 from .. import config as run_config
-from ..checks import parse_toml, read_config_text
+from ..checks import Checker, parse_toml, read_config_text
 from ..errors import ConfigError
 from .metrics import DEFAULT_SETTLING_BAND, Criterion, parse_criteria
 from .sampling import METHODS, Parameter, parse_parameter, samples
@@ -338,7 +338,7 @@ def _base(data: dict[str, Any], directory: Path) -> dict[str, Any]:
     unset = data.get("unset", [])
     if not isinstance(unset, list) or not all(isinstance(u, str) for u in unset):
         raise ConfigError(f"unset = {unset!r}: expected a list of dotted keys")
-    for i, key in enumerate(unset):
+    for i, key in enumerate(unset, start=1):  # indices in messages count from 1
         tokens = _tokens(f"unset[{i}]", key)
         parent = base
         for tok in tokens[:-1]:
@@ -633,9 +633,10 @@ def _expand(name: str, base: dict[str, Any], params: tuple[Parameter, ...], meth
 
 
 def _known(section: str, data: dict[str, Any], keys: set[str]) -> None:
-    for key in sorted(set(data) - keys):
-        where = f"{section}.{key}" if section else key
-        raise ConfigError(f"{where}: unknown key (expected one of {', '.join(sorted(keys))})")
+    """Every unknown key of ``data`` at once, each with its nearest known key."""
+    c = Checker()
+    c.known(section, data, keys)
+    c.done()
 
 
 def _table(data: dict[str, Any], key: str) -> dict[str, Any]:

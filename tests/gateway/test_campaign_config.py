@@ -96,9 +96,9 @@ def make(data: dict[str, Any], tmp_path: Path | None = None, **kw: Any) -> Campa
     ({"execution": {"scheduler": "10.0.0.1:8786"}}, "execution.scheduler"),
     ({"metrics": {"settling_band": 0.0}}, "metrics.settling_band"),
     ({"output": {"junit": "yes"}}, "output.junit"),
-    ({"colour": "blue"}, "colour: unknown key"),
+    ({"colour": "blue"}, "colour = (unknown key)"),
     ({"base": "no_such_config"}, "base = 'no_such_config'"),
-    ({"unset": ["limits.nothing"]}, "unset[0]"),
+    ({"unset": ["limits.nothing"]}, "unset[1]"),
     ({"parameters": {"backend": ["sim", "nonesuch"]}, "sampling": {"method": "grid"}},
      "backend = 'nonesuch'"),
 ])
