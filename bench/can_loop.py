@@ -33,7 +33,6 @@ thread can wait milliseconds for a CPU.
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import math
 import os
@@ -43,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from armcosim.gateway import jsonio
 from armcosim.gateway.backends import open_backend
 from armcosim.gateway.can.realtime import POLICIES, set_scheduling
 from armcosim.gateway.control import Gains, Servo, ServoConfig
@@ -179,7 +179,7 @@ def main(argv: list[str] | None = None) -> int:
            "jitter_p99_ms": main_run["jitter_p99_ms"], "sched_policy": sched.describe(),
            "cpu_affinity": affinity, **main_run, "fast": fast, "floor": floor}
     if args.json:
-        print(json.dumps(out))
+        print(jsonio.dumps(out))
         return 0
     print(f"scheduling: {sched.describe()}; CPUs {affinity}; GIL switch interval "
           f"{args.switch_interval:g} s while cycling; full GC collections held off",

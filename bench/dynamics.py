@@ -48,6 +48,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from armcosim.gateway import jsonio
 from armcosim.models import codegen
 from armcosim.models.arm import Arm, arm_from_spec, without_friction
 from armcosim.models.robot import RobotSpec, load_robot_spec
@@ -364,7 +365,7 @@ def main(argv: list[str] | None = None) -> int:
                   "pinocchio": [*PIN_FLAGS]},
     }
     if args.json:
-        print(json.dumps(result))
+        print(jsonio.dumps(result))
         return 0
     print(f"\n{ROBOT}, ns per call from C/C++, median of {args.repeats} rounds "
           f"[min–max of the rounds]; load average {load_before:.1f} → {load_after:.1f}")

@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import argparse
 import ctypes
-import json
 import os
 import shutil
 import statistics
@@ -53,6 +52,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
+from armcosim.gateway import jsonio
 from armcosim.models import codegen
 from armcosim.models.arm import arm_from_spec
 from armcosim.models.fmu_build import ensure_fmu, ensure_fmu_codegen, ensure_fmu_object
@@ -366,7 +366,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.build_times:
         result |= build_times()
     if args.json:
-        print(json.dumps(result))
+        print(jsonio.dumps(result))
         return 0
     print(f"{ROBOT}, 1 ms steps, medians of {args.repeats} rounds "
           f"(load average {result['load_average']:.1f})")

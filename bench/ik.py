@@ -50,7 +50,6 @@ import ctypes
 import gc
 import importlib
 import importlib.metadata
-import json
 import math
 import shutil
 import statistics
@@ -66,6 +65,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from armcosim.gateway import jsonio
 from armcosim.models import codegen
 from armcosim.models.arm import Arm, load_robot
 from armcosim.models.ik import ikine, ikine_batch
@@ -619,7 +619,7 @@ def main(argv: list[str] | None = None) -> int:
     result["rounds_ns"] = rounds
     result["flags"] = [*codegen.STRICT_FLAGS]
     if args.json:
-        print(json.dumps(result))
+        print(jsonio.dumps(result))
         return 0
 
     labels = {

@@ -9,11 +9,11 @@ the median steps per second. ``--json`` prints one object with ``steps_per_s``
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import tomllib
 from importlib import resources
 
+from armcosim.gateway import jsonio
 from armcosim.gateway.config import parse_run_config
 from armcosim.gateway.control import Servo, ServoConfig
 from armcosim.gateway.experiment import make_backend, make_path
@@ -52,7 +52,7 @@ def main() -> None:
                         "max": max(rates)}
     slower = min(f["median"] for f in figures.values())
     if args.json:
-        print(json.dumps({"steps_per_s": slower,
+        print(jsonio.dumps({"steps_per_s": slower,
                           "steps_per_s_pid": figures["pid"]["median"],
                           "steps_per_s_computed_torque": figures["computed_torque"]["median"],
                           "repeats": args.repeats, "seconds": args.seconds,

@@ -56,6 +56,7 @@ from typing import Any
 
 import numpy as np
 
+from armcosim.gateway import jsonio
 from armcosim.gateway.can.realtime import POLICIES, set_scheduling
 from armcosim.gateway.config import RunConfig
 from armcosim.gateway.control import Servo, ServoConfig
@@ -500,7 +501,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.pool:
         pooled = pool(args.pool)
         if args.json:
-            print(json.dumps(pooled))
+            print(jsonio.dumps(pooled))
         else:
             lo, hi = pooled["paired_slowdown_ci95_pct"]
             clo, chi = pooled["control_slowdown_ci95_pct"]
@@ -575,7 +576,7 @@ def main(argv: list[str] | None = None) -> int:
         "numpy": np.__version__,
     }
     if args.json:
-        print(json.dumps(result))
+        print(jsonio.dumps(result))
     else:
         print(f"control loop, sim backend, 1 kHz, {args.duration:g} s per run, "
               f"{args.repeats} rounds (medians), {result['mode']}, loop: {result['sched']}")

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import logging
 import os
 import statistics
@@ -40,6 +39,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from armcosim.gateway import jsonio
 from armcosim.gateway.campaign import (
     Campaign,
     parse_campaign,
@@ -177,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"--repeats >= 3, --runs >= 1 and --sim-time > {SETTLE} s")
     res = measure(args.runs, args.repeats, args.sim_time)
     if args.json:
-        print(json.dumps(res))
+        print(jsonio.dumps(res))
         return 0 if res["identical_metrics"] else 1
     print(f"campaign: {res['runs']} runs of {res['sim_time_per_run']} s simulated "
           f"({res['servo_steps_per_run']} servo steps), {res['repeats']} rounds, "
