@@ -9,8 +9,7 @@ tau_raw_*, saturated``; ``<dir>/events.json`` with the supervisor's events;
 
 from __future__ import annotations
 
-import json
-import math
+import os
 from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
@@ -21,12 +20,69 @@ from numpy.typing import NDArray
 
 from armcosim.models.robot import N_JOINTS
 
+from . import jsonio
 from .errors import GatewayError
 from .supervisor import Event
 
 
 class RunDirectoryError(GatewayError, ValueError):
     """A run directory is missing, incomplete or malformed; the message names the file."""
+
+class OutputError(GatewayError, ValueError):
+    """An output path cannot be created or written; found before any work (exit 2)."""
+
+
+def check_output_dir(directory: Path, what: str = "output directory") -> Path:
+    """Create ``directory`` and write (then remove) a file in it, or raise ``OutputError``."""
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except FileExistsError as err:
+        raise OutputError(f"{what} {str(directory)!r}: a file is in the way "
+                          "(expected a directory)") from err
+    except OSError as err:
+        raise OutputError(f"{what} {str(directory)!r}: cannot be created "
+                          f"({err.strerror or err})") from err
+    probe = directory / f".armcosim-write-test-{os.getpid()}"
+    try:
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as err:
+        raise OutputError(f"{what} {str(directory)!r}: cannot be written "
+                          f"({err.strerror or err})") from err
+    return directory
+
+
+def prepare_output_dir(directory: Path, what: str = "output directory") -> Path:
+    """Make sure a run can be recorded in ``directory``, before the run starts.
+
+    Creates it, tests that a file can be written there, and removes an earlier
+    recording's ``run.json``: ``run.json`` is written last, so until the new run is
+    recorded the directory does not look like a complete recording (its earlier
+    files, if any, are overwritten by the new run).
+
+    Raises
+    ------
+    OutputError
+        Naming the path, if it cannot be created or written.
+    """
+    check_output_dir(directory, what)
+    try:
+        (directory / "run.json").unlink(missing_ok=True)
+    except OSError as err:
+        raise OutputError(f"{what} {str(directory)!r}: its earlier run.json cannot be "
+                          f"replaced ({err.strerror or err})") from err
+    return directory
+
+
+def check_output_file(path: Path, what: str) -> Path:
+    """Make sure ``path`` can be written (its folder created, writable; not a folder)."""
+    if path.is_dir():
+        raise OutputError(f"{what} {str(path)!r}: is a directory (expected a file)")
+    check_output_dir(path.parent, what)
+    if path.exists() and not os.access(path, os.W_OK):
+        raise OutputError(f"{what} {str(path)!r}: cannot be written (permission denied)")
+    return path
+
 
 CHANNELS = ("q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref", "e", "tau", "tau_raw")
 
@@ -71,7 +127,7 @@ class Recorder:
             import pyarrow.parquet as pq
 
             table = pa.table(cols)
-            table = table.replace_schema_metadata({"armcosim": json.dumps(_jsonable(meta))})
+            table = table.replace_schema_metadata({"armcosim": jsonio.dumps(meta)})
             path = directory / "run.parquet"
             pq.write_table(table, path)
         elif fmt == "csv":
@@ -82,26 +138,10 @@ class Recorder:
             np.savetxt(path, stacked, delimiter=",", header=header, comments="", fmt="%.17g")
         else:
             raise GatewayError(f"output.format = {fmt!r}: expected 'parquet' or 'csv'")
-        (directory / "events.json").write_text(
-            json.dumps([_jsonable(asdict(e)) for e in events], indent=1) + "\n"
-        )
-        (directory / "run.json").write_text(json.dumps(_jsonable(meta), indent=1) + "\n")
+        jsonio.write_file(directory / "events.json", [asdict(e) for e in events])
+        # run.json last: a directory with a run.json holds a whole recording
+        jsonio.write_file(directory / "run.json", meta)
         return path
-
-
-def _jsonable(x: Any) -> Any:
-    """JSON-safe copy: NaN/inf become strings, numpy scalars and arrays become lists."""
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, np.generic):
-        return _jsonable(x.item())
-    if isinstance(x, float) and not math.isfinite(x):
-        return str(x)
-    return x
 
 
 def read_run(directory: Path) -> tuple[dict[str, NDArray[Any]], list[dict[str, Any]],
@@ -144,11 +184,9 @@ def read_run_json(path: Path, kind: type) -> Any:
     except (OSError, UnicodeDecodeError) as err:
         raise RunDirectoryError(f"{path}: cannot be read: {err}") from err
     try:
-        data = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise RunDirectoryError(
-            f"{path}: not valid JSON (line {err.lineno}, column {err.colno}: {err.msg})"
-        ) from err
+        data = jsonio.loads(text)
+    except jsonio.JsonError as err:
+        raise RunDirectoryError(f"{path}: {err}") from err
     if not isinstance(data, kind):
         want = "an object" if kind is dict else "a list"
         raise RunDirectoryError(f"{path}: expected {want} at the top level, "

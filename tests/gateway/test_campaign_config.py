@@ -96,9 +96,9 @@ def make(data: dict[str, Any], tmp_path: Path | None = None, **kw: Any) -> Campa
     ({"execution": {"scheduler": "10.0.0.1:8786"}}, "execution.scheduler"),
     ({"metrics": {"settling_band": 0.0}}, "metrics.settling_band"),
     ({"output": {"junit": "yes"}}, "output.junit"),
-    ({"colour": "blue"}, "colour: unknown key"),
+    ({"colour": "blue"}, "colour = (unknown key)"),
     ({"base": "no_such_config"}, "base = 'no_such_config'"),
-    ({"unset": ["limits.nothing"]}, "unset[0]"),
+    ({"unset": ["limits.nothing"]}, "unset[1]"),
     ({"parameters": {"backend": ["sim", "nonesuch"]}, "sampling": {"method": "grid"}},
      "backend = 'nonesuch'"),
 ])
@@ -125,7 +125,7 @@ def test_every_run_is_validated_before_anything_runs() -> None:
         make(data)
     text = str(info.value)
     assert "run short-0001" in text and "trajectory.points[1][1] = -3.0" in text
-    assert "outside joint 2's limits" in text
+    assert "expected within joint 2's limits" in text
 
 
 def test_base_errors_name_the_key_after_override() -> None:
@@ -258,6 +258,7 @@ def test_a_backend_without_reset_is_refused_before_anything_runs(
 
     monkeypatch.setitem(backends.BACKENDS, "noreset",
                         ("armcosim.gateway.backends.base", "ArmBackend"))
+    monkeypatch.setitem(backends.BACKEND_OPTIONS, "noreset", {"h_internal": "a step, s"})
     data = short_sweep(sampling={"method": "grid"}, parameters={"backend": ["sim", "noreset"]})
     with pytest.raises(ConfigError, match="backend = 'noreset': it cannot be reset"):
         make(data)
