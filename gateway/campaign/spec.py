@@ -12,9 +12,10 @@ Example::
     backend = "sim"
     duration = 0.4
     [sampling]
-    method = "lhs"                     # grid | lhs | monte_carlo
-    n = 200
+    method = "lhs"                     # grid | lhs | sobol | halton | monte_carlo
+    n = 200                            #   | saltelli | morris (see sampling.py)
     seed = 7
+    optimization = "random-cd"         # lhs, sobol, halton: lower the discrepancy
     [parameters]
     "plant.m[6]" = { low = 0.0, high = 5.0 }        # payload, kg
     "controller.kp" = { values = [200.0, 400.0] }   # 1/s²
@@ -70,10 +71,13 @@ import json
 import math
 import re
 import tomllib
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
+from functools import cached_property
 from importlib import metadata
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from armcosim.models.errors import RobotFileError
 from armcosim.models.params import param_table, robot_params
@@ -82,13 +86,16 @@ from armcosim.models.robot import N_JOINTS, load_robot_spec
 from .. import config as run_config
 from ..errors import ConfigError
 from .metrics import DEFAULT_SETTLING_BAND, Criterion, parse_criteria
-from .sampling import METHODS, Parameter, parse_parameter, samples
+from .sampling import METHODS, OPTIMIZATIONS, Design, Parameter, design, parse_parameter
 
 SWEEP_KEYS = {"name", "base", "override", "unset", "controller_model", "sampling",
-              "parameters", "criteria", "metrics", "execution", "output"}
-SAMPLING_KEYS = {"method", "n", "seed"}
+              "parameters", "criteria", "metrics", "analysis", "execution", "output"}
+SAMPLING_KEYS = {"method", "n", "seed", "optimization", "levels"}
+ANALYSIS_KEYS = {"sensitivity", "conf_level", "resamples"}
+#: the design each sensitivity method needs
+SENSITIVITY_DESIGN = {"sobol": "saltelli", "morris": "morris"}
 METRICS_KEYS = {"settling_band"}
-EXECUTION_KEYS = {"workers", "scheduler", "chunk"}
+EXECUTION_KEYS = {"workers", "scheduler", "chunk", "run_timeout"}
 OUTPUT_KEYS = {"dir", "timeseries", "junit", "html"}
 CONTROLLER_MODELS = ("nominal", "plant")
 
@@ -183,23 +190,55 @@ class Campaign:
     junit: bool
     html: bool
     runs: tuple[RunSpec, ...]
+    design: Design = field(compare=False, repr=False,
+                           default_factory=lambda: Design(np.empty((0, 0)), []))
+    optimization: str | None = None
+    levels: int = 4
+    analysis: Analysis | None = None
+    run_timeout: float | None = None  # s of wall-clock per run; None: derived per run
+
+    @cached_property
+    def discrepancy(self) -> float | None:
+        """The centred discrepancy of the design's unit points (``qmc.discrepancy``)."""
+        return self.design.discrepancy()
 
     def describe(self) -> dict[str, Any]:
         """The campaign as JSON-able data (stored with the results)."""
+        sampling: dict[str, Any] = {"method": self.method, "discrepancy": self.discrepancy,
+                                    "discrepancy_kind": "centred L2 (scipy.stats.qmc)"}
+        if self.method != "grid":
+            sampling |= {"n": self.n, "seed": self.seed}
+        if self.optimization:
+            sampling["optimization"] = self.optimization
+        if self.method == "morris":
+            sampling["levels"] = self.levels
         return {
             "name": self.name, "source": self.source, "method": self.method, "n": len(self.runs),
-            "seed": self.seed, "controller_model": self.controller_model,
+            "seed": self.seed, "sampling": sampling, "controller_model": self.controller_model,
             "settling_band": self.settling_band,
             "parameters": [_describe_parameter(p) for p in self.parameters],
-            "criteria": [str(c) for c in self.criteria], "base": self.base,
+            "criteria": [str(c) for c in self.criteria],
+            "analysis": None if self.analysis is None else {
+                "sensitivity": self.analysis.method, "conf_level": self.analysis.conf_level,
+                "resamples": self.analysis.resamples},
+            "run_timeout": self.run_timeout, "base": self.base,
         }
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """``[analysis]``: a global sensitivity analysis of every metric (SALib)."""
+
+    method: str  # "sobol" (Saltelli design) or "morris" (elementary effects)
+    conf_level: float = 0.95
+    resamples: int = 100  # bootstrap resamples of the confidence intervals
 
 
 def _describe_parameter(p: Parameter) -> dict[str, Any]:
     out: dict[str, Any] = {"key": p.key, "dist": p.dist, "apply": p.apply}
     if p.values:
         out["values"] = list(p.values)
-    for name in ("low", "high", "mean", "std", "mode"):
+    for name in ("low", "high", "mean", "std", "mode", "median", "sigma", "alpha", "beta"):
         v = getattr(p, name)
         if math.isfinite(v):
             out[name] = v
@@ -243,20 +282,40 @@ def parse_campaign(data: dict[str, Any], *, default_name: str = "sweep", source:
         raise ConfigError(f"sampling.method = {method!r}: expected one of {', '.join(METHODS)}")
     n, seed = 0, 0
     if method == "grid":
-        for key in ("n", "seed"):
+        for key in ("n", "seed", "optimization"):
             if key in sampling:
                 raise ConfigError(f"sampling.{key}: a grid has no {key} (its size is the "
                                   "product of the parameters' values)")
     else:
         n_raw = sampling.get("n")
+        what = {"saltelli": "the number of base points (runs: n·(parameters + 2))",
+                "morris": "the number of trajectories (runs: n·(parameters + 1))"}.get(
+                    method, "the number of runs")
         if isinstance(n_raw, bool) or not isinstance(n_raw, int) or not 1 <= n_raw <= 1_000_000:
-            raise ConfigError(f"sampling.n = {n_raw!r}: expected the number of runs, 1..1000000")
+            raise ConfigError(f"sampling.n = {n_raw!r}: expected {what}, 1..1000000")
         n = n_raw
         seed_raw = sampling.get("seed")
         if isinstance(seed_raw, bool) or not isinstance(seed_raw, int) or seed_raw < 0:
             raise ConfigError(f"sampling.seed = {seed_raw!r}: expected an integer >= 0 "
                               f"(method = {method!r} draws random numbers)")
         seed = seed_raw
+    optimization = sampling.get("optimization")
+    if optimization is not None:
+        if method not in ("lhs", "sobol", "halton"):
+            raise ConfigError(f"sampling.optimization: method = {method!r} has none "
+                              "(lhs, sobol and halton do)")
+        if optimization not in OPTIMIZATIONS:
+            raise ConfigError(f"sampling.optimization = {optimization!r}: expected one of "
+                              f"{', '.join(OPTIMIZATIONS)}")
+    levels = sampling.get("levels", 4)
+    if "levels" in sampling and method != "morris":
+        raise ConfigError(f"sampling.levels: only method = 'morris' has levels (this is "
+                          f"{method!r})")
+    if isinstance(levels, bool) or not isinstance(levels, int) or not 2 <= levels <= 100 \
+            or levels % 2:
+        raise ConfigError(f"sampling.levels = {levels!r}: expected an even integer 2..100 "
+                          "(Morris grid levels)")
+    analysis = _analysis(_table(data, "analysis"), method)
 
     params = tuple(parse_parameter(k, v) for k, v in _flatten(_table(data, "parameters")))
     for p in params:
@@ -278,6 +337,13 @@ def parse_campaign(data: dict[str, Any], *, default_name: str = "sweep", source:
     scheduler = execution.get("scheduler")
     if scheduler is not None:
         check_scheduler("execution.scheduler", scheduler)
+    run_timeout = execution.get("run_timeout", "auto")
+    if run_timeout != "auto" and (isinstance(run_timeout, bool) or
+                                  not isinstance(run_timeout, int | float) or
+                                  not 0 < run_timeout < math.inf):
+        raise ConfigError(f"execution.run_timeout = {run_timeout!r}: expected 'auto' or a "
+                          "wall-clock time > 0 per run, s")
+    run_timeout = None if run_timeout == "auto" else float(run_timeout)
     chunk = execution.get("chunk", "auto")
     if chunk != "auto" and (isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1):
         raise ConfigError(f"execution.chunk = {chunk!r}: expected 'auto' or an integer >= 1")
@@ -296,15 +362,51 @@ def parse_campaign(data: dict[str, Any], *, default_name: str = "sweep", source:
     if not isinstance(out_dir, str) or not out_dir:
         raise ConfigError(f"output.dir = {out_dir!r}: expected a path")
 
-    runs = _expand(name, base, params, method, n, seed, model, float(band), flags["timeseries"])
+    if analysis is not None:
+        if not params:
+            raise ConfigError(f"analysis.sensitivity = {analysis.method!r}: the campaign "
+                              "varies no parameter")
+        for p in params:
+            if p.dist == "values" and not all(_is_number(v) for v in p.values):
+                raise ConfigError(f"analysis.sensitivity = {analysis.method!r}: {p.where} "
+                                  "takes values that are not numbers")
+    plan = design(method, params, n=n, seed=seed, optimization=optimization, levels=levels)
+    runs = _expand(name, base, params, plan, 0 if method == "grid" else len(plan.values),
+                   model, float(band), flags["timeseries"])
     return Campaign(
         name=name, source=source, base=base, parameters=params, method=method, n=len(runs),
         seed=seed, criteria=criteria, settling_band=float(band), controller_model=model,
         workers=workers, scheduler=scheduler, chunk=None if chunk == "auto" else int(chunk),
         output_dir=output_dir if output_dir is not None else Path(out_dir),
         timeseries=flags["timeseries"], junit=flags["junit"], html=flags["html"],
-        runs=tuple(runs),
+        runs=tuple(runs), design=plan, optimization=optimization, levels=levels,
+        analysis=analysis, run_timeout=run_timeout,
     )
+
+
+def _analysis(table: dict[str, Any], method: str) -> Analysis | None:
+    """Validate ``[analysis]``; its sensitivity method must match the design."""
+    _known("analysis", table, ANALYSIS_KEYS)
+    if not table:
+        return None
+    how = table.get("sensitivity")
+    if how not in SENSITIVITY_DESIGN:
+        raise ConfigError(f"analysis.sensitivity = {how!r}: expected one of "
+                          f"{', '.join(SENSITIVITY_DESIGN)}")
+    needed = SENSITIVITY_DESIGN[how]
+    if method != needed:
+        what = {"sobol": "Sobol' indices", "morris": "Morris elementary effects"}[how]
+        raise ConfigError(f"analysis.sensitivity = {how!r} with sampling.method = {method!r}: "
+                          f"{what} need sampling.method = {needed!r} (a design made for them)")
+    conf = table.get("conf_level", 0.95)
+    if isinstance(conf, bool) or not isinstance(conf, int | float) or not 0 < conf < 1:
+        raise ConfigError(f"analysis.conf_level = {conf!r}: expected a probability in (0, 1)")
+    resamples = table.get("resamples", 100)
+    if isinstance(resamples, bool) or not isinstance(resamples, int) or \
+            not 10 <= resamples <= 10_000:
+        raise ConfigError(f"analysis.resamples = {resamples!r}: expected an integer "
+                          "10..10000 (bootstrap resamples)")
+    return Analysis(how, float(conf), resamples)
 
 
 def check_scheduler(where: str, address: Any) -> str:
@@ -562,8 +664,8 @@ def _check_resettable(name: str) -> None:
                           "a campaign runs on a simulated backend (sim, fmu)")
 
 
-def _expand(name: str, base: dict[str, Any], params: tuple[Parameter, ...], method: str,
-            n: int, seed: int, model: str, band: float, timeseries: bool) -> list[RunSpec]:
+def _expand(name: str, base: dict[str, Any], params: tuple[Parameter, ...], plan: Design,
+            n: int, model: str, band: float, timeseries: bool) -> list[RunSpec]:
     run_params = [(i, p) for i, p in enumerate(params) if not p.key.startswith("plant.")]
     plant_params = [(i, p) for i, p in enumerate(params) if p.key.startswith("plant.")]
     nominal_p: dict[str, Any] = {}
@@ -573,7 +675,7 @@ def _expand(name: str, base: dict[str, Any], params: tuple[Parameter, ...], meth
     parsed: dict[str, run_config.RunConfig] = {}  # runs that differ only in plant values
     resettable: set[str] = set()
     width = max(4, len(str(max(n, 1) - 1)))
-    for index, xs in enumerate(samples(method, params, n=n, seed=seed)):
+    for index, xs in enumerate(plan.values):
         run_name = f"{name}-{index:0{width}d}"
         run = copy.deepcopy(base)
         inputs: dict[str, Any] = {}

@@ -87,7 +87,28 @@ def make(data: dict[str, Any], tmp_path: Path | None = None, **kw: Any) -> Campa
     ({"criteria": {"settling_time[2]": 1.0}}, "not a per-joint metric"),
     ({"criteria": {"max_error": {"below": 1.0}}}, "criteria.max_error.below"),
     ({"criteria": {"max_error": "small"}}, "criteria.max_error"),
-    ({"sampling": {"method": "sobol", "n": 4, "seed": 1}}, "sampling.method"),
+    ({"sampling": {"method": "latin", "n": 4, "seed": 1}}, "sampling.method"),
+    ({"sampling": {"method": "sobol", "n": 6, "seed": 1}}, "such as 4 or 8"),
+    ({"sampling": {"method": "saltelli", "n": 12, "seed": 1}}, "needs a power of two"),
+    ({"sampling": {"method": "monte_carlo", "n": 4, "seed": 1, "optimization": "random-cd"}},
+     "sampling.optimization: method = 'monte_carlo'"),
+    ({"sampling": {"method": "lhs", "n": 4, "seed": 1, "optimization": "lloyd!"}},
+     "sampling.optimization = 'lloyd!'"),
+    ({"sampling": {"method": "morris", "n": 4, "seed": 1, "levels": 3}}, "sampling.levels"),
+    ({"sampling": {"method": "lhs", "n": 4, "seed": 1, "levels": 4}}, "sampling.levels"),
+    ({"analysis": {"sensitivity": "sobol"}, "sampling": {"method": "grid"}},
+     "analysis.sensitivity = 'sobol' with sampling.method = 'grid'"),
+    ({"analysis": {"sensitivity": "morris"}}, "need sampling.method = 'morris'"),
+    ({"analysis": {"sensitivity": "fast"}}, "analysis.sensitivity = 'fast'"),
+    ({"analysis": {"sensitivity": "sobol", "conf_level": 1.5},
+      "sampling": {"method": "saltelli", "n": 4, "seed": 1}}, "analysis.conf_level"),
+    ({"parameters": {"plant.m[6]": {"dist": "lognormal", "median": 1.0}}},
+     'parameters."plant.m[6]".sigma: missing'),
+    ({"parameters": {"plant.m[6]": {"dist": "beta", "alpha": 0.0, "beta": 2.0, "low": 0.0,
+                                    "high": 1.0}}}, 'parameters."plant.m[6]".alpha = 0.0'),
+    ({"parameters": {"plant.Tc_neg[1]": {"dist": "lognormal", "median": 1.0, "sigma": 0.1}}},
+     "must be <= 0"),
+    ({"execution": {"run_timeout": 0}}, "execution.run_timeout = 0"),
     ({"sampling": {"method": "lhs", "n": 0, "seed": 1}}, "sampling.n"),
     ({"sampling": {"method": "lhs", "n": 4}}, "sampling.seed"),
     ({"sampling": {"method": "grid", "n": 4}}, "sampling.n"),
@@ -150,13 +171,84 @@ def test_grid_is_the_cartesian_product_in_order() -> None:
     assert [r.config.gains.kp for r in c.runs][1] == (400.0,) * 6
 
 
-def test_latin_hypercube_has_one_point_per_stratum() -> None:
-    u = unit_points("lhs", 50, 3, seed=5)
-    for j in range(3):
-        strata = np.floor(u[:, j] * 50).astype(int)
-        assert sorted(strata) == list(range(50))
-    assert not np.array_equal(u, unit_points("lhs", 50, 3, seed=6))
-    assert np.array_equal(u, unit_points("lhs", 50, 3, seed=5))
+def _strata_filled(u: np.ndarray) -> bool:
+    n = u.shape[0]
+    return all(sorted(np.floor(u[:, j] * n).astype(int)) == list(range(n))
+               for j in range(u.shape[1]))
+
+
+@pytest.mark.parametrize("optimization", [None, "random-cd"])
+def test_latin_hypercube_has_one_point_per_stratum(optimization: str | None) -> None:
+    u = unit_points("lhs", 50, 3, seed=5, optimization=optimization)
+    assert _strata_filled(u)
+    assert not np.array_equal(u, unit_points("lhs", 50, 3, seed=6, optimization=optimization))
+    assert np.array_equal(u, unit_points("lhs", 50, 3, seed=5, optimization=optimization))
+
+
+def _centred_discrepancy(u: np.ndarray) -> float:
+    """Hickernell's centred L2 discrepancy, squared (Fang et al. 2006, eq. 2.8), by hand."""
+    n, d = u.shape
+    z = np.abs(u - 0.5)
+    one = np.prod(1 + 0.5 * z - 0.5 * z * z, axis=1).sum()
+    pair = np.prod(1 + 0.5 * z[:, None, :] + 0.5 * z[None, :, :]
+                   - 0.5 * np.abs(u[:, None, :] - u[None, :, :]), axis=2).sum()
+    return float((13 / 12) ** d - 2 / n * one + pair / n**2)
+
+
+def test_optimised_lhs_and_sobol_have_a_lower_discrepancy_than_monte_carlo() -> None:
+    cd = {m: _centred_discrepancy(unit_points(m, 64, 4, seed=3))
+          for m in ("monte_carlo", "lhs", "sobol", "halton")}
+    cd["lhs-cd"] = _centred_discrepancy(unit_points("lhs", 64, 4, seed=3,
+                                                    optimization="random-cd"))
+    assert cd["lhs-cd"] < cd["lhs"] < cd["monte_carlo"]
+    assert cd["sobol"] < cd["monte_carlo"] and cd["halton"] < cd["monte_carlo"]
+
+
+def test_campaign_reports_the_centred_discrepancy_of_its_design() -> None:
+    for sampling in ({"method": "lhs", "n": 16, "seed": 2, "optimization": "random-cd"},
+                     {"method": "sobol", "n": 16, "seed": 2}):
+        c = make(short_sweep(sampling=sampling))
+        got = c.describe()["sampling"]
+        assert got["discrepancy"] == pytest.approx(_centred_discrepancy(c.design.u), rel=1e-9)
+        assert got["method"] == sampling["method"] and got["n"] == 16
+    grid = make(short_sweep(sampling={"method": "grid"}, parameters={
+        "plant.m[6]": {"low": 0.0, "high": 2.0, "steps": 3}, "controller.kp": [100.0, 400.0]}))
+    # a grid's points are its cells' centres
+    assert sorted(set(grid.design.u[:, 0].tolist())) == pytest.approx([1 / 6, 0.5, 5 / 6])
+    assert grid.describe()["sampling"]["discrepancy"] == pytest.approx(
+        _centred_discrepancy(grid.design.u), rel=1e-9)
+
+
+def test_a_sobol_design_is_balanced_in_every_coordinate() -> None:
+    u = unit_points("sobol", 32, 5, seed=8)
+    assert _strata_filled(u)  # a (t, m, s)-net: each 1-D projection fills every 1/32
+    assert not np.array_equal(u, unit_points("sobol", 32, 5, seed=9))  # scrambled by seed
+
+
+@pytest.mark.parametrize("method", ["sobol", "halton", "monte_carlo"])
+def test_extending_a_campaign_keeps_its_first_points(method: str) -> None:
+    a = make(short_sweep(sampling={"method": method, "n": 8, "seed": 3}))
+    b = make(short_sweep(sampling={"method": method, "n": 16, "seed": 3}))
+    assert [r.inputs for r in a.runs] == [r.inputs for r in b.runs[:8]]
+    assert [r.run_id for r in a.runs] == [r.run_id for r in b.runs[:8]]
+
+
+def test_saltelli_and_morris_designs_have_their_run_counts() -> None:
+    d = 3  # short_sweep's parameters
+    s = make(short_sweep(sampling={"method": "saltelli", "n": 8, "seed": 1}))
+    assert len(s.runs) == 8 * (d + 2)
+    # rows A, AB_1 … AB_d, B: AB_j is A with column j from B
+    u = s.design.u.reshape(8, d + 2, d)
+    for j in range(d):
+        same = np.delete(np.arange(d), j)
+        assert np.array_equal(u[:, 1 + j, same], u[:, 0, same])
+        assert np.array_equal(u[:, 1 + j, j], u[:, d + 1, j])
+    m = make(short_sweep(sampling={"method": "morris", "n": 5, "seed": 1, "levels": 4}))
+    assert len(m.runs) == 5 * (d + 1)
+    mu = m.design.u.reshape(5, d + 1, d)
+    assert set(np.round(mu.ravel() * 8).astype(int).tolist()) <= {1, 3, 5, 7}  # centres
+    steps = np.abs(np.diff(mu, axis=1))  # each step of a trajectory moves one input
+    assert ((steps > 1e-12).sum(axis=2) == 1).all()
 
 
 def test_monte_carlo_is_seeded_and_extends_without_changing_earlier_runs() -> None:
@@ -182,6 +274,8 @@ def test_truncated_normal_stays_in_bounds_with_the_right_spread() -> None:
 @pytest.mark.parametrize(("raw", "lo", "hi"), [
     ({"dist": "triangular", "low": 1.0, "mode": 1.5, "high": 3.0}, 1.0, 3.0),
     ({"dist": "loguniform", "low": 1e-3, "high": 1.0}, 1e-3, 1.0),
+    ({"dist": "beta", "alpha": 2.0, "beta": 5.0, "low": 1.0, "high": 3.0}, 1.0, 3.0),
+    ({"dist": "lognormal", "median": 2.0, "sigma": 0.3}, 0.0, math.inf),
     ({"values": [3, 7, 9]}, 3, 9),
 ])
 def test_other_distributions_stay_in_their_support(raw: dict[str, Any], lo: float,
@@ -189,6 +283,50 @@ def test_other_distributions_stay_in_their_support(raw: dict[str, Any], lo: floa
     p = parse_parameter("x", raw)
     x = np.array(p.from_unit(unit_points("lhs", 300, 1, seed=2)[:, 0]), dtype=float)
     assert x.min() >= lo and x.max() <= hi and len(set(x.tolist())) >= 3
+    assert p.support() == (lo, hi)
+
+
+def test_distributions_have_their_analytic_moments() -> None:
+    u = unit_points("sobol", 1 << 14, 1, seed=4)[:, 0]
+    beta = np.array(parse_parameter("x", {"dist": "beta", "alpha": 2.0, "beta": 5.0,
+                                          "low": 1.0, "high": 3.0}).from_unit(u))
+    assert beta.mean() == pytest.approx(1.0 + 2.0 * 2 / 7, abs=1e-3)  # low + w·a/(a+b)
+    var = 4.0 * (2 * 5) / (7**2 * 8)  # w²·ab/((a+b)²(a+b+1))
+    assert beta.var() == pytest.approx(var, rel=1e-2)
+    logn = np.array(parse_parameter("x", {"dist": "lognormal", "median": 2.0,
+                                          "sigma": 0.3}).from_unit(u))
+    assert np.median(logn) == pytest.approx(2.0, rel=1e-3)
+    assert np.log(logn).std() == pytest.approx(0.3, rel=1e-2)
+    assert logn.mean() == pytest.approx(2.0 * math.exp(0.3**2 / 2), rel=1e-3)
+    logu = np.array(parse_parameter("x", {"dist": "loguniform", "low": 1e-3,
+                                          "high": 1.0}).from_unit(u))
+    assert logu.mean() == pytest.approx((1.0 - 1e-3) / math.log(1e3), rel=1e-3)
+    norm = np.array(parse_parameter("x", {"dist": "normal", "mean": 1.0,
+                                          "std": 0.2}).from_unit(u))
+    assert norm.mean() == pytest.approx(1.0, abs=1e-3)
+    assert norm.std() == pytest.approx(0.2, rel=1e-2)
+
+
+def test_old_monte_carlo_sweeps_draw_the_same_values_to_round_off() -> None:
+    """The inverse CDFs of before (written out here) and scipy's ppf agree."""
+    u = np.random.Generator(np.random.PCG64(11)).random((100, 3))
+    c = make(short_sweep(sampling={"method": "monte_carlo", "n": 100, "seed": 11},
+                         parameters={
+                             "plant.m[6]": {"low": 0.0, "high": 3.0},
+                             "controller.kd": {"dist": "triangular", "low": 20.0, "mode": 30.0,
+                                               "high": 60.0},
+                             "controller.kp": {"dist": "loguniform", "low": 50.0,
+                                               "high": 500.0}}))
+    uniform = 3.0 * u[:, 0]
+    a, m, b = 20.0, 30.0, 60.0
+    f = (m - a) / (b - a)
+    tri = np.where(u[:, 1] < f, a + np.sqrt(u[:, 1] * (b - a) * (m - a)),
+                   b - np.sqrt((1 - u[:, 1]) * (b - a) * (b - m)))
+    logu = np.exp(math.log(50.0) + u[:, 2] * math.log(10.0))
+    got = np.array([[r.inputs["plant.m[6]"], r.inputs["controller.kd"],
+                     r.inputs["controller.kp"]] for r in c.runs])
+    np.testing.assert_allclose(got, np.column_stack([uniform, tri, logu]), rtol=1e-12,
+                               atol=1e-12)
 
 
 # ------------------------------------------------------------------ expansion
