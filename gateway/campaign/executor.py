@@ -38,6 +38,7 @@ from ..errors import GatewayError
 from .report import write_html
 from .results import Journal, build_rows, write_dataset, write_junit
 from .runner import RunRecord, WorkerCache, execute, nan_metrics, run_chunk
+from .sensitivity import analyse
 from .spec import Campaign, RunSpec
 
 log = logging.getLogger("armcosim.campaign")
@@ -74,6 +75,7 @@ class CampaignSummary:
     junit: Path | None
     html: Path | None
     rows: list[dict[str, Any]] = field(repr=False, default_factory=list)
+    sensitivity: Path | None = None  # sensitivity.json ([analysis])
 
     @property
     def runs_per_s(self) -> float:
@@ -88,7 +90,8 @@ class CampaignSummary:
                 "runs_per_s": self.runs_per_s, "workers": self.workers,
                 "output_dir": str(self.output_dir), "dataset": str(self.dataset),
                 "junit": str(self.junit) if self.junit else None,
-                "html": str(self.html) if self.html else None}
+                "html": str(self.html) if self.html else None,
+                "sensitivity": str(self.sensitivity) if self.sensitivity else None}
 
 
 def auto_chunk(n_runs: int, n_threads: int) -> int:
@@ -145,7 +148,8 @@ def run_campaign(
     journal = Journal(out / "journal.jsonl")
     ts_dir = out / "timeseries"
     if not resume:
-        for name in ("journal.jsonl", "results.parquet", "junit.xml", "report.html"):
+        for name in ("journal.jsonl", "results.parquet", "junit.xml", "report.html",
+                     "sensitivity.json"):
             (out / name).unlink(missing_ok=True)
         shutil.rmtree(ts_dir, ignore_errors=True)
     wanted = {r.run_id for r in campaign.runs}
@@ -193,8 +197,26 @@ def _write_description(path: Path, campaign: Campaign) -> None:
     data = campaign.describe() | {"runs": [
         {"index": r.index, "name": r.name, "run_id": r.run_id, "inputs": r.inputs}
         for r in campaign.runs]}
+    write_json(path, data)
+
+
+def _strict(x: Any) -> Any:
+    """JSON data with NaN and infinities as null (strict JSON)."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {str(k): _strict(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_strict(v) for v in x]
+    if x is None or isinstance(x, str | int | bool):
+        return x
+    return str(x)
+
+
+def write_json(path: Path, data: Any) -> None:
+    """Write strict JSON (NaN as null) atomically: a temporary file, then rename."""
     tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(data, indent=1, default=str), encoding="utf-8")
+    tmp.write_text(json.dumps(_strict(data), indent=1, allow_nan=False), encoding="utf-8")
     tmp.replace(path)
 
 
@@ -204,16 +226,21 @@ def _finish(campaign: Campaign, entries: dict[str, dict[str, Any]], *, executed:
     rows = build_rows(campaign, entries)
     dataset = write_dataset(out / "results.parquet", campaign, rows)
     workers = sorted({r["worker"] for r in rows if r["worker"]})
+    indices = analyse(campaign, rows)
+    sens = None
+    if indices is not None:
+        sens = out / "sensitivity.json"
+        write_json(sens, indices)
     junit = write_junit(out / "junit.xml", campaign, rows, wall_time=wall) \
         if campaign.junit else None
-    page = write_html(out / "report.html", campaign, rows, wall_time=wall, workers=workers) \
-        if campaign.html else None
+    page = write_html(out / "report.html", campaign, rows, wall_time=wall, workers=workers,
+                      sensitivity=indices) if campaign.html else None
     return CampaignSummary(
         name=campaign.name, total=len(campaign.runs), executed=executed, skipped=skipped,
         passed=sum(r["verdict"] == "pass" for r in rows),
         failed=sum(r["verdict"] == "fail" for r in rows),
         errors=sum(r["verdict"] == "error" for r in rows), wall_time=wall, workers=workers,
-        output_dir=out, dataset=dataset, junit=junit, html=page, rows=rows)
+        output_dir=out, dataset=dataset, junit=junit, html=page, rows=rows, sensitivity=sens)
 
 
 def _serial(todo: list[RunSpec], deliver: Callable[[RunRecord], None]) -> None:

@@ -3,7 +3,8 @@
 Contents: pass / fail / error counts, each criterion with how many runs broke it,
 one figure per criterion metric (or, without criteria, the main tracking and
 torque metrics) plotted against every numeric varied input with passing runs
-green and failing ones red and the bound as a dashed line, and the worst runs
+green and failing ones red and the bound as a dashed line, with ``[analysis]`` the
+sensitivity indices (a table and a bar chart per metric), and the worst runs
 (errors first, then by how far they are from passing).
 """
 
@@ -20,6 +21,7 @@ from .metrics import Criterion
 from .spec import Campaign
 
 MAX_PLOT_PARAMS = 6
+MAX_SENSITIVITY_PLOTS = 6
 WORST = 15
 
 
@@ -95,8 +97,92 @@ def _cell(v: Any) -> str:
     return html.escape(str(v))
 
 
+def _sensitivity_figure(result: dict[str, Any], metrics: list[str]) -> str:
+    """Bars per input and metric: S1 and ST (sobol) or mu_star (morris), with intervals."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    names = result["parameters"]
+    shown = metrics[:MAX_SENSITIVITY_PLOTS]
+    fig, axes = plt.subplots(1, len(shown), figsize=(3.0 * len(shown), 0.45 * len(names) + 1.4),
+                             squeeze=False, sharey=True)
+    y = np.arange(len(names))
+    for ax, metric in zip(axes[0], shown, strict=True):
+        entry = result["metrics"][metric]
+        if result["method"] == "sobol":
+            h = 0.38
+            ax.barh(y - h / 2, entry["S1"], h, xerr=entry["S1_conf"], color="#1565c0",
+                    label="first order S1", capsize=2)
+            ax.barh(y + h / 2, entry["ST"], h, xerr=entry["ST_conf"], color="#ef6c00",
+                    label="total ST", capsize=2)
+            ax.axvline(0.0, color="#555555", linewidth=0.8)
+        else:
+            ax.barh(y, entry["mu_star"], 0.6, xerr=entry["mu_star_conf"], color="#1565c0",
+                    label="mu* (mean |EE|)", capsize=2)
+        ax.set_title(metric, fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.grid(True, axis="x", alpha=0.3)
+    axes[0][0].set_yticks(y, names, fontsize=7)
+    axes[0][0].invert_yaxis()
+    axes[0][-1].legend(fontsize=6, loc="lower right")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    plt.close(fig)
+    data = base64.b64encode(buf.getvalue()).decode("ascii")
+    return f'<img alt="sensitivity indices per input" src="data:image/png;base64,{data}">'
+
+
+def _sensitivity_section(result: dict[str, Any], campaign: Campaign) -> list[str]:
+    from .sensitivity import main_metrics
+
+    e = html.escape
+    sobol = result["method"] == "sobol"
+    level = f"{100 * result['conf_level']:g} %"
+    parts = [f"<h2>Sensitivity ({'Sobol indices' if sobol else 'Morris elementary effects'})"
+             "</h2>"]
+    if "incomplete" in result:
+        return [*parts, f"<p>Not analysed: {e(result['incomplete'])}.</p>"]
+    metrics = main_metrics(result, [c.metric for c in campaign.criteria])
+    parts.append(f"<p>{result['runs']} runs ({e(result['design'])} design), ± the "
+                 f"{level} bootstrap interval ({result['resamples']} resamples); every "
+                 "metric's indices are in <code>sensitivity.json</code>."
+                 + (" An input whose indices are within their interval of zero does not "
+                    "matter to the metric." if sobol else
+                    " mu* is the mean |change of the metric| per unit of the input's "
+                    "probability scale.") + "</p>")
+    if metrics:
+        parts.append(_sensitivity_figure(result, metrics))
+        cols = ("S1", "ST") if sobol else ("mu*", "mu", "sigma")
+        parts.append("<table><tr><th class='l'>metric</th><th class='l'>input</th>"
+                     + "".join(f"<th>{c}</th>" for c in cols) + "</tr>")
+        for metric in metrics:
+            entry = result["metrics"][metric]
+            for i, name in enumerate(result["parameters"]):
+                if sobol:
+                    cells = [f"{entry['S1'][i]:.3f} ± {entry['S1_conf'][i]:.3f}",
+                             f"{entry['ST'][i]:.3f} ± {entry['ST_conf'][i]:.3f}"]
+                else:
+                    cells = [f"{entry['mu_star'][i]:.4g} ± {entry['mu_star_conf'][i]:.2g}",
+                             f"{entry['mu'][i]:.4g}", f"{entry['sigma'][i]:.4g}"]
+                first = f"<td class='l' rowspan='{len(result['parameters'])}'><code>" \
+                    f"{e(metric)}</code></td>" if i == 0 else ""
+                parts.append(f"<tr>{first}<td class='l'>{e(name)}</td>"
+                             + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
+        parts.append("</table>")
+    skipped = {m: why for m, why in result["skipped"].items() if "[" not in m}
+    if skipped:
+        parts.append("<p>Not analysed: " + "; ".join(
+            f"<code>{e(m)}</code> ({e(why)})" for m, why in skipped.items()) + ".</p>")
+    return parts
+
+
 def write_html(path: Path, campaign: Campaign, rows: list[dict[str, Any]], *,
-               wall_time: float, workers: list[str]) -> Path:
+               wall_time: float, workers: list[str],
+               sensitivity: dict[str, Any] | None = None) -> Path:
     """Write the summary page; returns its path."""
     e = html.escape
     counts = {v: sum(r["verdict"] == v for r in rows) for v in ("pass", "fail", "error")}
@@ -145,6 +231,8 @@ def write_html(path: Path, campaign: Campaign, rows: list[dict[str, Any]], *,
             parts.append(f"<h3><code>{e(metric)}</code></h3>{img}")
     if not campaign.parameters:
         parts.append("<p>No varied inputs.</p>")
+    if sensitivity is not None:
+        parts.extend(_sensitivity_section(sensitivity, campaign))
     worst = sorted(rows, key=lambda r: severity(r, campaign.criteria), reverse=True)[:WORST]
     metric_cols = list(dict.fromkeys([c.metric for c in campaign.criteria]
                                      or ["max_error", "rms_error", "max_torque"]))

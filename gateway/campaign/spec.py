@@ -57,6 +57,20 @@ Varied keys (``[parameters]``):
     ``trajectory.points[1][4]``, ``trajectory.points`` (whole paths as values),
     ``limits.tau_max[1]``, ``robot``, ``settle``, ``duration``.
 
+Sensitivity analysis (``[analysis]``, see ``sensitivity.py``)::
+
+    [sampling]
+    method = "saltelli"                # or "morris" for sensitivity = "morris"
+    n = 256                            # base points: 256·(parameters + 2) runs
+    seed = 1
+    [analysis]
+    sensitivity = "sobol"              # first-order and total Sobol indices
+    conf_level = 0.95                  # of the bootstrap confidence intervals
+    resamples = 100
+
+An analysis whose design does not match (Sobol indices from a grid or a Latin
+hypercube) is refused, naming both.
+
 Everything is checked before a run starts, and the message names the key:
 unknown keys, parameters and metrics, empty or impossible ranges, ranges that
 reach outside a parameter's physical domain (a negative mass or gain), and every
@@ -66,6 +80,7 @@ expanded run's configuration (``parse_run_config``).
 from __future__ import annotations
 
 import copy
+import functools
 import hashlib
 import json
 import math
@@ -627,6 +642,7 @@ def _check_support(p: Parameter, nominal: Any, checked: set[tuple[str, Any]]) ->
 # ---------------------------------------------------------------- expansion
 
 
+@functools.cache  # read once: importlib.metadata parses the package's METADATA (~3 ms)
 def _version() -> str:
     try:
         return metadata.version("armcosim")
