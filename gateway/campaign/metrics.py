@@ -3,7 +3,8 @@
 Notation: the run records servo samples ``k = 0 … n-1`` at ``t_k = k·dt``; the
 tracking error is ``e_j(k) = q_ref_j(t_k) − q_j(t_k)`` (rad for a revolute joint,
 m for a prismatic one), ``tau_j(k)`` the commanded (saturated) torque (N·m or N),
-``t_end`` the time the reference path ends. A per-joint metric is named with the
+``qd_j(k)`` the measured joint velocity (rad/s or m/s), ``t_end`` the time the
+reference path ends. A per-joint metric is named with the
 joint number, ``max_error[6]`` (joints count from 1, as in the FMU); its name
 without a joint is the maximum over the six joints.
 
@@ -13,6 +14,11 @@ without a joint is the maximum over the six joints.
 ``final_error``        |e_j(n−1)|: the error at the last sample, rad or m
 ``max_torque``         max_k |tau_j(k)|, N·m or N
 ``torque_ratio``       max_k |tau_j(k)| / tau_max_j (``limits.tau_max``), 1
+``energy``             mechanical work done by the drives, J: per joint
+                       ∫ |tau_j·qd_j| dt, for the arm ∫ |tau·qd| dt (the absolute
+                       value of the total power, not a maximum over the joints),
+                       with the torque held over each servo step:
+                       Σ_k |P(k)|·dt
 ``settling_time``      the shortest time after ``t_end`` from which on every joint
                        stays within ``settling_band`` (``[metrics]``, default
                        1e-3 rad or m) to the end of the run, s; 0 if it never left
@@ -54,6 +60,7 @@ class MetricInfo:
     per_joint: bool
     reproducible: bool
     text: str
+    whole: str = "max"  # how the arm's value comes from the joints': "max", or its own
 
 
 METRICS: dict[str, MetricInfo] = {
@@ -62,6 +69,8 @@ METRICS: dict[str, MetricInfo] = {
     "final_error": MetricInfo("rad or m", True, True, "|q_ref - q| at the last sample"),
     "max_torque": MetricInfo("N·m or N", True, True, "largest commanded |tau|"),
     "torque_ratio": MetricInfo("1", True, True, "largest |tau| / limits.tau_max"),
+    "energy": MetricInfo("J", True, True, "mechanical work of the drives, ∫ |tau·qd| dt",
+                         whole="∫ |Σ_j tau_j·qd_j| dt"),
     "settling_time": MetricInfo("s", False, True,
                                 "time after the path end until the error stays in the band"),
     "saturation": MetricInfo("1", False, True, "fraction of samples with a clipped torque"),
@@ -111,6 +120,7 @@ def compute_metrics(
     t: NDArray[np.float64],
     e: NDArray[np.float64],
     tau: NDArray[np.float64],
+    qd: NDArray[np.float64],
     saturated: NDArray[Any],
     tau_max: tuple[float, ...],
     t_end: float,
@@ -119,7 +129,11 @@ def compute_metrics(
     wall_time: float,
     settling_band: float,
 ) -> dict[str, float]:
-    """The metrics of one recorded run (see the module docstring)."""
+    """The metrics of one recorded run (see the module docstring).
+
+    ``t`` (samples,) s; ``e``, ``tau``, ``qd`` (samples, joints) in rad or m, N·m or N,
+    rad/s or m/s; ``saturated`` (samples,); ``tau_max`` (joints,); ``dt`` s.
+    """
     n = e.shape[0]
     out: dict[str, float] = {}
     nan6 = np.full(N_JOINTS, math.nan)
@@ -139,6 +153,11 @@ def compute_metrics(
         out[name] = float(values.max()) if n else math.nan
         for j in range(N_JOINTS):
             out[f"{name}[{j + 1}]"] = float(values[j])
+    power = tau * qd  # W per joint, the torque held over each step
+    work = np.abs(power).sum(axis=0) * dt if n else nan6
+    out["energy"] = float(np.abs(power.sum(axis=1)).sum() * dt) if n else math.nan
+    for j in range(N_JOINTS):
+        out[f"energy[{j + 1}]"] = float(work[j])
     out["settling_time"] = _settling_time(t, e, t_end, completed, dt, settling_band)
     out["saturation"] = float(np.count_nonzero(saturated) / n) if n else math.nan
     out["steps"] = float(n)

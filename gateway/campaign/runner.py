@@ -338,7 +338,7 @@ def execute(spec: RunSpec, cache: WorkerCache | None = None) -> RunRecord:
             raise KeyboardInterrupt
         arrays = loop.recorder.arrays()
         metrics = compute_metrics(
-            t=arrays["t"], e=arrays["e"], tau=arrays["tau"],
+            t=arrays["t"], e=arrays["e"], tau=arrays["tau"], qd=arrays["qd"],
             saturated=loop.recorder.saturated[: loop.recorder.n],
             tau_max=cfg.limits.tau_max, t_end=path.t_end,
             completed=result.status == "completed", dt=cfg.servo_period,

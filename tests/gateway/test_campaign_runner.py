@@ -142,10 +142,12 @@ def test_the_loop_does_not_shut_the_cached_backend() -> None:
 
 
 def _metrics(e: np.ndarray, *, completed: bool = True, t_end: float = 0.4,
-             tau: np.ndarray | None = None, sat: np.ndarray | None = None) -> dict[str, float]:
+             tau: np.ndarray | None = None, sat: np.ndarray | None = None,
+             qd: np.ndarray | None = None) -> dict[str, float]:
     n = e.shape[0]
     t = np.asarray(np.arange(n) * 0.1, dtype=np.float64)
     return compute_metrics(t=t, e=e, tau=np.zeros((n, 6)) if tau is None else tau,
+                           qd=np.zeros((n, 6)) if qd is None else qd,
                            saturated=np.zeros(n, int) if sat is None else sat,
                            tau_max=(10.0,) * 6, t_end=t_end, completed=completed, dt=0.1,
                            wall_time=0.5, settling_band=1e-3)
@@ -169,6 +171,19 @@ def test_tracking_and_torque_metrics() -> None:
     assert m["saturation"] == pytest.approx(1 / 6)
     assert m["steps"] == 6 and m["sim_time"] == pytest.approx(0.6)
     assert m["real_time_factor"] == pytest.approx(1.2)
+
+
+def test_energy_is_the_work_of_the_drives() -> None:
+    tau, qd = np.zeros((6, 6)), np.zeros((6, 6))
+    tau[:, 0] = [2.0, 2.0, 2.0, -2.0, -2.0, 0.0]  # N·m
+    qd[:, 0] = [0.5, 0.5, -0.5, -0.5, 0.5, 9.0]   # rad/s: power 1, 1, -1, 1, -1, 0 W
+    tau[:, 1] = [1.0] * 6
+    qd[:, 1] = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]     # 1 W all along
+    m = _metrics(_errors([0.0] * 6), tau=tau, qd=qd)
+    assert m["energy[1]"] == pytest.approx(5 * 1.0 * 0.1)  # braking work counts too
+    assert m["energy[2]"] == pytest.approx(6 * 0.1) and m["energy[3]"] == 0.0
+    # the arm: |total power| 2, 2, 0, 2, 0, 1 W over 0.1 s steps
+    assert m["energy"] == pytest.approx((2 + 2 + 0 + 2 + 0 + 1) * 0.1)
 
 
 @pytest.mark.parametrize(("joint2", "kwargs", "expected"), [
