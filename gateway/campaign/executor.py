@@ -76,6 +76,14 @@ class CampaignSummary:
     html: Path | None
     rows: list[dict[str, Any]] = field(repr=False, default_factory=list)
     sensitivity: Path | None = None  # sensitivity.json ([analysis])
+    n_workers: int = 1  # configured (LocalCluster) or connected at the start (scheduler)
+    lost_workers: list[str] = field(default_factory=list)  # died during this invocation
+    retried_runs: int = 0  # runs Dask ran again because their worker died
+
+    @property
+    def timeouts(self) -> int:
+        """Runs that ended with status ``timeout``."""
+        return sum(r["status"] == "timeout" for r in self.rows)
 
     @property
     def runs_per_s(self) -> float:
@@ -91,7 +99,9 @@ class CampaignSummary:
                 "output_dir": str(self.output_dir), "dataset": str(self.dataset),
                 "junit": str(self.junit) if self.junit else None,
                 "html": str(self.html) if self.html else None,
-                "sensitivity": str(self.sensitivity) if self.sensitivity else None}
+                "sensitivity": str(self.sensitivity) if self.sensitivity else None,
+                "n_workers": self.n_workers, "lost_workers": self.lost_workers,
+                "retried_runs": self.retried_runs, "timeouts": self.timeouts}
 
 
 def auto_chunk(n_runs: int, n_threads: int) -> int:
@@ -179,22 +189,40 @@ def run_campaign(
             on_record(rec)
 
     t0 = time.perf_counter()
+    stats = ExecutionStats(n_workers=1)
     try:
         if todo and serial:
             _serial(todo, deliver)
         elif todo:
             if scheduler is None and workers is None and client is None:
                 scheduler = campaign.scheduler  # the file's choice, unless the caller's
-            _dask(todo, client=client, workers=workers or campaign.workers,
-                  scheduler=scheduler, chunk=chunk or campaign.chunk, deliver=deliver)
+            stats = _dask(todo, client=client, workers=workers or campaign.workers,
+                          scheduler=scheduler, chunk=chunk or campaign.chunk, deliver=deliver)
     finally:
         journal.close()
     wall = time.perf_counter() - t0
-    return _finish(campaign, entries, executed=len(todo), skipped=skipped, wall=wall)
+    return _finish(campaign, entries, executed=len(todo), skipped=skipped, wall=wall,
+                   stats=stats)
 
 
-def _write_description(path: Path, campaign: Campaign) -> None:
-    data = campaign.describe() | {"runs": [
+@dataclass
+class ExecutionStats:
+    """What the cluster did during one invocation (for the summary and campaign.json)."""
+
+    n_workers: int  # configured workers (LocalCluster) or those connected at the start
+    lost_workers: list[str] = field(default_factory=list)  # addresses that died
+    retried: set[str] = field(default_factory=set)  # run ids Dask ran again
+
+    def to_json(self) -> dict[str, Any]:
+        """As stored in campaign.json's ``execution``."""
+        return {"workers": self.n_workers, "lost_workers": len(self.lost_workers),
+                "lost_worker_addresses": self.lost_workers,
+                "retried_runs": len(self.retried)}
+
+
+def _write_description(path: Path, campaign: Campaign,
+                       execution: dict[str, Any] | None = None) -> None:
+    data = campaign.describe() | {"execution": execution, "runs": [
         {"index": r.index, "name": r.name, "run_id": r.run_id, "inputs": r.inputs}
         for r in campaign.runs]}
     write_json(path, data)
@@ -221,9 +249,13 @@ def write_json(path: Path, data: Any) -> None:
 
 
 def _finish(campaign: Campaign, entries: dict[str, dict[str, Any]], *, executed: int,
-            skipped: int, wall: float) -> CampaignSummary:
+            skipped: int, wall: float, stats: ExecutionStats) -> CampaignSummary:
     out = campaign.output_dir
     rows = build_rows(campaign, entries)
+    execution = stats.to_json() | {
+        "executed": executed, "skipped": skipped, "wall_time": wall,
+        "timeouts": sum(r["status"] == "timeout" for r in rows)}
+    _write_description(out / "campaign.json", campaign, execution)
     dataset = write_dataset(out / "results.parquet", campaign, rows)
     workers = sorted({r["worker"] for r in rows if r["worker"]})
     indices = analyse(campaign, rows)
@@ -233,14 +265,16 @@ def _finish(campaign: Campaign, entries: dict[str, dict[str, Any]], *, executed:
         write_json(sens, indices)
     junit = write_junit(out / "junit.xml", campaign, rows, wall_time=wall) \
         if campaign.junit else None
-    page = write_html(out / "report.html", campaign, rows, wall_time=wall, workers=workers,
-                      sensitivity=indices) if campaign.html else None
+    page = write_html(out / "report.html", campaign, rows, wall_time=wall,
+                      execution=execution, sensitivity=indices) if campaign.html else None
     return CampaignSummary(
         name=campaign.name, total=len(campaign.runs), executed=executed, skipped=skipped,
         passed=sum(r["verdict"] == "pass" for r in rows),
         failed=sum(r["verdict"] == "fail" for r in rows),
         errors=sum(r["verdict"] == "error" for r in rows), wall_time=wall, workers=workers,
-        output_dir=out, dataset=dataset, junit=junit, html=page, rows=rows, sensitivity=sens)
+        output_dir=out, dataset=dataset, junit=junit, html=page, rows=rows, sensitivity=sens,
+        n_workers=stats.n_workers, lost_workers=list(stats.lost_workers),
+        retried_runs=len(stats.retried))
 
 
 def _serial(todo: list[RunSpec], deliver: Callable[[RunRecord], None]) -> None:
@@ -284,8 +318,9 @@ def start_local_cluster(workers: int | None) -> Any:
 
 
 def _dask(todo: list[RunSpec], *, client: Any, workers: int | None, scheduler: str | None,
-          chunk: int | None, deliver: Callable[[RunRecord], None]) -> None:
+          chunk: int | None, deliver: Callable[[RunRecord], None]) -> ExecutionStats:
     dist = _distributed()
+    started = time.time()  # the scheduler stamps its events with time.time()
     Client, KilledWorker, as_completed = dist.Client, dist.KilledWorker, dist.as_completed
     cluster = None
     own = client is None
@@ -300,8 +335,12 @@ def _dask(todo: list[RunSpec], *, client: Any, workers: int | None, scheduler: s
             cluster = start_local_cluster(workers)
             client = Client(cluster)
     pending: dict[str, tuple[Any, list[RunSpec]]] = {}
+    submitted: dict[str, list[RunSpec]] = {}  # every task's runs, by key
     try:
-        n_threads = sum(client.nthreads().values())
+        connected = client.nthreads()
+        stats = ExecutionStats(n_workers=(workers or os.cpu_count() or 1)
+                               if cluster is not None else len(connected))
+        n_threads = sum(connected.values())
         size = chunk or auto_chunk(len(todo), n_threads)
         ordered = sorted(todo, key=lambda r: (r.backend_key, r.index))
         token = uuid.uuid4().hex[:8]
@@ -311,6 +350,7 @@ def _dask(todo: list[RunSpec], *, client: Any, workers: int | None, scheduler: s
             fut = client.submit(run_chunk, specs, key=f"armcosim-sweep-{token}-{i}",
                                 pure=False)
             pending[fut.key] = (fut, specs)
+            submitted[fut.key] = specs
             futures.append(fut)
         queue = as_completed(futures)
         for fut in queue:
@@ -324,6 +364,8 @@ def _dask(todo: list[RunSpec], *, client: Any, workers: int | None, scheduler: s
                         single = client.submit(run_chunk, [spec], pure=False,
                                                key=f"armcosim-sweep-{token}-{spec.run_id}")
                         pending[single.key] = (single, [spec])
+                        submitted[single.key] = [spec]
+                        stats.retried.add(spec.run_id)
                         queue.add(single)
                     continue
                 records = [lost_record(specs[0], f"its worker died each time it ran ({err})")]
@@ -333,6 +375,8 @@ def _dask(todo: list[RunSpec], *, client: Any, workers: int | None, scheduler: s
                 fut.release()
             for rec in records:
                 deliver(rec)
+        _lost_workers(client, started, submitted, stats)
+        return stats
     finally:
         if own:
             client.close()
@@ -340,3 +384,25 @@ def _dask(todo: list[RunSpec], *, client: Any, workers: int | None, scheduler: s
                 cluster.close()
         elif pending:
             client.cancel([f for f, _ in pending.values()])
+
+
+def _lost_workers(client: Any, since: float, submitted: dict[str, list[RunSpec]],
+                  stats: ExecutionStats) -> None:
+    """Workers the scheduler removed unexpectedly since ``since``, and the runs they held.
+
+    Read from the scheduler's ``remove-worker`` events (topic ``all``): a worker that
+    died had its tasks (``processing-tasks``) given to another worker by Dask.
+    """
+    try:
+        events = client.get_events("all")
+    except (OSError, TimeoutError) as err:  # the counts are a report, not the results
+        log.warning("could not read the scheduler's events: %s", err)
+        return
+    for stamp, msg in events:
+        if not isinstance(msg, dict) or msg.get("action") != "remove-worker" or \
+                msg.get("expected") or stamp < since:
+            continue
+        stats.lost_workers.append(str(msg.get("worker", "?")))
+        for key in msg.get("processing-tasks") or ():
+            for spec in submitted.get(str(key), ()):
+                stats.retried.add(spec.run_id)

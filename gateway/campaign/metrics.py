@@ -247,8 +247,8 @@ def verdict(status: str, reason: str, metrics: Mapping[str, float],
     """``("pass" | "fail" | "error", messages)`` of one run.
 
     ``error``: the run could not be carried out (status ``error`` or ``lost``);
-    ``fail``: it was stopped, failed in the loop (raised or diverged) or broke a
-    criterion; each message names what (metric, value and bound).
+    ``fail``: it was stopped, failed in the loop (raised or diverged), timed out or
+    broke a criterion; each message names what (metric, value and bound).
     """
     if status in ("error", "lost"):
         return "error", [reason or status]
@@ -257,6 +257,8 @@ def verdict(status: str, reason: str, metrics: Mapping[str, float],
         messages.append(f"run stopped by the supervisor: {reason}")
     elif status == "failed":
         messages.append(f"run failed: {reason}")
+    elif status == "timeout":
+        messages.append(f"run timed out: {reason}")
     elif status != "completed":
         messages.append(f"run ended with status {status!r}: {reason}")
     messages.extend(c.violation(metrics) for c in criteria if not c.holds(metrics))

@@ -180,11 +180,23 @@ def _sensitivity_section(result: dict[str, Any], campaign: Campaign) -> list[str
     return parts
 
 
+def _cluster_note(ex: dict[str, Any]) -> str:
+    """``" (1 worker lost, 4 runs retried; 2 runs timed out)"``, or ``""``."""
+    notes = []
+    if ex.get("lost_workers"):
+        notes.append(f"{ex['lost_workers']} worker(s) lost, {ex.get('retried_runs', 0)} "
+                     "run(s) retried")
+    if ex.get("timeouts"):
+        notes.append(f"{ex['timeouts']} run(s) timed out")
+    return f" ({'; '.join(notes)})" if notes else ""
+
+
 def write_html(path: Path, campaign: Campaign, rows: list[dict[str, Any]], *,
-               wall_time: float, workers: list[str],
+               wall_time: float, execution: dict[str, Any] | None = None,
                sensitivity: dict[str, Any] | None = None) -> Path:
     """Write the summary page; returns its path."""
     e = html.escape
+    ex = execution or {}
     counts = {v: sum(r["verdict"] == v for r in rows) for v in ("pass", "fail", "error")}
     parts = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
@@ -199,8 +211,9 @@ def write_html(path: Path, campaign: Campaign, rows: list[dict[str, Any]], *,
         f"<h1>Sweep <code>{e(campaign.name)}</code></h1>",
         f"<p>{len(rows)} runs ({e(campaign.method)}"
         + (f", seed {campaign.seed}" if campaign.method != "grid" else "")
-        + f"), {sum(r['duration'] for r in rows):.1f} s of run time on {len(workers)} "
-        f"worker(s), {wall_time:.1f} s for this invocation; controller model: "
+        + f"), {sum(r['duration'] for r in rows):.1f} s of run time on "
+        f"{ex.get('workers', 1)} worker(s)" + _cluster_note(ex)
+        + f", {wall_time:.1f} s for this invocation; controller model: "
         f"{e(campaign.controller_model)}"
         + (f"; source: <code>{e(campaign.source)}</code>" if campaign.source else "") + "</p>",
         "<table><tr><th class='l'>verdict</th><th>runs</th></tr>",

@@ -38,7 +38,7 @@ from ..errors import GatewayError
 from .metrics import verdict
 from .spec import Campaign
 
-STATUSES = ("completed", "stopped", "failed", "error", "lost")
+STATUSES = ("completed", "stopped", "failed", "timeout", "error", "lost")
 
 
 class Journal:

@@ -47,7 +47,7 @@ from ..backends import backend_class
 from ..backends.base import ArmBackend, JointState
 from ..config import RunConfig
 from ..control.servo import Servo, ServoConfig
-from ..errors import BackendInitError, ConfigError
+from ..errors import BackendInitError, ConfigError, GatewayError
 from ..experiment import make_path
 from ..loop import ControlLoop
 from ..supervisor import Supervisor
@@ -64,7 +64,8 @@ class RunRecord:
     """What one run produced (a row of the results, before the verdict).
 
     ``status``: ``completed``, ``stopped`` (controlled stop by the supervisor),
-    ``failed`` (raised or diverged in the loop), ``error`` (could not be set up) or
+    ``failed`` (raised or diverged in the loop), ``timeout`` (took longer than its
+    wall-clock limit, :func:`run_timeout`), ``error`` (could not be set up) or
     ``lost`` (the infrastructure lost it: its worker died repeatedly). ``duration``
     is the wall-clock time of the whole run on its worker, s.
     """
@@ -101,12 +102,37 @@ def nan_metrics() -> dict[str, float]:
     return dict.fromkeys(metric_columns(), math.nan)
 
 
-class Lease(ArmBackend):
-    """Lends a backend to one :class:`ControlLoop`; ``shutdown`` ends the lease only."""
+#: the wall-clock limit of a run without ``execution.run_timeout``: this much plus
+#: ``TIMEOUT_PER_SIM_S`` s per simulated s (generous: a loaded machine must not time out)
+TIMEOUT_BASE_S = 60.0
+TIMEOUT_PER_SIM_S = 20.0
 
-    def __init__(self, inner: ArmBackend) -> None:
+
+def run_timeout(spec: RunSpec, sim_time: float) -> float:
+    """The run's wall-clock limit, s: ``execution.run_timeout``, else derived from ``sim_time``."""
+    if spec.run_timeout is not None:
+        return spec.run_timeout
+    return TIMEOUT_BASE_S + TIMEOUT_PER_SIM_S * sim_time
+
+
+class RunTimeoutError(GatewayError, TimeoutError):
+    """A run took longer than its wall-clock limit (it ends with status ``timeout``)."""
+
+
+class Lease(ArmBackend):
+    """Lends a backend to one :class:`ControlLoop`; ``shutdown`` ends the lease only.
+
+    With ``deadline`` (a ``time.perf_counter()`` value, s) every ``advance`` past it
+    raises :class:`RunTimeoutError`, which ends the loop (``timed_out`` is then True).
+    """
+
+    def __init__(self, inner: ArmBackend, deadline: float = math.inf,
+                 limit: float = math.inf) -> None:
         super().__init__(inner.spec, period=inner.period, t0=inner.t0)
         self.inner = inner
+        self.deadline = deadline
+        self.limit = limit
+        self.timed_out = False
 
     @property
     def t(self) -> float:
@@ -129,8 +155,12 @@ class Lease(ArmBackend):
         self.inner.write_torque(tau)
 
     def advance(self) -> None:
-        """Advance the backend by one period."""
+        """Advance the backend by one period (unless the run is past its deadline)."""
         self._check_open("advance")
+        if time.perf_counter() > self.deadline:
+            self.timed_out = True
+            raise RunTimeoutError(f"the run took more than {self.limit:.6g} s of wall-clock "
+                                  "time (execution.run_timeout)")
         self.inner.advance()
 
     # what a control loop may also ask of a backend (position mode, drive faults)
@@ -324,7 +354,11 @@ def execute(spec: RunSpec, cache: WorkerCache | None = None) -> RunRecord:
                 _close(backend)
             raise
         supervisor = Supervisor(cfg.limits)
-        loop = ControlLoop(Lease(backend), servo, path, supervisor,
+        sim_time = cfg.duration if cfg.duration is not None else \
+            path.t_end - path.t0 + cfg.settle
+        limit = run_timeout(spec, sim_time)
+        lease = Lease(backend, deadline=wall0 + limit, limit=limit)
+        loop = ControlLoop(lease, servo, path, supervisor,
                            duration=cfg.duration, settle=cfg.settle)
         with _quiet():
             result = loop.run()
@@ -344,6 +378,10 @@ def execute(spec: RunSpec, cache: WorkerCache | None = None) -> RunRecord:
             completed=result.status == "completed", dt=cfg.servo_period,
             wall_time=result.wall_time, settling_band=spec.settling_band)
         ts = _timeseries(loop, spec) if spec.timeseries else None
+        if lease.timed_out:  # the metrics are those of the part that ran
+            return record("timeout", f"the run took more than {limit:.6g} s of wall-clock "
+                          f"time, stopped at t = {result.sim_time:.6g} s of {sim_time:.6g} s",
+                          metrics, reused, ts=ts)
         return record(result.status, result.reason, metrics, reused, ts=ts)
     except Exception as err:  # recorded, and the campaign goes on
         return record("error", f"{type(err).__name__}: {err}", nan_metrics(), reused,

@@ -36,6 +36,7 @@ Example::
     workers = 2                        # LocalCluster on 127.0.0.1 (default: the cores)
     # scheduler = "tcp://10.0.0.5:8786"  # or an existing Dask cluster
     chunk = "auto"                     # runs per Dask task
+    run_timeout = "auto"               # wall-clock s per run (auto: 60 + 20 per sim s)
     [output]
     dir = "build/sweeps/payload"
     timeseries = false
@@ -181,6 +182,7 @@ class RunSpec:
     settling_band: float
     timeseries: bool
     backend_key: str
+    run_timeout: float | None = None  # s of wall-clock; None: derived (runner.run_timeout)
 
 
 @dataclass(frozen=True)
@@ -387,7 +389,7 @@ def parse_campaign(data: dict[str, Any], *, default_name: str = "sweep", source:
                                   "takes values that are not numbers")
     plan = design(method, params, n=n, seed=seed, optimization=optimization, levels=levels)
     runs = _expand(name, base, params, plan, 0 if method == "grid" else len(plan.values),
-                   model, float(band), flags["timeseries"])
+                   model, float(band), flags["timeseries"], run_timeout)
     return Campaign(
         name=name, source=source, base=base, parameters=params, method=method, n=len(runs),
         seed=seed, criteria=criteria, settling_band=float(band), controller_model=model,
@@ -681,7 +683,8 @@ def _check_resettable(name: str) -> None:
 
 
 def _expand(name: str, base: dict[str, Any], params: tuple[Parameter, ...], plan: Design,
-            n: int, model: str, band: float, timeseries: bool) -> list[RunSpec]:
+            n: int, model: str, band: float, timeseries: bool,
+            run_timeout: float | None) -> list[RunSpec]:
     run_params = [(i, p) for i, p in enumerate(params) if not p.key.startswith("plant.")]
     plant_params = [(i, p) for i, p in enumerate(params) if p.key.startswith("plant.")]
     nominal_p: dict[str, Any] = {}
@@ -752,7 +755,8 @@ def _expand(name: str, base: dict[str, Any], params: tuple[Parameter, ...], plan
         runs.append(RunSpec(run_id=rid, index=index, name=run_name, run=run, config=cfg,
                             plant=plant,
                             inputs=inputs, controller_model=model, settling_band=band,
-                            timeseries=timeseries, backend_key=_backend_key(run)))
+                            timeseries=timeseries, backend_key=_backend_key(run),
+                            run_timeout=run_timeout))
     return runs
 
 

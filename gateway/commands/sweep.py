@@ -92,8 +92,14 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"sweep {summary.name}: {summary.total} runs ({summary.skipped} finished before, "
               f"{summary.executed} run now in {summary.wall_time:.1f} s on "
-              f"{len(summary.workers) or 1} worker(s)): {summary.passed} pass, "
+              f"{summary.n_workers} worker(s)): {summary.passed} pass, "
               f"{summary.failed} fail, {summary.errors} error")
+        if summary.lost_workers:
+            print(f"  {len(summary.lost_workers)} worker(s) lost during the sweep "
+                  f"({', '.join(summary.lost_workers)}); {summary.retried_runs} run(s) "
+                  "retried on other workers")
+        if summary.timeouts:
+            print(f"  {summary.timeouts} run(s) timed out (execution.run_timeout)")
         from armcosim.gateway.campaign.report import severity
 
         bad = [r for r in summary.rows if r["verdict"] != "pass"]

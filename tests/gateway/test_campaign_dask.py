@@ -63,6 +63,7 @@ def test_200_runs_on_two_workers_equal_the_serial_runs(client: Any, tmp_path: Pa
     dist = run_campaign(make(data, tmp_path / "dask"), client=client, resume=False)
     serial = run_campaign(make(data, tmp_path / "serial"), serial=True, resume=False)
     assert dist.total == serial.total == dist.executed == 200
+    assert dist.lost_workers == [] and dist.retried_runs == 0 and dist.n_workers == 2
     assert len(dist.workers) == 2 and serial.workers == ["local"]
     per_worker = [sum(r["worker"] == w for r in dist.rows) for w in dist.workers]
     assert min(per_worker) >= 40  # both workers did a share
@@ -103,6 +104,13 @@ def test_a_killed_worker_loses_nothing_and_duplicates_nothing(client: Any,
 
     summary = run_campaign(campaign, client=client, resume=False, chunk=2, on_record=kill_one)
     assert killed, "no worker had a task in flight"
+    # the lost worker and the runs Dask gave to another worker are reported
+    assert summary.lost_workers == [killed["worker"]]
+    assert summary.n_workers == 2  # configured; the restarted worker has a new address
+    execution = json.loads((tmp_path / "out" / "campaign.json").read_text())["execution"]
+    assert execution["lost_workers"] == 1 and execution["workers"] == 2
+    assert execution["lost_worker_addresses"] == [killed["worker"]]
+    assert execution["retried_runs"] == summary.retried_runs
     rows = pq.read_table(summary.dataset).to_pylist()
     assert [r["index"] for r in rows] == list(range(n))  # every run exactly once
     assert len({r["run_id"] for r in rows}) == n
@@ -116,6 +124,7 @@ def test_a_killed_worker_loses_nothing_and_duplicates_nothing(client: Any,
     assert lost
     redone = [r for r in rows if r["run_id"] in lost]
     assert len(redone) == len(lost)
+    assert len(lost) <= summary.retried_runs <= len(lost) + 2  # + a chunk assigned meanwhile
     assert all(r["worker"] != killed["worker"] for r in redone)
     client.wait_for_workers(2, timeout=60)  # the nanny restarted the killed worker
     profiling = client.run(lambda: importlib.import_module("dask").config.get(

@@ -274,3 +274,44 @@ def test_varying_the_robot_takes_each_robots_nominal_and_backend() -> None:
         cache.close()
     assert [r.status for r in recs] == ["completed"] * 2 and cache.opened == 2
     assert len(cache.arms) == 2  # one controller model per robot
+
+
+def test_a_run_that_does_not_end_in_time_ends_as_timeout(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import json
+    import time
+
+    from armcosim.gateway.campaign import run_campaign
+    from armcosim.gateway.campaign.runner import TIMEOUT_BASE_S, TIMEOUT_PER_SIM_S, run_timeout
+
+    # a plant that takes at least 1 ms per step: 20 s simulated at 500 Hz need >= 10 s
+    advance = SimBackend.advance
+
+    def slow(self: SimBackend) -> None:
+        time.sleep(1e-3)
+        advance(self)
+
+    monkeypatch.setattr(SimBackend, "advance", slow)
+    data = short_sweep(sampling={"method": "grid"}, parameters={"duration": [20.0, 0.3]},
+                       execution={"run_timeout": 1.5}, output={"html": True, "junit": True})
+    campaign = make(data, tmp_path)
+    summary = run_campaign(campaign, serial=True, resume=False)
+    slow_run, quick = summary.rows
+    assert slow_run["status"] == "timeout" and slow_run["verdict"] == "fail"
+    assert "run timed out: the run took more than 1.5 s of wall-clock time" in \
+        slow_run["message"]
+    assert 1.5 <= slow_run["duration"] < 5.0 and slow_run["steps"] <= 1500
+    assert quick["status"] == "completed"  # the next run starts clean
+    assert summary.timeouts == 1
+    assert json.loads((tmp_path / "out" / "campaign.json").read_text())["execution"][
+        "timeouts"] == 1
+    junit = (tmp_path / "out" / "junit.xml").read_text()
+    assert 'type="timeout"' in junit
+    assert "1 run(s) timed out" in (tmp_path / "out" / "report.html").read_text()
+    # a resumed campaign keeps the result: a timeout is a finished run
+    again = run_campaign(make(data, tmp_path), serial=True)
+    assert again.executed == 0 and again.timeouts == 1
+    # without execution.run_timeout the limit follows the simulated time
+    auto = make(short_sweep(), tmp_path).runs[0]
+    assert auto.run_timeout is None
+    assert run_timeout(auto, 0.3) == TIMEOUT_BASE_S + TIMEOUT_PER_SIM_S * 0.3
