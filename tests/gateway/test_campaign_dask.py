@@ -12,6 +12,9 @@ import json
 import math
 import os
 import signal
+import subprocess
+import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -202,3 +205,68 @@ def test_an_existing_scheduler_by_address(client: Any, tmp_path: Path) -> None:
     summary = run_campaign(make(data, tmp_path), scheduler=address, resume=False)
     assert summary.executed == 6
     assert set(summary.workers) <= set(client.scheduler_info()["workers"])
+
+
+def _stop(procs: list[subprocess.Popen[bytes]]) -> None:
+    """End the processes this test started (SIGTERM, then SIGKILL), each waited for."""
+    for proc in reversed(procs):
+        if proc.poll() is None:
+            proc.terminate()
+    for proc in reversed(procs):
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=10)
+
+
+def test_a_campaign_on_a_hand_started_scheduler_and_workers(tmp_path: Path) -> None:
+    """The README's multi-machine recipe on loopback: `dask scheduler`, `dask worker`."""
+    dist: Any = importlib.import_module("distributed")
+    dask_cli = [sys.executable, "-m", "dask"]
+    info = tmp_path / "scheduler.json"
+    env = os.environ | {"DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False"}
+    procs: list[subprocess.Popen[bytes]] = []
+    logs = [(tmp_path / f"{n}.log").open("wb") for n in ("scheduler", "worker")]
+    try:
+        procs.append(subprocess.Popen(
+            [*dask_cli, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+             "--dashboard-address", "127.0.0.1:0", "--scheduler-file", str(info)],
+            stdout=logs[0], stderr=subprocess.STDOUT, env=env))
+        # started together: the worker waits for the scheduler's file (at most 60 s)
+        procs.append(subprocess.Popen(
+            [*dask_cli, "worker", "--scheduler-file", str(info), "--nworkers", "2",
+             "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard",
+             "--dashboard-address", "127.0.0.1:0", "--death-timeout", "60"],
+            stdout=logs[1], stderr=subprocess.STDOUT, env=env))
+        deadline = time.monotonic() + 60
+        while not info.exists() or not info.read_text().strip():
+            assert time.monotonic() < deadline, (tmp_path / "scheduler.log").read_text()
+            assert procs[0].poll() is None, (tmp_path / "scheduler.log").read_text()
+            time.sleep(0.2)
+        address = json.loads(info.read_text())["address"]
+        assert address.startswith("tcp://127.0.0.1:")
+        with dist.Client(address, timeout="20s") as c:
+            c.wait_for_workers(2, timeout=120)
+            workers = c.scheduler_info()["workers"]
+            assert all(w.startswith("tcp://127.0.0.1:") for w in workers)
+            pids = [p.pid for p in procs] + list(c.run(os.getpid).values())
+        listening = [conn.laddr for pid in pids for proc in
+                     [psutil.Process(pid), *psutil.Process(pid).children(recursive=True)]
+                     for conn in proc.net_connections("inet")
+                     if conn.status == psutil.CONN_LISTEN]
+        assert listening and {a.ip for a in listening} == {"127.0.0.1"}
+        data = short_sweep(sampling={"method": "sobol", "n": 16, "seed": 5},
+                           execution={"scheduler": address}, output={"html": False})
+        summary = run_campaign(make(data, tmp_path / "remote"), resume=False)
+        assert summary.executed == 16 and summary.n_workers == 2
+        assert set(summary.workers) <= set(workers) and len(summary.workers) == 2
+        assert summary.lost_workers == []
+        ref = run_campaign(make(data, tmp_path / "serial"), serial=True, resume=False)
+        for a, b in zip(summary.rows, ref.rows, strict=True):
+            assert a["run_id"] == b["run_id"] and a["status"] == b["status"]
+            assert all(_same(a[k], b[k]) for k in reproducible_columns()), a["name"]
+    finally:
+        _stop(procs)
+        for fh in logs:
+            fh.close()
