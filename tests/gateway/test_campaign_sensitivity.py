@@ -156,3 +156,38 @@ def test_the_sweep_command_refuses_a_mismatch_with_exit_2(tmp_path: Path) -> Non
     assert proc.returncode == 2, proc.stderr
     assert "analysis.sensitivity = 'sobol' with sampling.method = 'grid'" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("base", ["demo_computed_torque", "demo_pid"])
+def test_payload_and_friction_indices_on_puma560(base: str, tmp_path: Path) -> None:
+    """A small Saltelli campaign on the arm (sim backend): payload, friction, a dummy.
+
+    ``limits.tracking_error_max`` only arms the supervisor, far above any error these
+    runs reach: no metric can depend on it, so its indices must be zero within their
+    intervals; the payload must matter to the torque of the joints that carry it.
+    """
+    data = short_sweep(
+        base=base, sampling={"method": "saltelli", "n": 16, "seed": 3},
+        parameters={
+            "plant.m[6]": {"low": 0.0, "high": 3.0},                   # payload, kg
+            "plant.B[2]": {"low": 0.5, "high": 1.5, "apply": "scale"},  # viscous friction
+            "plant.Tc_pos[3]": {"low": 0.5, "high": 1.5, "apply": "scale"},  # Coulomb
+            "limits.tracking_error_max": {"low": 0.5, "high": 1.0},    # rad, never reached
+        },
+        criteria={"max_error": 1.0}, analysis={"sensitivity": "sobol"},
+        output={"junit": False, "html": True})
+    summary = run_campaign(make(data, tmp_path), serial=True, resume=False)
+    assert [r["status"] for r in summary.rows] == ["completed"] * 16 * 6
+    assert summary.sensitivity is not None and summary.html is not None
+    result = json.loads(summary.sensitivity.read_text())
+    shown = ("max_error", "rms_error", "max_torque", "energy")
+    for metric in shown:
+        entry = result["metrics"][metric]
+        dummy = result["parameters"].index("limits.tracking_error_max")
+        assert abs(entry["S1"][dummy]) <= entry["S1_conf"][dummy] + 1e-12, metric
+        assert abs(entry["ST"][dummy]) <= entry["ST_conf"][dummy] + 1e-12, metric
+    payload = result["metrics"]["max_torque[2]"]  # the shoulder lifts the payload
+    assert payload["ST"][0] > payload["ST_conf"][0] and payload["S1"][0] > payload["S1_conf"][0]
+    page = summary.html.read_text()
+    for metric in shown:
+        assert f"<code>{metric}</code></td><td class='l'>plant.m[6]</td>" in page
