@@ -7,10 +7,11 @@
     summary = run_campaign(campaign, workers=2)    # LocalCluster on 127.0.0.1
     summary.dataset                                # results.parquet, one row per run
 
-``spec`` (the SWEEP.toml format), ``sampling`` (grid, Latin hypercube, Monte
-Carlo), ``metrics`` (what is measured, criteria), ``runner`` (one run on a
-worker, with a reused backend), ``executor`` (Dask, resumption), ``results``
-and ``report`` (Parquet, JUnit XML, HTML).
+``spec`` (the SWEEP.toml format), ``sampling`` (designs from scipy.stats.qmc and
+SALib, distributions from scipy.stats), ``metrics`` (what is measured, criteria),
+``runner`` (one run on a worker, with a reused backend and a wall-clock limit),
+``executor`` (Dask, resumption, lost workers), ``sensitivity`` (Sobol indices and
+Morris effects with SALib), ``results`` and ``report`` (Parquet, JUnit XML, HTML).
 """
 
 from __future__ import annotations

@@ -21,6 +21,13 @@
     One ``testcase`` per run; a failed run is a ``failure`` whose message names
     the metric, its value and the bound; a run that could not be carried out is
     an ``error``.
+``<dir>/campaign.json``
+    The campaign (``Campaign.describe()``: design with its centred discrepancy,
+    parameters, criteria, analysis, base), every run's inputs and ``execution``:
+    the workers configured, the workers lost and their addresses, the runs retried,
+    the timeouts (strict JSON, written by ``executor.write_json``).
+``<dir>/sensitivity.json``
+    With ``[analysis]``: the indices of every metric (``sensitivity.py``).
 """
 
 from __future__ import annotations

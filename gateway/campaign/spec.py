@@ -213,6 +213,7 @@ class Campaign:
     levels: int = 4
     analysis: Analysis | None = None
     run_timeout: float | None = None  # s of wall-clock per run; None: derived per run
+    size: int = 0  # sampling.n as given (saltelli: base points, morris: trajectories)
 
     @cached_property
     def discrepancy(self) -> float | None:
@@ -224,7 +225,7 @@ class Campaign:
         sampling: dict[str, Any] = {"method": self.method, "discrepancy": self.discrepancy,
                                     "discrepancy_kind": "centred L2 (scipy.stats.qmc)"}
         if self.method != "grid":
-            sampling |= {"n": self.n, "seed": self.seed}
+            sampling |= {"n": self.size, "runs": len(self.runs), "seed": self.seed}
         if self.optimization:
             sampling["optimization"] = self.optimization
         if self.method == "morris":
@@ -397,7 +398,7 @@ def parse_campaign(data: dict[str, Any], *, default_name: str = "sweep", source:
         output_dir=output_dir if output_dir is not None else Path(out_dir),
         timeseries=flags["timeseries"], junit=flags["junit"], html=flags["html"],
         runs=tuple(runs), design=plan, optimization=optimization, levels=levels,
-        analysis=analysis, run_timeout=run_timeout,
+        analysis=analysis, run_timeout=run_timeout, size=n,
     )
 
 

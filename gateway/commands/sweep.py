@@ -7,8 +7,10 @@ Finished runs are journaled as they come back: run the same command again after
 an interruption and only the missing runs are carried out (``--fresh`` starts over).
 
 Writes ``results.parquet`` (one row per run), ``junit.xml`` (one test case per
-run), ``report.html`` and, with ``--timeseries``, each run's recording. Exit
-code 0 when every run passes, 1 when one fails, 2 for an invalid campaign.
+run), ``report.html``, ``campaign.json`` (the design and how it was executed: lost
+workers, retried runs, timeouts), with ``[analysis]`` ``sensitivity.json`` and, with
+``--timeseries``, each run's recording. Exit code 0 when every run passes, 1 when
+one fails, 2 for an invalid campaign.
 """
 
 from __future__ import annotations
@@ -21,7 +23,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-HELP = "run a campaign of closed-loop runs (grid, Latin hypercube, Monte Carlo) on Dask"
+HELP = ("run a campaign of closed-loop runs (grid, Latin hypercube, Sobol', Halton, Monte "
+        "Carlo; Saltelli / Morris for sensitivity analysis) on Dask")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

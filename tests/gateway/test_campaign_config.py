@@ -243,6 +243,9 @@ def test_saltelli_and_morris_designs_have_their_run_counts() -> None:
         same = np.delete(np.arange(d), j)
         assert np.array_equal(u[:, 1 + j, same], u[:, 0, same])
         assert np.array_equal(u[:, 1 + j, j], u[:, d + 1, j])
+    assert s.describe()["sampling"] | {"discrepancy": 0} == {
+        "method": "saltelli", "n": 8, "runs": 40, "seed": 1, "discrepancy": 0,
+        "discrepancy_kind": "centred L2 (scipy.stats.qmc)"}
     m = make(short_sweep(sampling={"method": "morris", "n": 5, "seed": 1, "levels": 4}))
     assert len(m.runs) == 5 * (d + 1)
     mu = m.design.u.reshape(5, d + 1, d)
@@ -309,24 +312,33 @@ def test_distributions_have_their_analytic_moments() -> None:
 
 def test_old_monte_carlo_sweeps_draw_the_same_values_to_round_off() -> None:
     """The inverse CDFs of before (written out here) and scipy's ppf agree."""
-    u = np.random.Generator(np.random.PCG64(11)).random((100, 3))
+    from statistics import NormalDist
+
+    u = np.random.Generator(np.random.PCG64(11)).random((100, 5))
     c = make(short_sweep(sampling={"method": "monte_carlo", "n": 100, "seed": 11},
                          parameters={
                              "plant.m[6]": {"low": 0.0, "high": 3.0},
                              "controller.kd": {"dist": "triangular", "low": 20.0, "mode": 30.0,
                                                "high": 60.0},
                              "controller.kp": {"dist": "loguniform", "low": 50.0,
-                                               "high": 500.0}}))
+                                               "high": 500.0},
+                             "plant.B[3]": {"dist": "normal", "mean": 1.0, "std": 0.1,
+                                            "low": 0.8, "high": 1.3},
+                             "settle": [0.1, 0.2, 0.3]}))
+    nd = NormalDist(1.0, 0.1)  # truncated normal: the inverse CDF between the bounds' CDFs
+    pa, pb = nd.cdf(0.8), nd.cdf(1.3)
+    trunc = [nd.inv_cdf(pa + v * (pb - pa)) for v in u[:, 3]]
+    values = [[0.1, 0.2, 0.3][int(v * 3)] for v in u[:, 4]]
     uniform = 3.0 * u[:, 0]
     a, m, b = 20.0, 30.0, 60.0
     f = (m - a) / (b - a)
     tri = np.where(u[:, 1] < f, a + np.sqrt(u[:, 1] * (b - a) * (m - a)),
                    b - np.sqrt((1 - u[:, 1]) * (b - a) * (b - m)))
     logu = np.exp(math.log(50.0) + u[:, 2] * math.log(10.0))
-    got = np.array([[r.inputs["plant.m[6]"], r.inputs["controller.kd"],
-                     r.inputs["controller.kp"]] for r in c.runs])
-    np.testing.assert_allclose(got, np.column_stack([uniform, tri, logu]), rtol=1e-12,
-                               atol=1e-12)
+    got = np.array([[r.inputs[k] for k in ("plant.m[6]", "controller.kd", "controller.kp",
+                                            "plant.B[3]", "settle")] for r in c.runs])
+    np.testing.assert_allclose(got, np.column_stack([uniform, tri, logu, trunc, values]),
+                               rtol=1e-12, atol=1e-12)
 
 
 # ------------------------------------------------------------------ expansion
