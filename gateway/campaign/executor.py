@@ -320,7 +320,6 @@ def start_local_cluster(workers: int | None) -> Any:
 def _dask(todo: list[RunSpec], *, client: Any, workers: int | None, scheduler: str | None,
           chunk: int | None, deliver: Callable[[RunRecord], None]) -> ExecutionStats:
     dist = _distributed()
-    started = time.time()  # the scheduler stamps its events with time.time()
     Client, KilledWorker, as_completed = dist.Client, dist.KilledWorker, dist.as_completed
     cluster = None
     own = client is None
@@ -337,6 +336,8 @@ def _dask(todo: list[RunSpec], *, client: Any, workers: int | None, scheduler: s
     pending: dict[str, tuple[Any, list[RunSpec]]] = {}
     submitted: dict[str, list[RunSpec]] = {}  # every task's runs, by key
     try:
+        # the scheduler stamps its events with its own clock: only later ones count
+        started = _last_event(client)
         connected = client.nthreads()
         stats = ExecutionStats(n_workers=(workers or os.cpu_count() or 1)
                                if cluster is not None else len(connected))
@@ -386,21 +387,30 @@ def _dask(todo: list[RunSpec], *, client: Any, workers: int | None, scheduler: s
             client.cancel([f for f, _ in pending.values()])
 
 
+def _events(client: Any) -> list[tuple[float, Any]]:
+    try:
+        return list(client.get_events("all"))
+    except (OSError, TimeoutError) as err:  # the counts are a report, not the results
+        log.warning("could not read the scheduler's events: %s", err)
+        return []
+
+
+def _last_event(client: Any) -> float:
+    """The scheduler's time stamp of its latest event (-inf if none)."""
+    return max((float(stamp) for stamp, _ in _events(client)), default=-math.inf)
+
+
 def _lost_workers(client: Any, since: float, submitted: dict[str, list[RunSpec]],
                   stats: ExecutionStats) -> None:
-    """Workers the scheduler removed unexpectedly since ``since``, and the runs they held.
+    """Workers the scheduler removed unexpectedly after ``since``, and the runs they held.
 
     Read from the scheduler's ``remove-worker`` events (topic ``all``): a worker that
     died had its tasks (``processing-tasks``) given to another worker by Dask.
+    ``since`` is a time stamp of the scheduler's clock (:func:`_last_event`).
     """
-    try:
-        events = client.get_events("all")
-    except (OSError, TimeoutError) as err:  # the counts are a report, not the results
-        log.warning("could not read the scheduler's events: %s", err)
-        return
-    for stamp, msg in events:
+    for stamp, msg in _events(client):
         if not isinstance(msg, dict) or msg.get("action") != "remove-worker" or \
-                msg.get("expected") or stamp < since:
+                msg.get("expected") or float(stamp) <= since:
             continue
         stats.lost_workers.append(str(msg.get("worker", "?")))
         for key in msg.get("processing-tasks") or ():

@@ -100,6 +100,8 @@ def make(data: dict[str, Any], tmp_path: Path | None = None, **kw: Any) -> Campa
      "analysis.sensitivity = 'sobol' with sampling.method = 'grid'"),
     ({"analysis": {"sensitivity": "morris"}}, "need sampling.method = 'morris'"),
     ({"analysis": {"sensitivity": "fast"}}, "analysis.sensitivity = 'fast'"),
+    ({"analysis": {"sensitivity": "sobol"}, "sampling": {"method": "saltelli", "n": 4, "seed": 1},
+      "parameters": {"backend": ["sim", "fmu"]}}, "takes values that are not numbers"),
     ({"analysis": {"sensitivity": "sobol", "conf_level": 1.5},
       "sampling": {"method": "saltelli", "n": 4, "seed": 1}}, "analysis.conf_level"),
     ({"parameters": {"plant.m[6]": {"dist": "lognormal", "median": 1.0}}},
