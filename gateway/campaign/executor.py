@@ -10,7 +10,11 @@ sixteen tasks per worker thread, at most 32 runs each), grouped by base
 configuration so that a worker reuses its backend. If a worker process dies,
 the scheduler gives its tasks to another worker; a chunk that kills workers
 repeatedly (Dask's ``allowed-failures``) is split into single runs, and a single
-run that still does is recorded as ``lost``. Each result is appended to the
+run that still does is recorded as ``lost``; workers that died are counted
+(:class:`ExecutionStats`, from the scheduler's events). A watchdog thread cancels a
+task that executes far past its runs' wall-clock limits (hung in a call) and
+restarts its worker; its runs go again one per task, and the one that hangs again
+is recorded as ``timeout``. Each result is appended to the
 journal as it comes back, so a campaign that is interrupted (Ctrl-C, a crash)
 and started again skips every finished run. Nothing is retried that finished:
 a run that raised or diverged is a result (status ``failed`` or ``error``).
@@ -27,6 +31,7 @@ import logging
 import math
 import os
 import shutil
+import threading
 import time
 import uuid
 from collections.abc import Callable
@@ -35,9 +40,10 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import GatewayError
+from ..experiment import make_path
 from .report import write_html
 from .results import Journal, build_rows, write_dataset, write_junit
-from .runner import RunRecord, WorkerCache, execute, nan_metrics, run_chunk
+from .runner import RunRecord, WorkerCache, execute, nan_metrics, run_chunk, run_timeout
 from .sensitivity import analyse
 from .spec import Campaign, RunSpec
 
@@ -212,12 +218,14 @@ class ExecutionStats:
     n_workers: int  # configured workers (LocalCluster) or those connected at the start
     lost_workers: list[str] = field(default_factory=list)  # addresses that died
     retried: set[str] = field(default_factory=set)  # run ids Dask ran again
+    restarted_workers: list[str] = field(default_factory=list)  # restarted: a task hung
 
     def to_json(self) -> dict[str, Any]:
         """As stored in campaign.json's ``execution``."""
         return {"workers": self.n_workers, "lost_workers": len(self.lost_workers),
                 "lost_worker_addresses": self.lost_workers,
-                "retried_runs": len(self.retried)}
+                "retried_runs": len(self.retried),
+                "restarted_workers": self.restarted_workers}
 
 
 def _write_description(path: Path, campaign: Campaign,
@@ -335,6 +343,7 @@ def _dask(todo: list[RunSpec], *, client: Any, workers: int | None, scheduler: s
             client = Client(cluster)
     pending: dict[str, tuple[Any, list[RunSpec]]] = {}
     submitted: dict[str, list[RunSpec]] = {}  # every task's runs, by key
+    watchdog: _Watchdog | None = None
     try:
         # the scheduler stamps its events with its own clock: only later ones count
         started = _last_event(client)
@@ -345,29 +354,42 @@ def _dask(todo: list[RunSpec], *, client: Any, workers: int | None, scheduler: s
         size = chunk or auto_chunk(len(todo), n_threads)
         ordered = sorted(todo, key=lambda r: (r.backend_key, r.index))
         token = uuid.uuid4().hex[:8]
-        futures = []
-        for i in range(0, len(ordered), size):
-            specs = ordered[i:i + size]
-            fut = client.submit(run_chunk, specs, key=f"armcosim-sweep-{token}-{i}",
-                                pure=False)
+        watchdog = _Watchdog(client)
+
+        def submit(specs: list[RunSpec], key: str) -> Any:
+            fut = client.submit(run_chunk, specs, key=key, pure=False)
             pending[fut.key] = (fut, specs)
             submitted[fut.key] = specs
-            futures.append(fut)
+            watchdog.watch(fut, hang_budget(specs))
+            return fut
+
+        futures = [submit(ordered[i:i + size], f"armcosim-sweep-{token}-{i}")
+                   for i in range(0, len(ordered), size)]
+        watchdog.start()
         queue = as_completed(futures)
         for fut in queue:
             _, specs = pending.pop(fut.key)
+            hung = watchdog.hung.get(fut.key)
             try:
-                records: list[RunRecord] = fut.result()
+                if hung is not None and fut.status == "cancelled":
+                    worker, budget = hung
+                    if len(specs) > 1:  # which run hangs? one run per task
+                        log.warning("a chunk of %d runs gave no result within %.0f s; "
+                                    "splitting it", len(specs), budget)
+                        for spec in specs:
+                            stats.retried.add(spec.run_id)
+                            queue.add(submit([spec], f"armcosim-sweep-{token}-{spec.run_id}"))
+                        continue
+                    stats.restarted_workers.append(worker)
+                    records = [hung_record(specs[0], budget, worker)]
+                else:
+                    records = fut.result()
             except KilledWorker as err:
                 if len(specs) > 1:  # find the run that kills workers: one run per task
                     log.warning("a chunk of %d runs killed its workers; splitting it", len(specs))
                     for spec in specs:
-                        single = client.submit(run_chunk, [spec], pure=False,
-                                               key=f"armcosim-sweep-{token}-{spec.run_id}")
-                        pending[single.key] = (single, [spec])
-                        submitted[single.key] = [spec]
                         stats.retried.add(spec.run_id)
-                        queue.add(single)
+                        queue.add(submit([spec], f"armcosim-sweep-{token}-{spec.run_id}"))
                     continue
                 records = [lost_record(specs[0], f"its worker died each time it ran ({err})")]
             except Exception as err:  # the task itself could not be run
@@ -376,15 +398,118 @@ def _dask(todo: list[RunSpec], *, client: Any, workers: int | None, scheduler: s
                 fut.release()
             for rec in records:
                 deliver(rec)
+        watchdog.stop()
+        stats.restarted_workers = sorted(set(stats.restarted_workers) |
+                                         {w for w, _ in watchdog.hung.values()})
         _lost_workers(client, started, submitted, stats)
+        # a worker restarted because of a hung task was not lost
+        stats.lost_workers = [w for w in stats.lost_workers
+                              if w not in stats.restarted_workers]
         return stats
     finally:
+        if watchdog is not None:
+            watchdog.stop()
         if own:
             client.close()
             if cluster is not None:
                 cluster.close()
         elif pending:
             client.cancel([f for f, _ in pending.values()])
+
+
+#: a task still executing HANG_FACTOR · (its runs' wall-clock limits) + HANG_GRACE_S
+#: after it started on its worker is hung in a call that does not return (the limit
+#: itself is checked between steps, runner.Lease): it is cancelled and its worker
+#: restarted. (A call that hangs holding the GIL also stops the worker's heartbeat:
+#: the scheduler removes that worker after its worker-ttl, and Dask's retries apply.)
+HANG_FACTOR = 1.5
+HANG_GRACE_S = 30.0
+HANG_POLL_S = 1.0  # how often the scheduler is asked what its workers are running
+
+
+def hang_budget(specs: list[RunSpec]) -> float:
+    """The wall-clock time, s, after which a task of ``specs`` counts as hung."""
+    return HANG_FACTOR * sum(run_timeout(s, _sim_time(s)) for s in specs) + HANG_GRACE_S
+
+
+def _sim_time(spec: RunSpec) -> float:
+    """The simulated time of a run, s (as ``ControlLoop`` computes it)."""
+    cfg = spec.config
+    if cfg.duration is not None:
+        return float(cfg.duration)
+    if cfg.durations is not None:
+        return sum(cfg.durations) + cfg.settle
+    path = make_path(cfg)  # a vmax-timed path: only its generation knows its length
+    return float(path.t_end - path.t0 + cfg.settle)
+
+
+def hung_record(spec: RunSpec, budget: float, worker: str) -> RunRecord:
+    """The record of a run whose task gave no result in time: status ``timeout``."""
+    return RunRecord(run_id=spec.run_id, index=spec.index, name=spec.name, status="timeout",
+                     reason=f"no result within {budget:.6g} s: a call that did not return "
+                     f"(its worker {worker} was restarted)", metrics=nan_metrics(),
+                     duration=budget, worker=worker, host="", pid=0,
+                     started=time.strftime("%Y-%m-%dT%H:%M:%S+00:00", time.gmtime()))
+
+
+def _executing(dask_worker: Any) -> list[str]:
+    """On a worker (``Client.run``): the keys of the tasks its threads execute now."""
+    return [str(ts.key) for ts in dask_worker.state.executing]
+
+
+class _Watchdog:
+    """Cancels tasks that run past their budget and restarts their workers (a thread)."""
+
+    def __init__(self, client: Any) -> None:
+        self.client = client
+        self.budgets: dict[str, tuple[Any, float]] = {}  # key -> (future, s)
+        self.seen: dict[tuple[str, str], float] = {}  # (worker, key) -> seen executing first
+        self.hung: dict[str, tuple[str, float]] = {}  # key -> (worker, budget)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="armcosim-watchdog",
+                                        daemon=True)
+
+    def watch(self, fut: Any, budget: float) -> None:
+        """Watch one task."""
+        self.budgets[fut.key] = (fut, budget)
+
+    def start(self) -> None:
+        """Start polling the scheduler."""
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop polling (waits for the thread, at most a few seconds)."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5 * HANG_POLL_S + 10)
+
+    def _run(self) -> None:
+        while not self._stop.wait(HANG_POLL_S):
+            try:
+                self.check()
+            except (OSError, TimeoutError, RuntimeError) as err:  # closing, or unreachable
+                log.debug("watchdog: %s", err)
+
+    def check(self) -> None:
+        """One poll: cancel what runs past its budget, restart its worker."""
+        executing = self.client.run(_executing, on_error="return")
+        now = time.monotonic()
+        for worker, keys in executing.items():
+            if not isinstance(keys, list):  # the worker could not answer (closing)
+                continue
+            for key in keys:
+                entry = self.budgets.get(key)
+                if entry is None or key in self.hung:
+                    continue
+                first = self.seen.setdefault((worker, key), now)
+                fut, budget = entry
+                if now - first <= budget:
+                    continue
+                log.warning("task %s gave no result within %.0f s on %s: cancelled, "
+                            "worker restarted", key, budget, worker)
+                self.hung[key] = (worker, budget)
+                self.client.cancel([fut], force=True)
+                self.client.restart_workers([worker], raise_for_error=False)
 
 
 def _events(client: Any) -> list[tuple[float, Any]]:

@@ -22,6 +22,7 @@ from typing import Any
 import psutil
 import pyarrow.parquet as pq
 import pytest
+from distributed.diagnostics.plugin import WorkerPlugin
 
 from armcosim.gateway.campaign import (
     RunRecord,
@@ -270,3 +271,53 @@ def test_a_campaign_on_a_hand_started_scheduler_and_workers(tmp_path: Path) -> N
         _stop(procs)
         for fh in logs:
             fh.close()
+
+
+class HangOn(WorkerPlugin):
+    """A worker plugin: the run of ``index`` never returns (a call that hangs)."""
+
+    name = "armcosim-test-hang"
+
+    def __init__(self, index: int) -> None:
+        self.index = index
+
+    def setup(self, worker: Any) -> None:
+        from armcosim.gateway.campaign import runner
+
+        original = runner.execute
+        index = self.index
+
+        def execute(spec: Any, cache: Any = None) -> Any:
+            if spec.index == index:
+                time.sleep(3600)
+            return original(spec, cache)
+
+        runner.execute = execute
+
+
+def test_a_run_hung_in_a_call_is_ended_by_restarting_its_worker(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from armcosim.gateway.campaign import executor
+
+    dist: Any = importlib.import_module("distributed")
+    monkeypatch.setattr(executor, "HANG_FACTOR", 1.0)
+    monkeypatch.setattr(executor, "HANG_GRACE_S", 6.0)  # a budget of 8 s per run
+    data = short_sweep(sampling={"method": "monte_carlo", "n": 6, "seed": 8},
+                       execution={"run_timeout": 2.0}, output={"html": False})
+    cluster = start_local_cluster(2)  # its own: the plugin patches its workers for good
+    try:
+        with dist.Client(cluster) as c:
+            c.register_plugin(HangOn(3))
+            t0 = time.monotonic()
+            summary = run_campaign(make(data, tmp_path), client=c, resume=False, chunk=1)
+            took = time.monotonic() - t0
+    finally:
+        cluster.close()
+    statuses = [r["status"] for r in summary.rows]
+    assert statuses == ["completed"] * 3 + ["timeout"] + ["completed"] * 2
+    hung = summary.rows[3]
+    assert "no result within 8 s: a call that did not return" in hung["reason"]
+    assert hung["verdict"] == "fail" and took < 90
+    execution = json.loads((tmp_path / "out" / "campaign.json").read_text())["execution"]
+    assert execution["restarted_workers"] == [hung["worker"]]
+    assert execution["lost_workers"] == 0  # restarted on purpose, not lost
