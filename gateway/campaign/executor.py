@@ -424,7 +424,7 @@ def _dask(todo: list[RunSpec], *, client: Any, workers: int | None, scheduler: s
 #: the scheduler removes that worker after its worker-ttl, and Dask's retries apply.)
 HANG_FACTOR = 1.5
 HANG_GRACE_S = 30.0
-HANG_POLL_S = 1.0  # how often the scheduler is asked what its workers are running
+HANG_POLL_S = 5.0  # s between asking the workers what they execute
 
 
 def hang_budget(specs: list[RunSpec]) -> float:

@@ -300,6 +300,7 @@ def test_a_run_hung_in_a_call_is_ended_by_restarting_its_worker(
     from armcosim.gateway.campaign import executor
 
     dist: Any = importlib.import_module("distributed")
+    monkeypatch.setattr(executor, "HANG_POLL_S", 1.0)
     monkeypatch.setattr(executor, "HANG_FACTOR", 1.0)
     monkeypatch.setattr(executor, "HANG_GRACE_S", 6.0)  # a budget of 8 s per run
     data = short_sweep(sampling={"method": "monte_carlo", "n": 6, "seed": 8},
