@@ -40,10 +40,17 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import GatewayError
-from ..experiment import make_path
 from .report import write_html
 from .results import Journal, build_rows, write_dataset, write_junit
-from .runner import RunRecord, WorkerCache, execute, nan_metrics, run_chunk, run_timeout
+from .runner import (
+    RunRecord,
+    WorkerCache,
+    execute,
+    nan_metrics,
+    run_chunk,
+    run_timeout,
+    sim_time,
+)
 from .sensitivity import analyse
 from .spec import Campaign, RunSpec
 
@@ -429,18 +436,7 @@ HANG_POLL_S = 5.0  # s between asking the workers what they execute
 
 def hang_budget(specs: list[RunSpec]) -> float:
     """The wall-clock time, s, after which a task of ``specs`` counts as hung."""
-    return HANG_FACTOR * sum(run_timeout(s, _sim_time(s)) for s in specs) + HANG_GRACE_S
-
-
-def _sim_time(spec: RunSpec) -> float:
-    """The simulated time of a run, s (as ``ControlLoop`` computes it)."""
-    cfg = spec.config
-    if cfg.duration is not None:
-        return float(cfg.duration)
-    if cfg.durations is not None:
-        return sum(cfg.durations) + cfg.settle
-    path = make_path(cfg)  # a vmax-timed path: only its generation knows its length
-    return float(path.t_end - path.t0 + cfg.settle)
+    return HANG_FACTOR * sum(run_timeout(s, sim_time(s.config)) for s in specs) + HANG_GRACE_S
 
 
 def hung_record(spec: RunSpec, budget: float, worker: str) -> RunRecord:

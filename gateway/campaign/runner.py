@@ -108,6 +108,20 @@ TIMEOUT_BASE_S = 60.0
 TIMEOUT_PER_SIM_S = 20.0
 
 
+def sim_time(cfg: RunConfig, path: Any = None) -> float:
+    """The simulated time of a run, s, as ``ControlLoop`` computes it.
+
+    ``path`` is the run's path if made already; without it, a path timed by
+    ``durations`` is not made (its length is their sum), one timed by ``vmax`` is.
+    """
+    if cfg.duration is not None:
+        return float(cfg.duration)
+    if path is None and cfg.durations is not None:
+        return float(sum(cfg.durations)) + cfg.settle
+    path = make_path(cfg) if path is None else path
+    return float(path.t_end - path.t0) + cfg.settle
+
+
 def run_timeout(spec: RunSpec, sim_time: float) -> float:
     """The run's wall-clock limit, s: ``execution.run_timeout``, else derived from ``sim_time``."""
     if spec.run_timeout is not None:
@@ -354,9 +368,8 @@ def execute(spec: RunSpec, cache: WorkerCache | None = None) -> RunRecord:
                 _close(backend)
             raise
         supervisor = Supervisor(cfg.limits)
-        sim_time = cfg.duration if cfg.duration is not None else \
-            path.t_end - path.t0 + cfg.settle
-        limit = run_timeout(spec, sim_time)
+        simulated = sim_time(cfg, path)
+        limit = run_timeout(spec, simulated)
         lease = Lease(backend, deadline=wall0 + limit, limit=limit)
         loop = ControlLoop(lease, servo, path, supervisor,
                            duration=cfg.duration, settle=cfg.settle)
@@ -380,7 +393,7 @@ def execute(spec: RunSpec, cache: WorkerCache | None = None) -> RunRecord:
         ts = _timeseries(loop, spec) if spec.timeseries else None
         if lease.timed_out:  # the metrics are those of the part that ran
             return record("timeout", f"the run took more than {limit:.6g} s of wall-clock "
-                          f"time, stopped at t = {result.sim_time:.6g} s of {sim_time:.6g} s",
+                          f"time, stopped at t = {result.sim_time:.6g} s of {simulated:.6g} s",
                           metrics, reused, ts=ts)
         return record(result.status, result.reason, metrics, reused, ts=ts)
     except Exception as err:  # recorded, and the campaign goes on

@@ -282,7 +282,13 @@ def test_a_run_that_does_not_end_in_time_ends_as_timeout(
     import time
 
     from armcosim.gateway.campaign import run_campaign
-    from armcosim.gateway.campaign.runner import TIMEOUT_BASE_S, TIMEOUT_PER_SIM_S, run_timeout
+    from armcosim.gateway.campaign.runner import (
+        TIMEOUT_BASE_S,
+        TIMEOUT_PER_SIM_S,
+        run_timeout,
+        sim_time,
+    )
+    from armcosim.gateway.experiment import make_path
 
     # a plant that takes at least 1 ms per step: 20 s simulated at 500 Hz need >= 10 s
     advance = SimBackend.advance
@@ -315,3 +321,7 @@ def test_a_run_that_does_not_end_in_time_ends_as_timeout(
     auto = make(short_sweep(), tmp_path).runs[0]
     assert auto.run_timeout is None
     assert run_timeout(auto, 0.3) == TIMEOUT_BASE_S + TIMEOUT_PER_SIM_S * 0.3
+    # the simulated time without making the path is the path's (0.2 s + 0.1 s settle)
+    assert sim_time(auto.config) == pytest.approx(sim_time(auto.config, make_path(auto.config)))
+    assert sim_time(auto.config) == pytest.approx(0.3)
+    assert sim_time(campaign.runs[0].config) == 20.0  # a fixed duration
