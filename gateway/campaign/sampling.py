@@ -300,9 +300,9 @@ def unit_points(method: str, n: int, d: int, seed: int, *, optimization: str | N
         u = qmc.LatinHypercube(d, optimization=optimization, rng=rng).random(n)
     elif method == "sobol":
         _power_of_two(method, n)
-        u = qmc.Sobol(d, scramble=True, optimization=optimization, rng=rng).random(n)
+        u = qmc.Sobol(d, scramble=True, rng=rng).random(n)
     elif method == "halton":
-        u = qmc.Halton(d, scramble=True, optimization=optimization, rng=rng).random(n)
+        u = qmc.Halton(d, scramble=True, rng=rng).random(n)
     elif method == "saltelli":
         _power_of_two(method, n)
         from SALib.sample import sobol as saltelli

@@ -15,7 +15,7 @@ Example::
     method = "lhs"                     # grid | lhs | sobol | halton | monte_carlo
     n = 200                            #   | saltelli | morris (see sampling.py)
     seed = 7
-    optimization = "random-cd"         # lhs, sobol, halton: lower the discrepancy
+    optimization = "random-cd"         # lhs only: lower the discrepancy
     [parameters]
     "plant.m[6]" = { low = 0.0, high = 5.0 }        # payload, kg
     "controller.kp" = { values = [200.0, 400.0] }   # 1/s²
@@ -319,9 +319,9 @@ def parse_campaign(data: dict[str, Any], *, default_name: str = "sweep", source:
         seed = seed_raw
     optimization = sampling.get("optimization")
     if optimization is not None:
-        if method not in ("lhs", "sobol", "halton"):
+        if method != "lhs":  # it would reorder a sequence: no extension, no balance
             raise ConfigError(f"sampling.optimization: method = {method!r} has none "
-                              "(lhs, sobol and halton do)")
+                              "(only lhs does; sobol and halton keep their sequence)")
         if optimization not in OPTIMIZATIONS:
             raise ConfigError(f"sampling.optimization = {optimization!r}: expected one of "
                               f"{', '.join(OPTIMIZATIONS)}")

@@ -116,4 +116,6 @@ def run(args: argparse.Namespace) -> int:
             print(f"junit:   {summary.junit}")
         if summary.html:
             print(f"report:  {summary.html}")
+        if summary.sensitivity:
+            print(f"sensitivity: {summary.sensitivity}")
     return 0 if summary.passed == summary.total else 1

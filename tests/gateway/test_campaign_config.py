@@ -92,6 +92,8 @@ def make(data: dict[str, Any], tmp_path: Path | None = None, **kw: Any) -> Campa
     ({"sampling": {"method": "saltelli", "n": 12, "seed": 1}}, "needs a power of two"),
     ({"sampling": {"method": "monte_carlo", "n": 4, "seed": 1, "optimization": "random-cd"}},
      "sampling.optimization: method = 'monte_carlo'"),
+    ({"sampling": {"method": "sobol", "n": 4, "seed": 1, "optimization": "random-cd"}},
+     "only lhs does"),
     ({"sampling": {"method": "lhs", "n": 4, "seed": 1, "optimization": "lloyd!"}},
      "sampling.optimization = 'lloyd!'"),
     ({"sampling": {"method": "morris", "n": 4, "seed": 1, "levels": 3}}, "sampling.levels"),
