@@ -161,8 +161,16 @@ def test_sweep_command_json_and_exit_codes(tmp_path: Path,
     summary = json.loads(capsys.readouterr().out)
     assert summary["total"] == 6 and summary["executed"] == 6
     assert 0 < summary["passed"] < 6 and summary["workers"] == ["local"]
+    assert summary["n_workers"] == 1 and summary["lost_workers"] == []
+    assert summary["retried_runs"] == summary["timeouts"] == 0
     assert main(["sweep", "--config", str(path), "--serial", "--json"]) == 1
     assert json.loads(capsys.readouterr().out)["skipped"] == 6
+    assert main(["sweep", "--config", str(path), "--serial", "--no-progress"]) == 1
+    assert " on 1 worker(s)): " in capsys.readouterr().out
+    sens = _sweep_file(tmp_path, sampling={"method": "saltelli", "n": 4, "seed": 2},
+                       analysis={"sensitivity": "sobol"})
+    assert main(["sweep", "--config", str(sens), "--serial", "--fresh", "--no-progress"]) == 1
+    assert f"sensitivity: {tmp_path / 'out' / 'sensitivity.json'}" in capsys.readouterr().out
     bad = _sweep_file(tmp_path, criteria={"max_eror": 1.0})
     assert main(["sweep", "--config", str(bad), "--serial"]) == 2
     assert "criteria.max_eror: unknown metric" in capsys.readouterr().err
