@@ -211,6 +211,8 @@ def write_html(path: Path, campaign: Campaign, rows: list[dict[str, Any]], *,
         f"<h1>Sweep <code>{e(campaign.name)}</code></h1>",
         f"<p>{len(rows)} runs ({e(campaign.method)}"
         + (f", seed {campaign.seed}" if campaign.method != "grid" else "")
+        + (f", centred discrepancy {campaign.discrepancy:.3g}"
+           if campaign.discrepancy is not None else "")
         + f"), {sum(r['duration'] for r in rows):.1f} s of run time on "
         f"{ex.get('workers', 1)} worker(s)" + _cluster_note(ex)
         + f", {wall_time:.1f} s for this invocation; controller model: "

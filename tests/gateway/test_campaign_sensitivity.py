@@ -98,6 +98,9 @@ def test_the_report_shows_a_table_and_a_bar_chart_of_the_indices(
         assert f"{got['S1'][i]:.3f} ± {got['S1_conf'][i]:.3f}" in page
         assert f"{got['ST'][i]:.3f} ± {got['ST_conf'][i]:.3f}" in page
     assert "<code>steps</code> (constant over the campaign)" in page
+    campaign = make(data, tmp_path)
+    assert campaign.discrepancy is not None
+    assert f"centred discrepancy {campaign.discrepancy:.3g}" in page
 
 
 def linear_model(spec: RunSpec, cache: Any = None) -> RunRecord:
