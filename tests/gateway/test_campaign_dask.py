@@ -130,6 +130,13 @@ def test_a_killed_worker_loses_nothing_and_duplicates_nothing(client: Any,
     assert len(redone) == len(lost)
     assert len(lost) <= summary.retried_runs <= len(lost) + 2  # + a chunk assigned meanwhile
     assert all(r["worker"] != killed["worker"] for r in redone)
+    # results unchanged: the same metrics as the campaign run serially
+    ref = run_campaign(make(short_sweep(sampling={"method": "lhs", "n": n, "seed": 9},
+                                        output={"html": False}), tmp_path / "serial"),
+                       serial=True, resume=False)
+    for a, b in zip(summary.rows, ref.rows, strict=True):
+        assert a["run_id"] == b["run_id"]
+        assert all(_same(a[c], b[c]) for c in reproducible_columns()), a["name"]
     client.wait_for_workers(2, timeout=60)  # the nanny restarted the killed worker
     profiling = client.run(lambda: importlib.import_module("dask").config.get(
         "distributed.worker.profile.enabled"))
