@@ -10,7 +10,11 @@ sixteen tasks per worker thread, at most 32 runs each), grouped by base
 configuration so that a worker reuses its backend. If a worker process dies,
 the scheduler gives its tasks to another worker; a chunk that kills workers
 repeatedly (Dask's ``allowed-failures``) is split into single runs, and a single
-run that still does is recorded as ``lost``. Each result is appended to the
+run that still does is recorded as ``lost``; workers that died are counted
+(:class:`ExecutionStats`, from the scheduler's events). A watchdog thread cancels a
+task that executes far past its runs' wall-clock limits (hung in a call) and
+restarts its worker; its runs go again one per task, and the one that hangs again
+is recorded as ``timeout``. Each result is appended to the
 journal as it comes back, so a campaign that is interrupted (Ctrl-C, a crash)
 and started again skips every finished run. Nothing is retried that finished:
 a run that raised or diverged is a result (status ``failed`` or ``error``).
@@ -22,11 +26,11 @@ Dask starts its worker processes with ``spawn``: a script that calls
 from __future__ import annotations
 
 import importlib
-import json
 import logging
 import math
 import os
 import shutil
+import threading
 import time
 import uuid
 from collections.abc import Callable
@@ -34,10 +38,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .. import jsonio
 from ..errors import GatewayError
 from .report import write_html
 from .results import Journal, build_rows, write_dataset, write_junit
-from .runner import RunRecord, WorkerCache, execute, nan_metrics, run_chunk
+from .runner import (
+    RunRecord,
+    WorkerCache,
+    execute,
+    nan_metrics,
+    run_chunk,
+    run_timeout,
+    sim_time,
+)
+from .sensitivity import analyse
 from .spec import Campaign, RunSpec
 
 log = logging.getLogger("armcosim.campaign")
@@ -74,6 +88,15 @@ class CampaignSummary:
     junit: Path | None
     html: Path | None
     rows: list[dict[str, Any]] = field(repr=False, default_factory=list)
+    sensitivity: Path | None = None  # sensitivity.json ([analysis])
+    n_workers: int = 1  # configured (LocalCluster) or connected at the start (scheduler)
+    lost_workers: list[str] = field(default_factory=list)  # died during this invocation
+    retried_runs: int = 0  # runs Dask ran again because their worker died
+
+    @property
+    def timeouts(self) -> int:
+        """Runs that ended with status ``timeout``."""
+        return sum(r["status"] == "timeout" for r in self.rows)
 
     @property
     def runs_per_s(self) -> float:
@@ -88,7 +111,10 @@ class CampaignSummary:
                 "runs_per_s": self.runs_per_s, "workers": self.workers,
                 "output_dir": str(self.output_dir), "dataset": str(self.dataset),
                 "junit": str(self.junit) if self.junit else None,
-                "html": str(self.html) if self.html else None}
+                "html": str(self.html) if self.html else None,
+                "sensitivity": str(self.sensitivity) if self.sensitivity else None,
+                "n_workers": self.n_workers, "lost_workers": self.lost_workers,
+                "retried_runs": self.retried_runs, "timeouts": self.timeouts}
 
 
 def auto_chunk(n_runs: int, n_threads: int) -> int:
@@ -145,7 +171,8 @@ def run_campaign(
     journal = Journal(out / "journal.jsonl")
     ts_dir = out / "timeseries"
     if not resume:
-        for name in ("journal.jsonl", "results.parquet", "junit.xml", "report.html"):
+        for name in ("journal.jsonl", "results.parquet", "junit.xml", "report.html",
+                     "sensitivity.json"):
             (out / name).unlink(missing_ok=True)
         shutil.rmtree(ts_dir, ignore_errors=True)
     wanted = {r.run_id for r in campaign.runs}
@@ -175,45 +202,74 @@ def run_campaign(
             on_record(rec)
 
     t0 = time.perf_counter()
+    stats = ExecutionStats(n_workers=1)
     try:
         if todo and serial:
             _serial(todo, deliver)
         elif todo:
             if scheduler is None and workers is None and client is None:
                 scheduler = campaign.scheduler  # the file's choice, unless the caller's
-            _dask(todo, client=client, workers=workers or campaign.workers,
-                  scheduler=scheduler, chunk=chunk or campaign.chunk, deliver=deliver)
+            stats = _dask(todo, client=client, workers=workers or campaign.workers,
+                          scheduler=scheduler, chunk=chunk or campaign.chunk, deliver=deliver)
     finally:
         journal.close()
     wall = time.perf_counter() - t0
-    return _finish(campaign, entries, executed=len(todo), skipped=skipped, wall=wall)
+    return _finish(campaign, entries, executed=len(todo), skipped=skipped, wall=wall,
+                   stats=stats)
 
 
-def _write_description(path: Path, campaign: Campaign) -> None:
-    data = campaign.describe() | {"runs": [
+@dataclass
+class ExecutionStats:
+    """What the cluster did during one invocation (for the summary and campaign.json)."""
+
+    n_workers: int  # configured workers (LocalCluster) or those connected at the start
+    lost_workers: list[str] = field(default_factory=list)  # addresses that died
+    retried: set[str] = field(default_factory=set)  # run ids Dask ran again
+    restarted_workers: list[str] = field(default_factory=list)  # restarted: a task hung
+
+    def to_json(self) -> dict[str, Any]:
+        """As stored in campaign.json's ``execution``."""
+        return {"workers": self.n_workers, "lost_workers": len(self.lost_workers),
+                "lost_worker_addresses": self.lost_workers,
+                "retried_runs": len(self.retried),
+                "restarted_workers": self.restarted_workers}
+
+
+def _write_description(path: Path, campaign: Campaign,
+                       execution: dict[str, Any] | None = None) -> None:
+    data = campaign.describe() | {"execution": execution, "runs": [
         {"index": r.index, "name": r.name, "run_id": r.run_id, "inputs": r.inputs}
         for r in campaign.runs]}
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(data, indent=1, default=str), encoding="utf-8")
-    tmp.replace(path)
+    jsonio.write_file(path, data)
 
 
 def _finish(campaign: Campaign, entries: dict[str, dict[str, Any]], *, executed: int,
-            skipped: int, wall: float) -> CampaignSummary:
+            skipped: int, wall: float, stats: ExecutionStats) -> CampaignSummary:
     out = campaign.output_dir
     rows = build_rows(campaign, entries)
+    execution = stats.to_json() | {
+        "executed": executed, "skipped": skipped, "wall_time": wall,
+        "timeouts": sum(r["status"] == "timeout" for r in rows)}
+    _write_description(out / "campaign.json", campaign, execution)
     dataset = write_dataset(out / "results.parquet", campaign, rows)
     workers = sorted({r["worker"] for r in rows if r["worker"]})
+    indices = analyse(campaign, rows)
+    sens = None
+    if indices is not None:
+        sens = out / "sensitivity.json"
+        jsonio.write_file(sens, indices)
     junit = write_junit(out / "junit.xml", campaign, rows, wall_time=wall) \
         if campaign.junit else None
-    page = write_html(out / "report.html", campaign, rows, wall_time=wall, workers=workers) \
-        if campaign.html else None
+    page = write_html(out / "report.html", campaign, rows, wall_time=wall,
+                      execution=execution, sensitivity=indices) if campaign.html else None
     return CampaignSummary(
         name=campaign.name, total=len(campaign.runs), executed=executed, skipped=skipped,
         passed=sum(r["verdict"] == "pass" for r in rows),
         failed=sum(r["verdict"] == "fail" for r in rows),
         errors=sum(r["verdict"] == "error" for r in rows), wall_time=wall, workers=workers,
-        output_dir=out, dataset=dataset, junit=junit, html=page, rows=rows)
+        output_dir=out, dataset=dataset, junit=junit, html=page, rows=rows, sensitivity=sens,
+        n_workers=stats.n_workers, lost_workers=list(stats.lost_workers),
+        retried_runs=len(stats.retried))
 
 
 def _serial(todo: list[RunSpec], deliver: Callable[[RunRecord], None]) -> None:
@@ -257,7 +313,7 @@ def start_local_cluster(workers: int | None) -> Any:
 
 
 def _dask(todo: list[RunSpec], *, client: Any, workers: int | None, scheduler: str | None,
-          chunk: int | None, deliver: Callable[[RunRecord], None]) -> None:
+          chunk: int | None, deliver: Callable[[RunRecord], None]) -> ExecutionStats:
     dist = _distributed()
     Client, KilledWorker, as_completed = dist.Client, dist.KilledWorker, dist.as_completed
     cluster = None
@@ -273,31 +329,54 @@ def _dask(todo: list[RunSpec], *, client: Any, workers: int | None, scheduler: s
             cluster = start_local_cluster(workers)
             client = Client(cluster)
     pending: dict[str, tuple[Any, list[RunSpec]]] = {}
+    submitted: dict[str, list[RunSpec]] = {}  # every task's runs, by key
+    watchdog: _Watchdog | None = None
     try:
-        n_threads = sum(client.nthreads().values())
+        # the scheduler stamps its events with its own clock: only later ones count
+        started = _last_event(client)
+        connected = client.nthreads()
+        stats = ExecutionStats(n_workers=(workers or os.cpu_count() or 1)
+                               if cluster is not None else len(connected))
+        n_threads = sum(connected.values())
         size = chunk or auto_chunk(len(todo), n_threads)
         ordered = sorted(todo, key=lambda r: (r.backend_key, r.index))
         token = uuid.uuid4().hex[:8]
-        futures = []
-        for i in range(0, len(ordered), size):
-            specs = ordered[i:i + size]
-            fut = client.submit(run_chunk, specs, key=f"armcosim-sweep-{token}-{i}",
-                                pure=False)
+        watchdog = _Watchdog(client)
+
+        def submit(specs: list[RunSpec], key: str) -> Any:
+            fut = client.submit(run_chunk, specs, key=key, pure=False)
             pending[fut.key] = (fut, specs)
-            futures.append(fut)
+            submitted[fut.key] = specs
+            watchdog.watch(fut, hang_budget(specs))
+            return fut
+
+        futures = [submit(ordered[i:i + size], f"armcosim-sweep-{token}-{i}")
+                   for i in range(0, len(ordered), size)]
+        watchdog.start()
         queue = as_completed(futures)
         for fut in queue:
             _, specs = pending.pop(fut.key)
+            hung = watchdog.hung.get(fut.key)
             try:
-                records: list[RunRecord] = fut.result()
+                if hung is not None and fut.status == "cancelled":
+                    worker, budget = hung
+                    if len(specs) > 1:  # which run hangs? one run per task
+                        log.warning("a chunk of %d runs gave no result within %.0f s; "
+                                    "splitting it", len(specs), budget)
+                        for spec in specs:
+                            stats.retried.add(spec.run_id)
+                            queue.add(submit([spec], f"armcosim-sweep-{token}-{spec.run_id}"))
+                        continue
+                    stats.restarted_workers.append(worker)
+                    records = [hung_record(specs[0], budget, worker)]
+                else:
+                    records = fut.result()
             except KilledWorker as err:
                 if len(specs) > 1:  # find the run that kills workers: one run per task
                     log.warning("a chunk of %d runs killed its workers; splitting it", len(specs))
                     for spec in specs:
-                        single = client.submit(run_chunk, [spec], pure=False,
-                                               key=f"armcosim-sweep-{token}-{spec.run_id}")
-                        pending[single.key] = (single, [spec])
-                        queue.add(single)
+                        stats.retried.add(spec.run_id)
+                        queue.add(submit([spec], f"armcosim-sweep-{token}-{spec.run_id}"))
                     continue
                 records = [lost_record(specs[0], f"its worker died each time it ran ({err})")]
             except Exception as err:  # the task itself could not be run
@@ -306,10 +385,135 @@ def _dask(todo: list[RunSpec], *, client: Any, workers: int | None, scheduler: s
                 fut.release()
             for rec in records:
                 deliver(rec)
+        watchdog.stop()
+        stats.restarted_workers = sorted(set(stats.restarted_workers) |
+                                         {w for w, _ in watchdog.hung.values()})
+        _lost_workers(client, started, submitted, stats)
+        # a worker restarted because of a hung task was not lost
+        stats.lost_workers = [w for w in stats.lost_workers
+                              if w not in stats.restarted_workers]
+        return stats
     finally:
+        if watchdog is not None:
+            watchdog.stop()
         if own:
             client.close()
             if cluster is not None:
                 cluster.close()
         elif pending:
             client.cancel([f for f, _ in pending.values()])
+
+
+#: a task still executing HANG_FACTOR · (its runs' wall-clock limits) + HANG_GRACE_S
+#: after it started on its worker is hung in a call that does not return (the limit
+#: itself is checked between steps, runner.Lease): it is cancelled and its worker
+#: restarted. (A call that hangs holding the GIL also stops the worker's heartbeat:
+#: the scheduler removes that worker after its worker-ttl, and Dask's retries apply.)
+HANG_FACTOR = 1.5
+HANG_GRACE_S = 30.0
+HANG_POLL_S = 5.0  # s between asking the workers what they execute
+
+
+def hang_budget(specs: list[RunSpec]) -> float:
+    """The wall-clock time, s, after which a task of ``specs`` counts as hung."""
+    return HANG_FACTOR * sum(run_timeout(s, sim_time(s.config)) for s in specs) + HANG_GRACE_S
+
+
+def hung_record(spec: RunSpec, budget: float, worker: str) -> RunRecord:
+    """The record of a run whose task gave no result in time: status ``timeout``."""
+    return RunRecord(run_id=spec.run_id, index=spec.index, name=spec.name, status="timeout",
+                     reason=f"no result within {budget:.6g} s: a call that did not return "
+                     f"(its worker {worker} was restarted)", metrics=nan_metrics(),
+                     duration=budget, worker=worker, host="", pid=0,
+                     started=time.strftime("%Y-%m-%dT%H:%M:%S+00:00", time.gmtime()))
+
+
+def _executing(dask_worker: Any) -> list[str]:
+    """On a worker (``Client.run``): the keys of the tasks its threads execute now."""
+    return [str(ts.key) for ts in dask_worker.state.executing]
+
+
+class _Watchdog:
+    """Cancels tasks that run past their budget and restarts their workers (a thread)."""
+
+    def __init__(self, client: Any) -> None:
+        self.client = client
+        self.budgets: dict[str, tuple[Any, float]] = {}  # key -> (future, s)
+        self.seen: dict[tuple[str, str], float] = {}  # (worker, key) -> seen executing first
+        self.hung: dict[str, tuple[str, float]] = {}  # key -> (worker, budget)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="armcosim-watchdog",
+                                        daemon=True)
+
+    def watch(self, fut: Any, budget: float) -> None:
+        """Watch one task."""
+        self.budgets[fut.key] = (fut, budget)
+
+    def start(self) -> None:
+        """Start polling the scheduler."""
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop polling (waits for the thread, at most a few seconds)."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5 * HANG_POLL_S + 10)
+
+    def _run(self) -> None:
+        while not self._stop.wait(HANG_POLL_S):
+            try:
+                self.check()
+            except (OSError, TimeoutError, RuntimeError) as err:  # closing, or unreachable
+                log.debug("watchdog: %s", err)
+
+    def check(self) -> None:
+        """One poll: cancel what runs past its budget, restart its worker."""
+        executing = self.client.run(_executing, on_error="return")
+        now = time.monotonic()
+        for worker, keys in executing.items():
+            if not isinstance(keys, list):  # the worker could not answer (closing)
+                continue
+            for key in keys:
+                entry = self.budgets.get(key)
+                if entry is None or key in self.hung:
+                    continue
+                first = self.seen.setdefault((worker, key), now)
+                fut, budget = entry
+                if now - first <= budget:
+                    continue
+                log.warning("task %s gave no result within %.0f s on %s: cancelled, "
+                            "worker restarted", key, budget, worker)
+                self.hung[key] = (worker, budget)
+                self.client.cancel([fut], force=True)
+                self.client.restart_workers([worker], raise_for_error=False)
+
+
+def _events(client: Any) -> list[tuple[float, Any]]:
+    try:
+        return list(client.get_events("all"))
+    except (OSError, TimeoutError) as err:  # the counts are a report, not the results
+        log.warning("could not read the scheduler's events: %s", err)
+        return []
+
+
+def _last_event(client: Any) -> float:
+    """The scheduler's time stamp of its latest event (-inf if none)."""
+    return max((float(stamp) for stamp, _ in _events(client)), default=-math.inf)
+
+
+def _lost_workers(client: Any, since: float, submitted: dict[str, list[RunSpec]],
+                  stats: ExecutionStats) -> None:
+    """Workers the scheduler removed unexpectedly after ``since``, and the runs they held.
+
+    Read from the scheduler's ``remove-worker`` events (topic ``all``): a worker that
+    died had its tasks (``processing-tasks``) given to another worker by Dask.
+    ``since`` is a time stamp of the scheduler's clock (:func:`_last_event`).
+    """
+    for stamp, msg in _events(client):
+        if not isinstance(msg, dict) or msg.get("action") != "remove-worker" or \
+                msg.get("expected") or float(stamp) <= since:
+            continue
+        stats.lost_workers.append(str(msg.get("worker", "?")))
+        for key in msg.get("processing-tasks") or ():
+            for spec in submitted.get(str(key), ()):
+                stats.retried.add(spec.run_id)
