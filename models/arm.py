@@ -23,7 +23,7 @@ from .codegen import ensure_library
 from .errors import InputError, ModelEvalError
 from .ik import ikine, ikine_batch
 from .params import N_K, N_P, robot_params
-from .robot import N_JOINTS, RobotSpec, load_robot_spec
+from .robot import N_JOINTS, RobotSpec, load_robot_spec, require_dynamics
 
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
@@ -124,6 +124,8 @@ class GeneratedFunction:
 
 
 _ZEROS = np.zeros(N_JOINTS)
+# The generated functions that solve M(q) qdd = ...: undefined for a kinematics-only robot.
+FORWARD_DYNAMICS = frozenset({"accel", "accel_sim", "rk4"})
 
 
 def _zeros(n: int) -> NDArray[np.float64]:
@@ -187,6 +189,10 @@ class Arm:
         """The generated function ``acs_<name>`` (loaded once, then cached)."""
         fn = self._fns.get(name)
         if fn is None:
+            if name in FORWARD_DYNAMICS:
+                # Every forward-dynamics caller (accel, rk4, the sim backend) comes here
+                # once; without this M⁻¹ of a singular M gives nan or inf silently.
+                require_dynamics(self.spec, f"acs_{name} (forward dynamics)")
             fn = self._fns[name] = GeneratedFunction(self._lib, f"acs_{name}")
             if name != "derive":
                 fn.set_constant(fn.n_in - 1, self.k)

@@ -62,3 +62,11 @@ class CodegenError(ArmcosimError, RuntimeError):
 
 class ModelEvalError(ArmcosimError, RuntimeError):
     """A generated function returned a failure code."""
+
+
+class KinematicsOnlyError(ArmcosimError, ValueError):
+    """Forward dynamics was asked of a robot whose mass matrix is singular.
+
+    The robot's kinematics, inverse dynamics, inertia and gravity load are fine; the
+    message names the joints that nothing resists.
+    """

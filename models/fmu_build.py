@@ -39,7 +39,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import codegen
-from .errors import ArmcosimError, CodegenError
+from .errors import ArmcosimError, CodegenError, Problem, RobotFileError
 from .fmu_docs import render_documentation
 from .fmu_interface import VariableTable
 from .fmu_package import (
@@ -55,7 +55,7 @@ from .fmu_package import (
     zip_directory,
 )
 from .fmu_variables import TOOL_OUTPUTS, arm_model_info, arm_variable_table, render_layout_h
-from .robot import N_JOINTS, RobotSpec, load_robot_spec
+from .robot import N_JOINTS, RobotSpec, load_robot_spec, require_dynamics, require_valid_name
 
 GLUE_DIR = WRAPPER_DIR / "arm"
 """The model glue: ``model.c``, ``model_data.h``, ``arm_casadi_unit.c``."""
@@ -428,6 +428,29 @@ def _write_reference(stage: Path) -> None:
             writer.writerow([repr(float(x)) for x in row])
 
 
+def _claim_name(spec: RobotSpec, output: Path) -> None:
+    """Refuse to overwrite an FMU that a different robot file of the same name built.
+
+    ``<fmu>.source`` records the robot file an FMU was built from. Specs built in code
+    (no path) claim nothing and are not checked.
+    """
+    if not spec.path:
+        return
+    mine = str(Path(spec.path).resolve())
+    record = output.with_name(output.name + ".source")
+    try:
+        theirs = record.read_text(encoding="utf-8").strip()
+    except OSError:
+        theirs = ""
+    if theirs and theirs != mine and Path(theirs).is_file():
+        raise RobotFileError(spec.path, [Problem(
+            "name", repr(spec.name),
+            f"a name no other robot file uses: {output} was built from {theirs}; rename one "
+            "robot, or delete that FMU to rebuild it from this file")])
+    output.parent.mkdir(parents=True, exist_ok=True)
+    record.write_text(mine + "\n", encoding="utf-8")
+
+
 def ensure_fmu(spec: RobotSpec | str | Path, *, fmi_version: int = 3) -> Path:
     """Build a robot's FMU unless the cached one has the same content hash; return its path.
 
@@ -454,9 +477,12 @@ def ensure_fmu(spec: RobotSpec | str | Path, *, fmi_version: int = 3) -> Path:
     version = _check_version(fmi_version)
     if not isinstance(spec, RobotSpec):
         spec = load_robot_spec(spec)
+    require_valid_name(spec)
+    require_dynamics(spec, f"FMU of {spec.name!r}")
     output = fmu_path(spec, version)
     work = codegen.build_dir() / "fmu_work" / spec.name / f"fmi{version}"
     with codegen.build_lock(f"fmu_{spec.name}_fmi{version}"):
+        _claim_name(spec, output)
         gen = ensure_fmu_codegen(spec.arm_type)
         table = arm_variable_table(spec)
         request = _request(spec, table, gen, work / "input")

@@ -14,16 +14,17 @@ from __future__ import annotations
 
 import math
 import re
+import stat
 import tomllib
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import Problem, RobotFileError
+from .errors import KinematicsOnlyError, Problem, RobotFileError
 
 ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
 
@@ -34,9 +35,17 @@ JOINT_KEYS = frozenset(
      "qd_max", "tau_max", "notes"}
 )
 JOINT_REQUIRED = ("type", "a", "alpha", "m", "r", "I")
-# The name becomes file names (build/fmu/<name>.fmu) and may become an FMI model
-# identifier, which must be a C identifier.
+# The name becomes file names (build/fmu/<name>_fmi2.fmu.hash and the like) and may become
+# an FMI model identifier, which must be a C identifier. 64 characters keep every derived
+# file name far below the usual 255-byte limit. check and build use this one rule.
 NAME_PATTERN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+NAME_MAX = 64
+NAME_RULE = (f"a name of 1 to {NAME_MAX} letters, digits and '_', not starting with a digit")
+# Robot files are a few kB; a cap keeps /dev/zero or a mistaken data file from filling
+# memory, and a depth bound keeps tomllib's recursive parser from overflowing the stack
+# (robot files nest two deep: base = [[...], ...]).
+MAX_FILE_BYTES = 1_000_000
+MAX_NESTING = 16
 # Tolerance for "exactly" structural conditions such as a4 = 0.
 STRUCT_TOL = 1e-12
 # alpha4 = ±pi/2 is written as a decimal in TOML; 1e-9 rad accepts any faithful rounding.
@@ -47,6 +56,26 @@ PSD_TOL = 1e-12
 MAX_PLAUSIBLE_LENGTH = 10.0  # m
 MAX_PLAUSIBLE_ANGLE = 2 * math.pi  # rad
 MAX_PLAUSIBLE_GRAVITY = 30.0  # m/s²
+# Beyond these the value is not a robot at all and the numerics fail later, far from the
+# field (m = 1e-300 gives qd = nan in the FMU's reference run): errors, not warnings.
+# Each is (lowest non-zero magnitude, highest magnitude, unit, what).
+ABSURD: dict[str, tuple[float, float, str, str]] = {
+    "m": (1e-9, 1e6, "kg", "a link mass"),
+    # Lengths and gravity leave room for values in mm (mm/s²), which warn instead.
+    "length": (0.0, 1e4, "m", "a length"),
+    # Wider than the other lengths: the toolbox's IRB140 ships link 2's centre of mass
+    # scaled by 1e3 instead of 1e-3 (198 km); it must still load (with the reach warning)
+    # to be compared with the toolbox. m·r² stays far inside double range.
+    "r": (0.0, 1e6, "m", "a centre of mass coordinate"),
+    "I": (0.0, 1e6, "kg·m²", "an inertia element"),
+    "Jm": (1e-15, 1e3, "kg·m²", "a motor inertia"),
+    "G": (1e-3, 1e6, "", "a gear ratio"),
+    "B": (0.0, 1e3, "N·m·s/rad", "a viscous friction coefficient"),
+    "Tc": (0.0, 1e4, "N·m", "a Coulomb friction torque"),
+    "gravity": (0.0, 1e5, "m/s²", "gravity"),
+    "qd_max": (1e-6, 1e4, "rad/s or m/s", "a speed limit"),
+    "tau_max": (1e-6, 1e8, "N·m or N", "a torque or force limit"),
+}
 
 
 @dataclass(frozen=True)
@@ -109,6 +138,70 @@ class RobotSpec:
         """Joint limits, shape (6, 2): rows (lower, upper), rad or m."""
         return np.array([j.qlim for j in self.joints], dtype=float)
 
+    @property
+    def immobile_joints(self) -> tuple[int, ...]:
+        """Joints (1-based) whose acceleration nothing resists: M(q) is singular if any.
+
+        A prismatic joint moves only masses, a revolute one masses or rotational inertia
+        of its link and every link outboard; motor inertia G²·Jm resists either. Such a
+        robot is kinematics-only: kinematics, rne, inertia, gravload and friction are
+        defined, forward dynamics is not (the toolbox refuses it the same way).
+        """
+        out = []
+        for i, js in enumerate(self.joints, start=1):
+            outboard = self.joints[i - 1:]
+            if js.type == "P":
+                moved = any(j.m > 0 for j in outboard)
+            else:
+                moved = any(j.m > 0 or any(x != 0 for x in j.I) for j in outboard)
+            if not moved and js.Jm * js.G**2 == 0:
+                out.append(i)
+        return tuple(out)
+
+    @property
+    def kinematics_only(self) -> bool:
+        """True when forward dynamics is undefined (see :attr:`immobile_joints`)."""
+        return bool(self.immobile_joints)
+
+
+def kinematics_only_message(spec: RobotSpec) -> str:
+    """The one message for a robot without regular dynamics, naming the joints."""
+    joints = spec.immobile_joints
+    shown = ", ".join(str(i) for i in joints)
+    first = joints[0]
+    links = f"link {first}" if first == N_JOINTS else f"links {first}-{N_JOINTS}"
+    return (f"robot {spec.name!r} is kinematics-only: nothing resists the acceleration of "
+            f"joint(s) {shown} (motor inertia Jm = 0 and no mass or inertia on {links}), so "
+            "its mass matrix is singular; fkine, ikine, jacobians, rne, inertia, gravload "
+            "and friction work, forward dynamics, the FMU and simulation do not "
+            f"(give joint[{first}].Jm > 0 or some mass or inertia on {links})")
+
+
+def require_dynamics(spec: RobotSpec, what: str) -> None:
+    """Refuse ``what`` (forward dynamics, an FMU, a simulation) for a kinematics-only robot.
+
+    Raises
+    ------
+    KinematicsOnlyError
+        If any joint is immobile; the message names the joints.
+    """
+    if spec.kinematics_only:
+        raise KinematicsOnlyError(f"{what}: {kinematics_only_message(spec)}")
+
+
+def name_problem(name: Any) -> Problem | None:
+    """The problem with a robot name, or None if it obeys :data:`NAME_RULE`."""
+    if isinstance(name, str) and len(name) <= NAME_MAX and NAME_PATTERN.fullmatch(name):
+        return None
+    return Problem("name", _show(name), NAME_RULE)
+
+
+def require_valid_name(spec: RobotSpec) -> None:
+    """Refuse a spec built in code whose name breaks :data:`NAME_RULE` (as the loader does)."""
+    problem = name_problem(spec.name)
+    if problem is not None:
+        raise RobotFileError(spec.path or spec.name[:40], [problem])
+
 
 def _eye4() -> tuple[tuple[float, ...], ...]:
     return tuple(tuple(float(i == j) for j in range(4)) for i in range(4))
@@ -156,35 +249,113 @@ def load_robot_spec(name_or_path: str | Path) -> RobotSpec:
         error; the exception's ``problems`` lists all of them.
     """
     path = resolve_robot_path(name_or_path)
-    try:
-        raw = path.read_bytes()
-    except OSError as err:
-        available = ", ".join(robot_names())
-        reason = err.strerror or type(err).__name__
-        raise RobotFileError(
-            str(path),
-            [Problem("file", f"{str(path)!r} ({reason})",
-                     f"a readable robot file, or the name of a shipped robot ({available})")],
-        ) from err
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as err:
-        raise RobotFileError(
-            str(path),
-            [Problem("file", f"byte {err.start} is 0x{raw[err.start]:02X}",
-                     "UTF-8 text (TOML files are UTF-8)")],
-        ) from err
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise RobotFileError(
-            str(path), [Problem("file", "not valid TOML", f"TOML syntax ({err})")]
-        ) from err
+    data = _read_document(path)
     spec, problems = parse_robot(data, path=str(path))
     errors = [p for p in problems if p.severity == "error"]
     if errors or spec is None:
         raise RobotFileError(str(path), errors)
     return spec
+
+
+def _file_error(path: Path, value: str, expected: str) -> RobotFileError:
+    return RobotFileError(str(path), [Problem("file", value, expected)])
+
+
+def _read_document(path: Path) -> dict[str, Any]:
+    """Read a robot file's TOML document, refusing what could exhaust memory or the stack."""
+    try:
+        info = path.stat()
+        if not stat.S_ISREG(info.st_mode):
+            # A device (/dev/zero), a FIFO (blocks forever) or a directory.
+            raise _file_error(path, f"{str(path)!r} (not a regular file)",
+                              "a robot file (.toml), or the name of a shipped robot")
+        with path.open("rb") as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as err:
+        available = ", ".join(robot_names())
+        reason = err.strerror or type(err).__name__
+        raise _file_error(path, f"{str(path)!r} ({reason})",
+                          "a readable robot file, or the name of a shipped robot "
+                          f"({available})") from err
+    if len(raw) > MAX_FILE_BYTES:
+        raise _file_error(path, _Literal(f"more than {MAX_FILE_BYTES} bytes"),
+                          f"a robot file of at most {MAX_FILE_BYTES} bytes (1 MB)")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise _file_error(path, f"byte {err.start} is 0x{raw[err.start]:02X}",
+                          "UTF-8 text (TOML files are UTF-8)") from err
+    # Editors on Windows write a byte-order mark; TOML forbids it, but it carries nothing.
+    text = text.removeprefix("\ufeff")
+    depth, line = nesting_depth(text)
+    if depth > MAX_NESTING:
+        raise _file_error(path, _Literal(f"nested {depth} deep at line {line}"),
+                          f"at most {MAX_NESTING} levels of [ ] and {{ }}, and at most "
+                          f"{MAX_NESTING} parts in a dotted key")
+    try:
+        return tomllib.loads(text)
+    except ValueError as err:
+        # TOMLDecodeError, and the ValueError int() raises beyond 4300 digits.
+        raise _file_error(path, _Literal("not valid TOML"), f"TOML syntax ({err})") from err
+
+
+def nesting_depth(text: str) -> tuple[int, int]:
+    """Deepest nesting of TOML text: ``[``/``{`` levels, or parts of one dotted key.
+
+    Strings and comments are skipped. tomllib recurses per bracket level (50 000 levels
+    overflow the stack) and takes quadratic time in the parts of a dotted key (50 000
+    parts: 80 s), so both are bounded before parsing.
+
+    Returns
+    -------
+    tuple
+        (depth, 1-based line where it is first reached). Table headers count one or two,
+        which is below any sensible bound.
+    """
+    depth = best = dots = 0
+    best_line = line = 1
+    i, n = 0, len(text)
+    while i < n:
+        c = text[i]
+        if c == "\n":
+            line += 1
+            dots = 0
+        elif c == "#":
+            j = text.find("\n", i)
+            i = n if j < 0 else j
+            continue
+        elif c in "\"'":
+            triple = text.startswith(c * 3, i)
+            quote = c * 3 if triple else c
+            j = i + len(quote)
+            while j < n:
+                if c == '"' and text[j] == "\\":
+                    j += 2
+                    continue
+                if text.startswith(quote, j):
+                    break
+                if text[j] == "\n" and not triple:
+                    break  # an unterminated string: tomllib reports it
+                j += 1
+            line += text.count("\n", i, j)
+            i = j + len(quote)
+            continue
+        elif c == ".":
+            dots += 1
+            if dots + 1 > best:
+                best, best_line = dots + 1, line
+        elif c in "[{":
+            depth += 1
+            dots = 0
+            if depth > best:
+                best, best_line = depth, line
+        elif c in "]}":
+            depth = max(0, depth - 1)
+            dots = 0
+        elif c in "=,":
+            dots = 0
+        i += 1
+    return best, best_line
 
 
 class _Checker:
@@ -210,6 +381,20 @@ class _Checker:
             self.error(path, value, "a finite number")
             return None
         return x
+
+    def in_range(self, path: str, value: Any, x: float | None, kind: str) -> bool:
+        """Error unless |x| is 0 or within the plausible range ``ABSURD[kind]``."""
+        if x is None:
+            return True
+        lo, hi, unit, what = ABSURD[kind]
+        mag = abs(x)
+        if mag == 0 or lo <= mag <= hi:
+            return True
+        low = f"0 or from {lo:.0e} " if lo > 0 else ""
+        unit = f" {unit}" if unit else ""
+        self.error(path, value, f"{what} of {low}up to {hi:.0e}{unit} in magnitude (physically "
+                                "plausible, SI units)")
+        return False
 
     def text(self, path: str, value: Any) -> None:
         if not isinstance(value, str):
@@ -268,19 +453,26 @@ def parse_robot(data: dict[str, Any], path: str = "") -> tuple[RobotSpec | None,
     for key in sorted(set(data) - TOP_KEYS):
         chk.error(key, data[key], f"a known key ({', '.join(sorted(TOP_KEYS))})")
     name = data.get("name")
-    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
-        chk.error("name", name if "name" in data else _MISSING,
-                  "a non-empty name of letters, digits and '_', not starting with a digit")
+    if name_problem(name) is not None:
+        chk.error("name", name if "name" in data else _MISSING, NAME_RULE)
     source = data.get("source", "")
     chk.text("source", source)
     notes = data.get("notes", "")
     chk.text("notes", notes)
     gravity = chk.vector("gravity", data.get("gravity", [0.0, 0.0, -9.81]), 3)
-    if gravity is not None and math.hypot(*gravity) > MAX_PLAUSIBLE_GRAVITY:
+    if gravity is not None and not chk.in_range("gravity", list(gravity), math.hypot(*gravity),
+                                                "gravity"):
+        gravity = None
+    elif gravity is not None and math.hypot(*gravity) > MAX_PLAUSIBLE_GRAVITY:
         chk.warn("gravity", list(gravity),
                  f"a magnitude up to {MAX_PLAUSIBLE_GRAVITY:g} m/s² (SI units; kept as given)")
     base = _transform(chk, "base", data.get("base"))
     tool = _transform(chk, "tool", data.get("tool"))
+    for key, T in (("base", base), ("tool", tool)):
+        shift = [T[i][3] for i in range(3)] if T is not None else []
+        if shift and not chk.in_range(key, _Literal(f"translation {shift}"),
+                                      max(abs(x) for x in shift), "length"):
+            base, tool = (None, tool) if key == "base" else (base, None)
 
     raw_joints = data.get("joint")
     joints: list[JointSpec | None] = []
@@ -297,7 +489,6 @@ def parse_robot(data: dict[str, Any], path: str = "") -> tuple[RobotSpec | None,
 
     ok_joints = tuple(j for j in joints if j is not None)
     if chk.n_errors() == 0 and len(ok_joints) == N_JOINTS:
-        _check_mobile(chk, ok_joints)
         _check_cog(chk, ok_joints)
     if chk.n_errors() or gravity is None or base is None or tool is None \
             or len(ok_joints) != N_JOINTS:
@@ -313,6 +504,17 @@ def parse_robot(data: dict[str, Any], path: str = "") -> tuple[RobotSpec | None,
         warnings=tuple(p for p in chk.problems if p.severity == "warning"),
         notes=str(notes),
     )
+    if spec.kinematics_only:
+        # Scope, not a defect: the toolbox ships such robots (IRB140: m = I = Jm = 0 on
+        # links 4-6) and gives everything but forward dynamics for them.
+        for i in spec.immobile_joints:
+            links = f"link {i}" if i == N_JOINTS else f"links {i}-{N_JOINTS}"
+            chk.warn(f"joint[{i}].Jm", spec.joints[i - 1].Jm,
+                     f"a motor inertia > 0 kg·m², or some mass or inertia on {links}, for "
+                     "forward dynamics; loaded as kinematics-only: fkine, ikine, jacobians, "
+                     "rne, inertia, gravload and friction work, accel, the FMU and simulation "
+                     "refuse it")
+        spec = replace(spec, warnings=tuple(p for p in chk.problems if p.severity == "warning"))
     return spec, chk.problems
 
 
@@ -451,6 +653,20 @@ def _joint(chk: _Checker, i: int, raw: dict[str, Any]) -> JointSpec | None:
     for key, val in (("qd_max", qd_max), ("tau_max", tau_max)):
         if val is not None and val <= 0:
             chk.error(f"{p}.{key}", val, "a positive limit")
+    # Values whose sign was already refused above are not reported twice.
+    for key, val, kind in (("m", m, "m"), ("Jm", Jm, "Jm"), ("G", G, "G"), ("B", B, "B"),
+                           ("a", a, "length"), ("d", d, "length"), ("qd_max", qd_max, "qd_max"),
+                           ("tau_max", tau_max, "tau_max")):
+        if val is not None and (val >= 0 or key in ("G", "a", "d")):
+            chk.in_range(f"{p}.{key}", val, val, kind)
+    if jtype == "P":
+        chk.in_range(f"{p}.offset", offset, offset, "length")
+        if qlim is not None and not chk.in_range(f"{p}.qlim", list(qlim),
+                                                 max(abs(qlim[0]), abs(qlim[1])), "length"):
+            qlim = None
+    for key, vec, kind in (("r", r, "r"), ("I", inertia, "I"), ("Tc", Tc, "Tc")):
+        if vec is not None:
+            chk.in_range(f"{p}.{key}", list(vec), max(abs(x) for x in vec), kind)
     if inertia is not None:
         _check_inertia(chk, f"{p}.I", inertia)
     _check_units(chk, p, jtype, a=a, d=d, alpha=alpha, theta=theta, offset=offset, qlim=qlim)
@@ -555,25 +771,6 @@ def _check_wrist(chk: _Checker, raw_joints: list[dict[str, Any]]) -> None:
             chk.error(f"joint[6].{key}", value,
                       "0 so that the flange lies d6 along the last wrist axis (put the constant "
                       "Tx(a6)·Rx(alpha6) in `tool`)")
-
-
-def _check_mobile(chk: _Checker, joints: tuple[JointSpec, ...]) -> None:
-    """Each joint must move some inertia, or the mass matrix is singular (no accel).
-
-    A prismatic joint moves only masses; a revolute one masses or rotational inertia.
-    """
-    for i, js in enumerate(joints, start=1):
-        outboard = joints[i - 1:]
-        if js.type == "P":
-            moved = any(j.m > 0 for j in outboard)
-        else:
-            moved = any(j.m > 0 or any(x != 0 for x in j.I) for j in outboard)
-        if not moved and js.Jm * js.G**2 == 0:
-            links = f"link {i}" if i == N_JOINTS else f"links {i}-{N_JOINTS}"
-            chk.error(f"joint[{i}].Jm", js.Jm,
-                      f"a motor inertia > 0 kg·m², or some mass or inertia on {links}: "
-                      "otherwise nothing resists this joint's acceleration and the mass "
-                      "matrix is singular")
 
 
 def _check_cog(chk: _Checker, joints: tuple[JointSpec, ...]) -> None:

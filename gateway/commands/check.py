@@ -40,6 +40,10 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_INPUT
     for warning in spec.warnings:
         print(f"{spec.path}: {warning}", file=sys.stderr)
-    print(f"{spec.path}: ok ({spec.name}, arm type {spec.arm_type}, "
+    scope = ""
+    if spec.kinematics_only:
+        scope = ("kinematics-only (joints " + ", ".join(map(str, spec.immobile_joints))
+                 + " immobile: no forward dynamics, FMU or simulation), ")
+    print(f"{spec.path}: ok ({spec.name}, arm type {spec.arm_type}, {scope}"
           f"{len(spec.warnings)} warning(s))")
     return EXIT_OK

@@ -825,7 +825,8 @@ def test_builds_are_cached_by_content_hash(arms: Arms, tmp_path: Path) -> None:
         assert obj.stat().st_mtime_ns == obj_mtime  # the arm type's model was not compiled
         assert validate_fmu(str(built)) == []
     finally:
-        for leftover in (built, built.with_name(built.name + ".hash") if built else None):
+        for leftover in (built, built.with_name(built.name + ".hash") if built else None,
+                         built.with_name(built.name + ".source") if built else None):
             if leftover is not None and leftover.exists():
                 leftover.unlink()
         shutil.rmtree(codegen.build_dir() / "fmu_work" / "cache_probe", ignore_errors=True)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,7 @@ from fmpy import simulate_fmu
 
 from armcosim.gateway.cli import main
 from armcosim.models.fmu_build import ensure_fmu, fmu_path
+from armcosim.models.fmu_package import FmuBuildError
 from armcosim.models.robot import load_robot_spec
 
 Q = [f"q[{j}]" for j in range(1, 7)]
@@ -177,8 +179,10 @@ def test_a_run_that_stops_early_fails_in_both_fmi_versions(
 
 def test_an_fmu_that_cannot_run_its_reference_is_not_built(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    # puma560 with every mass and motor inertia 1e-300: finite, so the robot file passes,
-    # but free motion blows up within 0.1 s. Neither FMI version ships such an FMU.
+    # puma560 with every mass and motor inertia 1e-300: finite, but free motion blows up
+    # within 0.1 s. The robot file is refused by the loader since issue 17 (absurd mass,
+    # exit 2); a spec built in code skips that check, and the FMU's reference run must
+    # still stop it, in both FMI versions.
     text = (Path(__file__).parents[2] / "models" / "robots" / "puma560.toml").read_text()
     lines = [("m = 1e-300" if ln.startswith("m = ") else
               "Jm = 1e-300" if ln.startswith("Jm = ") else
@@ -186,13 +190,19 @@ def test_an_fmu_that_cannot_run_its_reference_is_not_built(
              for ln in text.splitlines()]
     robot = tmp_path / "puma_tiny_masses.toml"
     robot.write_text("\n".join(lines) + "\n")
-    for version in ("2", "3"):
-        assert main(["build", "--robot", str(robot), "--fmi", version]) == 1
-        err = capsys.readouterr().err
+    assert main(["build", "--robot", str(robot), "--fmi", "3"]) == 2
+    assert "error: joint[2].m = 1e-300: expected a link mass of 0 or from" in \
+        capsys.readouterr().err
+    spec = replace(load_robot_spec("puma560"), name="puma_tiny_masses", path="")
+    spec = replace(spec, joints=tuple(replace(j, m=1e-300, Jm=1e-300) for j in spec.joints))
+    for version in (2, 3):
+        with pytest.raises(FmuBuildError) as info:
+            ensure_fmu(spec, fmi_version=version)
+        err = str(info.value)
         assert "(not finite); the step is not taken" in err, err
-        if version == "2":
+        if version == 2:
             assert "the FMU of puma_tiny_masses (fmi2) stopped at t = " in err
-        assert not fmu_path(load_robot_spec(robot), int(version)).exists()
+        assert not fmu_path(spec, version).exists()
 
 
 def test_an_fmu_of_another_robot_is_refused_before_the_run(puma_fmus: dict[int, Path]) -> None:

@@ -89,7 +89,6 @@ BAD_FILES: dict[str, set[str]] = {
     "negative_motor_inertia": {"joint[3].Jm"},
     "joint_not_array": {"joint"},
     "joint_not_tables": {"joint"},
-    "immobile_joint": {"joint[6].Jm"},
     "huge_integer": {"joint[1].a"},
     "not_utf8": {"file"},
     # A wrist problem in a joint that has another error must still be found.
