@@ -31,6 +31,8 @@ EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 # command name -> module in armcosim.gateway.commands
 COMMANDS: dict[str, str] = {
     "check": "check",
+    "import": "import_robot",
+    "export": "export_robot",
     "build": "build",
     "simulate": "simulate",
     "verify": "verify",

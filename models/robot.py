@@ -12,6 +12,7 @@ so that results can be compared with the literature.
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import stat
@@ -196,6 +197,14 @@ def name_problem(name: Any) -> Problem | None:
     return Problem("name", _show(name), NAME_RULE)
 
 
+def name_from(text: str) -> str:
+    """``text`` (a URDF or toolbox robot name) made to obey :data:`NAME_RULE`."""
+    out = "".join(c if c.isascii() and (c.isalnum() or c == "_") else "_" for c in text)
+    if not out or out[0].isdigit():
+        out = "_" + out
+    return out[:NAME_MAX]
+
+
 def require_valid_name(spec: RobotSpec) -> None:
     """Refuse a spec built in code whose name breaks :data:`NAME_RULE` (as the loader does)."""
     problem = name_problem(spec.name)
@@ -261,32 +270,44 @@ def _file_error(path: Path, value: str, expected: str) -> RobotFileError:
     return RobotFileError(str(path), [Problem("file", value, expected)])
 
 
-def _read_document(path: Path) -> dict[str, Any]:
-    """Read a robot file's TOML document, refusing what could exhaust memory or the stack."""
+def read_input_text(path: Path, what: str = "robot file (.toml)") -> str:
+    """A robot input file's text: a regular file of at most 1 MB, UTF-8, BOM dropped.
+
+    Raises
+    ------
+    RobotFileError
+        With the field ``file`` for a device, FIFO or directory, an unreadable file, one
+        over :data:`MAX_FILE_BYTES`, or one that is not UTF-8.
+    """
     try:
         info = path.stat()
         if not stat.S_ISREG(info.st_mode):
             # A device (/dev/zero), a FIFO (blocks forever) or a directory.
             raise _file_error(path, f"{str(path)!r} (not a regular file)",
-                              "a robot file (.toml), or the name of a shipped robot")
+                              f"a {what}, or the name of a shipped robot")
         with path.open("rb") as fh:
             raw = fh.read(MAX_FILE_BYTES + 1)
     except OSError as err:
         available = ", ".join(robot_names())
         reason = err.strerror or type(err).__name__
         raise _file_error(path, f"{str(path)!r} ({reason})",
-                          "a readable robot file, or the name of a shipped robot "
+                          f"a readable {what}, or the name of a shipped robot "
                           f"({available})") from err
     if len(raw) > MAX_FILE_BYTES:
         raise _file_error(path, _Literal(f"more than {MAX_FILE_BYTES} bytes"),
-                          f"a robot file of at most {MAX_FILE_BYTES} bytes (1 MB)")
+                          f"a {what} of at most {MAX_FILE_BYTES} bytes (1 MB)")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as err:
         raise _file_error(path, f"byte {err.start} is 0x{raw[err.start]:02X}",
                           "UTF-8 text (TOML files are UTF-8)") from err
     # Editors on Windows write a byte-order mark; TOML forbids it, but it carries nothing.
-    text = text.removeprefix("\ufeff")
+    return text.removeprefix("\ufeff")
+
+
+def _read_document(path: Path) -> dict[str, Any]:
+    """Read a robot file's TOML document, refusing what could exhaust memory or the stack."""
+    text = read_input_text(path)
     depth, line = nesting_depth(text)
     if depth > MAX_NESTING:
         raise _file_error(path, _Literal(f"nested {depth} deep at line {line}"),
@@ -788,3 +809,32 @@ def _check_cog(chk: _Checker, joints: tuple[JointSpec, ...]) -> None:
             chk.warn(f"joint[{i}].r", list(js.r),
                      f"a centre of mass within the arm's reach ({reach:.4g} m from the link "
                      f"frame; this is {dist:.4g} m; kept as given)")
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float | int):
+        return repr(float(v) + 0.0)
+    if isinstance(v, str):
+        # A JSON string is a TOML basic string (same escapes, \uXXXX included).
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"no TOML form for {type(v).__name__}")
+
+
+def document_to_toml(doc: dict[str, Any], header: Sequence[str] = ()) -> str:
+    """A robot document (``tomllib`` shape) as TOML text; floats written exactly (repr)."""
+    lines = [f"# {h}" for h in header]
+    for key in ("name", "source", "notes", "gravity"):
+        if key in doc:
+            lines.append(f"{key} = {_toml_value(doc[key])}")
+    for key in ("base", "tool"):
+        if key in doc:
+            rows = ",\n  ".join(_toml_value(r) for r in doc[key])
+            lines.append(f"{key} = [\n  {rows},\n]")
+    for joint in doc.get("joint", []):
+        lines += ["", "[[joint]]"]
+        lines += [f"{k} = {_toml_value(v)}" for k, v in joint.items()]
+    return "\n".join(lines) + "\n"
