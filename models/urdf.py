@@ -253,6 +253,31 @@ def _read_tree(root: ET.Element) -> tuple[dict[str, ET.Element], dict[str, _Join
         joints[name] = _Joint(name, jtype, parent.get("link", ""), child.get("link", ""),
                               _origin_of(el.find("origin"), where), axis / max(norm, 1e-300),
                               el)
+    parent_of: dict[str, str] = {}
+    for j in joints.values():
+        for role, link in (("parent", j.parent), ("child", j.child)):
+            if link not in links:
+                raise _refuse(f"joint[{j.name}].{role}", repr(link), "a link of the URDF")
+        if j.child in parent_of:
+            raise _refuse(f"joint[{j.name}].child", repr(j.child),
+                          f"a link that no other joint has as child ({parent_of[j.child]!r} "
+                          "does): a tree, not a graph with loops")
+        parent_of[j.child] = j.name
+    # With one parent per link, a link not reached from a root lies on (or below) a loop.
+    children: dict[str, list[str]] = {}
+    for j in joints.values():
+        children.setdefault(j.parent, []).append(j.child)
+    reached = [n for n in links if n not in parent_of]
+    seen = set(reached)
+    while reached:
+        for child in children.get(reached.pop(), []):
+            if child not in seen:
+                seen.add(child)
+                reached.append(child)
+    loop = sorted(set(links) - seen)
+    if loop:
+        raise _refuse(f"link[{loop[0]}]", "on a loop of joints",
+                      "a tree of links (URDF has no closed chains)")
     return links, joints
 
 
@@ -501,19 +526,26 @@ def _convert(root: ET.Element, text: str, where: str, base: str | None, tip: str
     axes: list[_Axis] = []
     owner = -1  # which moving body the current link belongs to (-1: the fixed base)
 
-    def collect(link_name: str, body: int) -> None:
-        """Add a link and every link fixed below it (off the path) to ``body``."""
-        if body >= 0:
-            bodies[body].add(*_inertial(links[link_name], W[link_name]))
-        for j in by_parent.get(link_name, []):
-            if j.name in on_path:
-                continue
-            if j.type != "fixed":
-                raise _refuse(f"joint[{j.name}]", f"a {j.type} joint off the chain "
-                              f"{base!r} -> {path[-1].child!r}",
-                              "a serial chain (a tree with more moving joints has no DH table)")
-            W[j.child] = W[link_name] @ j.origin
-            collect(j.child, body)
+    def collect(top: str, body: int) -> None:
+        """Add a link and every link fixed below it (off the path) to ``body``.
+
+        Iterative: a URDF of thousands of fixed links must not exhaust the stack.
+        """
+        stack = [top]
+        while stack:
+            link_name = stack.pop()
+            if body >= 0:
+                bodies[body].add(*_inertial(links[link_name], W[link_name]))
+            for j in by_parent.get(link_name, []):
+                if j.name in on_path:
+                    continue
+                if j.type != "fixed":
+                    raise _refuse(f"joint[{j.name}]", f"a {j.type} joint off the chain "
+                                  f"{base!r} -> {path[-1].child!r}",
+                                  "a serial chain (a tree with more moving joints has no DH "
+                                  "table)")
+                W[j.child] = W[link_name] @ j.origin
+                stack.append(j.child)
 
     collect(base, owner)
     for j in path:
@@ -585,9 +617,20 @@ def _chain(base: str, tip: str | None, by_parent: dict[str, list[_Joint]],
             link = j.parent
         return path[::-1]
 
-    def moves(link: str, depth: int = 0) -> bool:
-        return depth < 1000 and any(j.type != "fixed" or moves(j.child, depth + 1)
-                                    for j in by_parent.get(link, []))
+    # Links with a moving joint below them, found bottom-up over the tree (each link has
+    # one parent, checked in _read_tree, so the walk from base ends).
+    order, todo = [], [base]
+    while todo:
+        link = todo.pop()
+        order.append(link)
+        todo.extend(j.child for j in by_parent.get(link, []))
+    moving_below: set[str] = set()
+    for link in reversed(order):
+        if any(j.type != "fixed" or j.child in moving_below for j in by_parent.get(link, [])):
+            moving_below.add(link)
+
+    def moves(link: str) -> bool:
+        return link in moving_below
 
     path = []
     link = base

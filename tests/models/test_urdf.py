@@ -224,3 +224,22 @@ def test_cli_refusal_is_exit_2_without_traceback(tmp_path: Path) -> None:
     assert run.returncode == 2 and "Traceback" not in run.stderr
     assert "error: joint[wrist_3_joint] = axes do not meet in a point" in run.stderr
     assert not out.exists()
+
+
+def test_trees_that_could_hang_or_recurse_are_refused_quickly() -> None:
+    # 5000 fixed links in a row: no recursion limit is hit, and 0 movable joints is refused.
+    chain = "".join(f'<link name="l{i}"/><joint name="f{i}" type="fixed"><parent link="l{i}"/>'
+                    f'<child link="l{i + 1}"/></joint>' for i in range(5000))
+    lines = refusal(f'<robot name="r">{chain}<link name="l5000"/></robot>')
+    assert lines[0].startswith("error: joint = 0 movable joints")
+    # A closed loop of joints.
+    loop = ('<robot name="r"><link name="a"/><link name="b"/>'
+            '<joint name="ab" type="fixed"><parent link="a"/><child link="b"/></joint>'
+            '<joint name="ba" type="fixed"><parent link="b"/><child link="a"/></joint></robot>')
+    assert refusal(loop)[0].startswith("error: link[a] = on a loop of joints")
+    two_parents = puma_text().replace("</robot>", '<joint name="again" type="fixed">'
+                                      '<parent link="base_link"/><child link="hand"/></joint>'
+                                      "</robot>")
+    assert refusal(two_parents)[0].startswith("error: joint[")
+    assert refusal(puma_text().replace('<child link="column"/>', '<child link="nowhere"/>')
+                   )[0].startswith("error: joint[waist].child = 'nowhere'")
