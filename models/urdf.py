@@ -95,7 +95,11 @@ def _origin(parent: ET.Element, T: Array) -> None:
 # --- export -----------------------------------------------------------------------------
 
 
-def spec_to_urdf(spec: RobotSpec, *, visuals: bool = True) -> str:
+MESH_SUFFIXES = (".stl", ".dae", ".obj")
+
+
+def spec_to_urdf(spec: RobotSpec, *, visuals: bool = True,
+                 meshes: Path | None = None) -> str:
     """The robot as URDF text (see the module docstring for the frames).
 
     Parameters
@@ -105,6 +109,11 @@ def spec_to_urdf(spec: RobotSpec, *, visuals: bool = True) -> str:
     visuals:
         Add a cylinder per joint and one per link (from a joint to the next), 4 cm
         thick, so that the arm shows in a viewer without meshes.
+    meshes:
+        A directory with meshes named after the links (``base_link.stl``, ``link1.dae``
+        …, suffixes .stl, .dae, .obj, in metres, in the URDF link's frame): each one
+        found becomes that link's visual instead of the cylinders, referenced by an
+        absolute ``file://`` URI.
 
     Returns
     -------
@@ -117,7 +126,7 @@ def spec_to_urdf(spec: RobotSpec, *, visuals: bool = True) -> str:
     robot.append(ET.Comment(
         f" written by armcosim export urdf from {Path(spec.path).name or spec.name}; "
         f"gravity {list(spec.gravity)} m/s^2 (URDF has no gravity) "))
-    ET.SubElement(robot, "link", name="base_link")
+    _mesh(ET.SubElement(robot, "link", name="base_link"), meshes)
     parent = "base_link"
     placement = spec.base_matrix
     for i, j in enumerate(spec.joints, start=1):
@@ -129,7 +138,7 @@ def spec_to_urdf(spec: RobotSpec, *, visuals: bool = True) -> str:
         ixx, iyy, izz, ixy, iyz, ixz = j.I
         ET.SubElement(inertial, "inertia", ixx=_fmt(ixx), ixy=_fmt(ixy), ixz=_fmt(ixz),
                       iyy=_fmt(iyy), iyz=_fmt(iyz), izz=_fmt(izz))
-        if visuals:
+        if not _mesh(link, meshes) and visuals:
             _visuals(link, fixed)
         joint = ET.SubElement(robot, "joint", name=f"joint{i}",
                               type="revolute" if j.type == "R" else "prismatic")
@@ -154,6 +163,21 @@ def spec_to_urdf(spec: RobotSpec, *, visuals: bool = True) -> str:
         parent = name
     ET.indent(robot)
     return '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"
+
+
+def _mesh(link: ET.Element, meshes: Path | None) -> bool:
+    """Add the link's mesh from ``meshes`` as its visual; False when there is none."""
+    if meshes is None:
+        return False
+    for suffix in MESH_SUFFIXES:
+        path = meshes / f"{link.get('name')}{suffix}"
+        if path.is_file():
+            visual = ET.SubElement(link, "visual")
+            _origin(visual, np.eye(4))
+            ET.SubElement(ET.SubElement(visual, "geometry"), "mesh",
+                          filename=path.resolve().as_uri())
+            return True
+    return False
 
 
 def _visuals(link: ET.Element, fixed: Array) -> None:
@@ -270,10 +294,10 @@ def _read_tree(root: ET.Element) -> tuple[dict[str, ET.Element], dict[str, _Join
     reached = [n for n in links if n not in parent_of]
     seen = set(reached)
     while reached:
-        for child in children.get(reached.pop(), []):
-            if child not in seen:
-                seen.add(child)
-                reached.append(child)
+        for below in children.get(reached.pop(), []):
+            if below not in seen:
+                seen.add(below)
+                reached.append(below)
     loop = sorted(set(links) - seen)
     if loop:
         raise _refuse(f"link[{loop[0]}]", "on a loop of joints",

@@ -243,3 +243,26 @@ def test_trees_that_could_hang_or_recurse_are_refused_quickly() -> None:
     assert refusal(two_parents)[0].startswith("error: joint[")
     assert refusal(puma_text().replace('<child link="column"/>', '<child link="nowhere"/>')
                    )[0].startswith("error: joint[waist].child = 'nowhere'")
+
+
+def test_export_uses_meshes_named_after_the_links(tmp_path: Path) -> None:
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    # A one-triangle ASCII STL, enough for a parser to open.
+    (meshes / "link2.stl").write_text("solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\n"
+                                      "vertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\n"
+                                      "endsolid t\n")
+    out = tmp_path / "p.urdf"
+    assert main(["export", "urdf", "puma560", "--meshes", str(meshes), "-o", str(out)]) == 0
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(out).getroot()
+    uris = {ln.get("name"): [m.get("filename") for m in ln.iter("mesh")]
+            for ln in root.iter("link")}
+    assert uris["link2"] == [(meshes / "link2.stl").resolve().as_uri()]
+    assert all(not v for k, v in uris.items() if k != "link2")
+    assert not list(next(ln for ln in root.iter("link") if ln.get("name") == "link2")
+                    .iter("cylinder"))
+    assert pin.buildModelFromUrdf(str(out)).nq == 6
+    assert main(["export", "urdf", "puma560", "--meshes", str(tmp_path / "none"),
+                 "-o", str(tmp_path / "q.urdf")]) == 2
