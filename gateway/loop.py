@@ -224,7 +224,7 @@ class ControlLoop:
             backend.enable()
             while k < end_k:
                 t = t0 + k * dt
-                state = backend.read_state(timeout=max(10 * dt, 0.05))
+                state = backend.read_state()
                 self._take_backend_events(t, k)
                 if ramp is None:
                     q_ref, qd_ref, qdd_ref = self.interp.at(t)

@@ -22,7 +22,7 @@ from armcosim.models.robot import N_JOINTS
 
 from . import jsonio
 from .errors import GatewayError
-from .supervisor import Event
+from .events import Event
 
 
 class RunDirectoryError(GatewayError, ValueError):

@@ -21,23 +21,13 @@ from numpy.typing import NDArray
 from armcosim.models.robot import N_JOINTS, RobotSpec
 
 from .errors import ConfigError
+from .events import Event
 
 log = logging.getLogger("armcosim.supervisor")
 
+__all__ = ["REACTIONS", "Event", "Limits", "Supervisor"]
+
 REACTIONS = ("clip", "stop")
-
-
-@dataclass(frozen=True)
-class Event:
-    """One supervisor finding. ``joint`` counts from 1 (0: not joint-specific)."""
-
-    t: float  # s
-    k: int  # servo step
-    kind: str  # e.g. "torque_clipped", "position_limit", "tracking_error", "stop"
-    joint: int
-    value: float
-    limit: float
-    message: str
 
 
 @dataclass(frozen=True)

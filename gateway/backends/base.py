@@ -4,6 +4,14 @@ A backend is one arm, simulated or real. Units: rad or m, rad/s or m/s, N·m or 
 joint arrays have shape (6,). Time is ``t = t0 + k·period`` and is kept here, never
 accumulated. Use a backend inside ``with``: ``shutdown`` is idempotent and, for
 hardware, disables the drives before the bus is released.
+
+Where waiting happens: only in :meth:`ArmBackend.advance`. Lockstep backends (``sim``,
+``fmu``) compute the next state there and never wait; bus backends send the SYNC and
+wait for the drives' feedback at most their ``feedback_timeout``, and an axis whose
+feedback did not come keeps its predicted state with ``state.age > 0``; after
+``watchdog_cycles`` such periods the backend latches a fault (:attr:`fault`, an event
+naming the node) and quick-stops every axis. :meth:`read_state` never blocks: it
+returns the state :meth:`advance` measured.
 """
 
 from __future__ import annotations
@@ -20,7 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 from armcosim.models.robot import N_JOINTS, RobotSpec
 
 from ..errors import BackendIOError, BackendNotAvailableError, ConfigError, SafetyLimitError
-from ..supervisor import Event
+from ..events import Event
 
 
 @dataclass
@@ -32,6 +40,27 @@ class JointState:
     qd: NDArray[np.float64] = field(default_factory=lambda: np.zeros(N_JOINTS))
     qdd: NDArray[np.float64] = field(default_factory=lambda: np.zeros(N_JOINTS))
     age: int = 0  # servo periods since this feedback was fresh (0: fresh)
+
+
+def internal_steps(period: float, h_internal: object, what: str = "h_internal") -> int:
+    """The number of internal steps ``period / h_internal`` (a whole number >= 1), s/s.
+
+    One check for every backend that integrates inside a servo period (``sim``, ``fmu``).
+
+    Raises
+    ------
+    ConfigError
+        Naming ``what`` if ``h_internal`` is not a finite step > 0 or the period is not
+        a whole multiple of it (to 1e-9 relative).
+    """
+    if not (isinstance(h_internal, int | float) and not isinstance(h_internal, bool)
+            and math.isfinite(h_internal) and h_internal > 0):
+        raise ConfigError(f"{what} = {h_internal!r} s: expected a finite step > 0")
+    ratio = period / h_internal
+    if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+        raise ConfigError(f"period = {period!r} s: expected a whole multiple of {what} = "
+                          f"{h_internal!r} s")
+    return round(ratio)
 
 
 class ArmBackend(ABC):
@@ -51,6 +80,10 @@ class ArmBackend(ABC):
     #: command modes this backend accepts: "torque" (always) and possibly "position".
     modes: ClassVar[frozenset[str]] = frozenset({"torque"})
 
+    #: True until the base constructor has finished (as python-can's ``BusABC``): a
+    #: backend whose construction failed counts as shut down, and nothing is released twice
+    _is_shutdown: bool = True
+
     def __init__(self, spec: RobotSpec, *, period: float, t0: float = 0.0) -> None:
         if not (isinstance(period, int | float) and math.isfinite(period) and period > 0):
             raise ConfigError(f"period = {period!r} s: expected a finite servo period > 0")
@@ -67,8 +100,8 @@ class ArmBackend(ABC):
         self._tau_ok = np.zeros(N_JOINTS, dtype=bool)
         self._q_cmd = np.zeros(N_JOINTS)
         self._qd_cmd = np.zeros(N_JOINTS)
-        self._is_shutdown = False
         self._enabled = False
+        self._is_shutdown = False  # last: the backend is open from here on
 
     @property
     def t(self) -> float:
@@ -86,11 +119,21 @@ class ArmBackend(ABC):
         self._enable_internal()
         self._enabled = True
 
-    def read_state(self, timeout: float | None = None) -> JointState:
-        """The state at the current time. Raises ``BackendTimeoutError`` past ``timeout`` s."""
+    def read_state(self) -> JointState:
+        """The state at the current time, as the last :meth:`advance` measured it.
+
+        Never blocks (waiting is :meth:`advance`'s): ``age`` says how many periods old
+        the feedback is (0: fresh this period).
+        """
         self._check_open("read_state")
-        self._read_state_internal(timeout)
+        self._read_state_internal()
         return self.state
+
+    @property
+    def commanded(self) -> NDArray[np.float64]:
+        """The torque (6,) the arm last received, N·m or N: read back from where it went
+        (the FMU's inputs, the plant's), a copy. A refused :meth:`write_torque` leaves it."""
+        return self._tau.copy()
 
     def write_torque(self, tau: ArrayLike) -> None:
         """Command joint torques (6,) for the next period.
@@ -174,7 +217,12 @@ class ArmBackend(ABC):
         return []
 
     def advance(self) -> None:
-        """Advance by one servo period (simulation: integrate; hardware: SYNC + feedback)."""
+        """Advance by one servo period: the only call that waits.
+
+        Simulation: integrate (no waiting). Hardware: SYNC, then wait for the feedback
+        at most ``feedback_timeout`` s; missing feedback ages the state (see the
+        module docstring), it does not raise.
+        """
         self._check_open("advance")
         self._advance_internal()
         self.k += 1
@@ -207,8 +255,8 @@ class ArmBackend(ABC):
         return None
 
     @abstractmethod
-    def _read_state_internal(self, timeout: float | None) -> None:
-        """Fill ``self.state`` (t, q, qd, qdd, age) in place."""
+    def _read_state_internal(self) -> None:
+        """Fill ``self.state`` (t, q, qd, qdd, age) in place, without waiting."""
 
     @abstractmethod
     def _write_torque_internal(self, tau: NDArray[np.float64]) -> None:

@@ -62,6 +62,7 @@ from armcosim.models.robot import N_JOINTS, RobotSpec
 from ..can.busload import BusLoad, check_bus_load, cia402_layout
 from ..can.faults import FaultInjectingBus
 from ..can.frames import fast_message
+from ..can.listener import SafeListener
 from ..can.pdo import (
     ABORT_READ_ONLY,
     ObjectMissingError,
@@ -89,7 +90,7 @@ from ..errors import (
     BackendTimeoutError,
     ConfigError,
 )
-from ..supervisor import Event
+from ..events import Event
 from .base import ArmBackend
 from .canopen_config import (
     KEY,
@@ -275,7 +276,8 @@ class CanopenBackend(ArmBackend):
                 self.network.add_node(node)
                 self.nodes.append(node)
             self.ports = [SdoPort(node, self.watchdog.sdo_timeout) for node in self.nodes]
-            self._notifier = can.Notifier(self._bus, [_GatewayListener(self)], timeout=0.1)
+            self._notifier = can.Notifier(
+                self._bus, [SafeListener(self._on_frame, self._on_receive_problem)], timeout=0.1)
             self.network.notifier = self._notifier
             if self.watchdog.master_heartbeat:
                 self._heartbeat = _HeartbeatProducer(self, self.watchdog.master_heartbeat)
@@ -954,7 +956,7 @@ class CanopenBackend(ArmBackend):
             v = self.units.counts(qd + self.cia402.csv_kp * (q - self.state.q), "qd")
             self._write_targets(v, [0] * N_JOINTS)
 
-    def _read_state_internal(self, timeout: float | None) -> None:
+    def _read_state_internal(self) -> None:
         return None
 
     def _wait_deadline(self) -> None:
@@ -1216,7 +1218,19 @@ class CanopenBackend(ArmBackend):
         if kind not in ("can_quick_stop",):
             log.warning("canopen: %s: %s", kind, message)
 
-    # ---- the receive thread (never raises: see _GatewayListener)
+    # ---- the receive thread (never raises: see SafeListener)
+    def _on_receive_problem(self, msg: can.Message | None, err: Exception) -> None:
+        """A frame this backend could not handle, or a receive error: counted and latched
+        as a fault (the run stops with the reason), never raised into the thread."""
+        self.stats["callback_errors"] += 1
+        if msg is None:
+            self._faults_in.append(("can_bus_error", 0, math.nan, math.nan,
+                                    f"receiving failed: {type(err).__name__}: {err}"))
+        else:
+            self._faults_in.append(("can_callback_error", 0, math.nan, math.nan,
+                                    f"frame 0x{msg.arbitration_id:X} not handled: "
+                                    f"{type(err).__name__}: {err}"))
+
     def _on_frame(self, msg: can.Message) -> None:
         self.stats["rx"] += 1
         if msg.is_error_frame:
@@ -1469,29 +1483,3 @@ class _HeartbeatProducer:
         if self._thread is not None:
             self._thread.join(timeout=2.0)
             self._thread = None
-
-
-class _GatewayListener(can.Listener):
-    """The backend's only listener: never raises (an exception would end the thread)."""
-
-    def __init__(self, backend: CanopenBackend) -> None:
-        self.backend = backend
-
-    def on_message_received(self, msg: can.Message) -> None:
-        try:
-            self.backend._on_frame(msg)
-        except Exception as err:  # count, report, keep receiving
-            b = self.backend
-            b.stats["callback_errors"] += 1
-            b._faults_in.append(("can_callback_error", 0, math.nan, math.nan,
-                                 f"frame 0x{msg.arbitration_id:X} not handled: "
-                                 f"{type(err).__name__}: {err}"))
-
-    def on_error(self, exc: Exception) -> None:
-        b = self.backend
-        b.stats["callback_errors"] += 1
-        b._faults_in.append(("can_bus_error", 0, math.nan, math.nan,
-                             f"receiving failed: {type(exc).__name__}: {exc}"))
-
-    def stop(self) -> None:
-        return None

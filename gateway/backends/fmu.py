@@ -23,7 +23,7 @@ from armcosim.models.arm import Arm, arm_from_spec
 from armcosim.models.robot import N_JOINTS, RobotSpec
 
 from ..errors import BackendInitError, BackendIOError, ConfigError
-from .base import ArmBackend
+from .base import ArmBackend, internal_steps
 
 log = logging.getLogger("armcosim.backends.fmu")
 
@@ -75,12 +75,7 @@ class FmuBackend(ArmBackend):
         super().__init__(spec, period=period, t0=t0)
         if fmi not in (2, 3):
             raise ConfigError(f"backend_options.fmi = {fmi!r}: expected 2 or 3")
-        if not (math.isfinite(h_internal) and h_internal > 0):
-            raise ConfigError(f"backend_options.h_internal = {h_internal!r}: expected > 0 s")
-        ratio = self.period / h_internal
-        if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
-            raise ConfigError(f"period = {self.period!r} s is not a whole multiple of "
-                              f"backend_options.h_internal = {h_internal!r} s")
+        internal_steps(self.period, h_internal, "backend_options.h_internal")
         from fmpy import extract, read_model_description
 
         path = Path(fmu) if fmu is not None else default_fmu_path(spec, fmi)
@@ -231,8 +226,19 @@ class FmuBackend(ArmBackend):
         s.qdd[:] = self._out[2 * N_JOINTS:]
         s.age = 0
 
-    def _read_state_internal(self, timeout: float | None) -> None:
+    def _read_state_internal(self) -> None:
         self.state.t = self.t
+
+    @property
+    def commanded(self) -> NDArray[np.float64]:
+        """The FMU's tau inputs, read back from the FMU (fmi3GetFloat64 / fmi2GetReal)."""
+        buf = (ctypes.c_double * N_JOINTS)()
+        if self.fmi == 3:
+            self._check(self._get(self._c, self._vr_in, N_JOINTS, buf, N_JOINTS),
+                        "fmi3GetFloat64")
+        else:
+            self._check(self._get(self._c, self._vr_in, N_JOINTS, buf), "fmi2GetReal")
+        return np.array(buf)
 
     def _write_torque_internal(self, tau: NDArray[np.float64]) -> None:
         self._in[:] = tau

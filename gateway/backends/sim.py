@@ -7,7 +7,6 @@ arithmetic the FMU's co-simulation step runs (``acs_rk4``), with internal steps 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -18,7 +17,7 @@ from armcosim.models.params import param_table
 from armcosim.models.robot import N_JOINTS, RobotSpec
 
 from ..errors import ConfigError
-from .base import ArmBackend
+from .base import ArmBackend, internal_steps
 
 _PARAM_INDEX = {info.name: info.index for info in param_table()}
 
@@ -49,15 +48,7 @@ class SimBackend(ArmBackend):
         qd0: ArrayLike | None = None,
     ) -> None:
         super().__init__(spec, period=period, t0=t0)
-        if not (math.isfinite(h_internal) and h_internal > 0):
-            raise ConfigError(f"h_internal = {h_internal!r} s: expected a finite step > 0")
-        ratio = self.period / h_internal
-        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
-            raise ConfigError(
-                f"period = {self.period!r} s: expected a whole multiple of h_internal = "
-                f"{h_internal!r} s"
-            )
-        self.n_sub = round(ratio)
+        self.n_sub = internal_steps(self.period, h_internal)
         self.h = self.period / self.n_sub
         self.arm: Arm = arm_from_spec(spec)
         q_init = spec.qlim.mean(axis=1) if q0 is None else np.asarray(q0, dtype=float)
@@ -110,7 +101,7 @@ class SimBackend(ArmBackend):
         self.state.qdd[:] = qdd[0]
         self.state.age = 0
 
-    def _read_state_internal(self, timeout: float | None) -> None:
+    def _read_state_internal(self) -> None:
         return None
 
     def _write_torque_internal(self, tau: NDArray[np.float64]) -> None:

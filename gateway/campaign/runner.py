@@ -38,7 +38,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from armcosim.models.arm import Arm, arm_from_spec
 from armcosim.models.params import param_table
@@ -158,10 +158,15 @@ class Lease(ArmBackend):
         self._check_open("enable")
         self.inner.enable()
 
-    def read_state(self, timeout: float | None = None) -> JointState:
+    def read_state(self) -> JointState:
         """The backend's state."""
         self._check_open("read_state")
-        return self.inner.read_state(timeout)
+        return self.inner.read_state()
+
+    @property
+    def commanded(self) -> NDArray[np.float64]:
+        """The torque the backend last received."""
+        return self.inner.commanded
 
     def write_torque(self, tau: ArrayLike) -> None:
         """Command the backend."""
@@ -198,7 +203,7 @@ class Lease(ArmBackend):
         take = getattr(self.inner, "take_events", None)
         return list(take()) if take is not None else []
 
-    def _read_state_internal(self, timeout: float | None) -> None:
+    def _read_state_internal(self) -> None:
         return None
 
     def _write_torque_internal(self, tau: Any) -> None:

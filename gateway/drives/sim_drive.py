@@ -48,6 +48,7 @@ from armcosim.models.robot import N_JOINTS, RobotSpec
 
 from ..backends.base import ArmBackend
 from ..can.frames import fast_message
+from ..can.listener import SafeListener
 from ..can.trace import TracingBus
 from ..can.units import DriveUnits, axis_scalings
 from ..errors import BackendInitError, ConfigError
@@ -250,7 +251,8 @@ class SimulatedDrive:
             node.add_read_callback(self._reader(j))
             node.add_write_callback(self._writer(j))
         self._sync_id = 0x80
-        self.network.notifier = can.Notifier(bus, [_DriveListener(self)], timeout=0.1)
+        self.network.notifier = can.Notifier(
+            bus, [SafeListener(self._on_frame, self._on_receive_problem)], timeout=0.1)
         self._is_shutdown = False
         for node in self.nodes:  # boot-up, then PRE-OPERATIONAL with heartbeat
             node.nmt.send_command(0x81)
@@ -725,6 +727,16 @@ class SimulatedDrive:
                               self.node_ids[j], p.cob_id, err)
 
     # ---- frame entry point (receive thread)
+    def _on_receive_problem(self, msg: can.Message | None, err: Exception) -> None:
+        """A frame the drive could not handle, or a receive error: counted and logged,
+        never raised into the receive thread (see SafeListener)."""
+        self.stats["callback_errors"] += 1
+        if msg is None:
+            log.error("drive-sim: bus receive error: %s", err)
+        else:
+            log.warning("drive-sim: frame 0x%03X %s not handled: %s: %s", msg.arbitration_id,
+                        bytes(msg.data).hex(), type(err).__name__, err)
+
     def _on_frame(self, msg: can.Message) -> None:
         if msg.is_error_frame:
             self.stats["error_frames"] += 1
@@ -789,25 +801,3 @@ class SimulatedDrive:
 
     def __exit__(self, *exc: object) -> None:
         self.shutdown()
-
-
-class _DriveListener(can.Listener):
-    """The drive's only listener: never raises (an exception would end the thread)."""
-
-    def __init__(self, drive: SimulatedDrive) -> None:
-        self.drive = drive
-
-    def on_message_received(self, msg: can.Message) -> None:
-        try:
-            self.drive._on_frame(msg)
-        except Exception as err:  # count, log, keep receiving
-            self.drive.stats["callback_errors"] += 1
-            log.warning("drive-sim: frame 0x%03X %s not handled: %s: %s", msg.arbitration_id,
-                        bytes(msg.data).hex(), type(err).__name__, err)
-
-    def on_error(self, exc: Exception) -> None:
-        self.drive.stats["callback_errors"] += 1
-        log.error("drive-sim: bus receive error: %s", exc)
-
-    def stop(self) -> None:
-        return None

@@ -19,8 +19,8 @@ import numpy as np
 
 from armcosim.models.robot import RobotSpec
 
+from ..events import Event
 from ..report import SEVERE_EVENTS
-from ..supervisor import Event
 from .kinematics import reach
 from .session import Run, RunManager
 

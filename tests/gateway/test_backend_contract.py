@@ -7,7 +7,9 @@ one fails ``test_every_backend_has_a_factory``, so none can silently drop out.
 from __future__ import annotations
 
 import itertools
+import time
 from collections.abc import Callable, Iterator
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -30,11 +32,13 @@ _CHANNELS = itertools.count()
 def _canopen_sim(spec: RobotSpec) -> ArmBackend:
     # six simulated CiA 402 drives on python-can's virtual bus, in lockstep with SYNC
     return open_backend("canopen-sim", spec=spec, period=PERIOD,
-                        channel=f"contract-{next(_CHANNELS)}")
+                        channel=f"contract-{next(_CHANNELS)}", faults={"drop": 0.0})
 
 
 #: what a factory started beside its backend, stopped after the backend
 _PEERS: list[Callable[[], None]] = []
+#: the drives a hardware backend talks to, by backend (the receiving side)
+_DRIVES: dict[int, SimulatedDrive] = {}
 
 
 def _canopen(spec: RobotSpec) -> ArmBackend:
@@ -43,8 +47,10 @@ def _canopen(spec: RobotSpec) -> ArmBackend:
     channel = f"contract-hw-{next(_CHANNELS)}"
     drive = SimulatedDrive(spec, interface="virtual", channel=channel, period=PERIOD)
     _PEERS.append(drive.shutdown)
-    return open_backend("canopen", spec=spec, period=PERIOD, interface="virtual",
-                        channel=channel, pace=False)
+    be = open_backend("canopen", spec=spec, period=PERIOD, interface="virtual",
+                      channel=channel, pace=False, faults={"drop": 0.0})
+    _DRIVES[id(be)] = drive
+    return be
 
 
 def _fmu(spec: RobotSpec) -> ArmBackend:
@@ -76,13 +82,13 @@ def backend(request: pytest.FixtureRequest) -> Iterator[ArmBackend]:
 
 def test_state_shapes_and_time(backend: ArmBackend) -> None:
     backend.enable()
-    s = backend.read_state(timeout=1.0)
+    s = backend.read_state()
     assert s.q.shape == s.qd.shape == s.qdd.shape == (6,)
     assert s.t == pytest.approx(backend.t0)
     for k in range(1, 6):
         backend.write_torque(np.zeros(6))
         backend.advance()
-        s = backend.read_state(timeout=1.0)
+        s = backend.read_state()
         assert backend.t == backend.t0 + k * PERIOD  # exact: t0 + k·h, never accumulated
         assert s.t == pytest.approx(backend.t, abs=1e-12)
         assert np.all(np.isfinite(s.q)) and np.all(np.isfinite(s.qd))
@@ -90,25 +96,87 @@ def test_state_shapes_and_time(backend: ArmBackend) -> None:
 
 def test_falls_under_gravity_with_zero_torque(backend: ArmBackend) -> None:
     backend.enable()
-    q0 = backend.read_state(timeout=1.0).q.copy()
+    q0 = backend.read_state().q.copy()
     for _ in range(250):
         backend.write_torque(np.zeros(6))
         backend.advance()
-    moved = np.abs(backend.read_state(timeout=1.0).q - q0)
+    moved = np.abs(backend.read_state().q - q0)
     assert moved.max() > 1e-4  # within 0.5 s the unpowered arm moves under gravity
+
+
+def _received(be: ArmBackend) -> np.ndarray:
+    """The torque the arm last received, N·m, read on the receiving side: the drives'
+    target torque (0x6071, decoded by the drive) for the CAN backends, the FMU's own
+    inputs for ``fmu``, the plant's input for ``sim``."""
+    if be.name == "canopen-sim":
+        drive: SimulatedDrive = be.drive  # type: ignore[attr-defined]
+        return np.array(drive._target_torque, dtype=np.float64)
+    if be.name == "canopen":
+        return np.array(_DRIVES[id(be)]._target_torque, dtype=np.float64)
+    return be.commanded
 
 
 @pytest.mark.parametrize("bad", [np.full(6, np.nan), np.array([0, 1e6, 0, 0, 0, 0.0]),
                                  np.zeros(5)])
 def test_torque_over_limit_raises_before_writing(backend: ArmBackend, bad: np.ndarray) -> None:
     backend.enable()
-    backend.write_torque(np.zeros(6))
+    good = 0.2 * backend.tau_limit * np.array([1.0, -0.5, 0.25, -1.0, 0.5, -0.25])
+    backend.write_torque(good)
+    backend.advance()
+    before = _received(backend)
+    # what the arm got is the command, to the bus's resolution (per mille of rated torque)
+    np.testing.assert_allclose(before, good, rtol=2e-3, atol=1e-9)
     with pytest.raises(SafetyLimitError, match="tau"):
         backend.write_torque(bad)
-    # Nothing was written: the arm still receives the last good command.
-    q_before = backend.read_state(timeout=1.0).q.copy()
     backend.advance()
-    assert np.all(np.isfinite(backend.read_state(timeout=1.0).q - q_before))
+    # Nothing was written: the arm still receives the last good command, not a part of
+    # the refused one, nor zeros.
+    np.testing.assert_array_equal(_received(backend), before)
+
+
+def _silence_feedback(be: ArmBackend) -> bool:
+    """Drop every TPDO of every drive on the way in (CAN backends); False if the
+    backend has no feedback to lose (lockstep simulation)."""
+    fault_bus = getattr(be, "fault_bus", None)
+    if fault_bus is None:
+        return False
+    ids = [base + n for base in (0x180, 0x280, 0x380, 0x480) for n in be.node_ids]  # type: ignore[attr-defined]
+    fault_bus.silence(*ids, direction="rx")
+    return True
+
+
+def test_only_advance_waits_and_its_wait_is_bounded(backend: ArmBackend) -> None:
+    backend.enable()
+    for _ in range(3):
+        backend.write_torque(np.zeros(6))
+        backend.advance()
+    assert backend.read_state().age == 0
+    silenced = _silence_feedback(backend)
+    wait = float(getattr(getattr(backend, "watchdog", None), "feedback_timeout", 0.0))
+    cycles = int(getattr(getattr(backend, "watchdog", None), "watchdog_cycles", 3))
+    for k in range(1, cycles + 2):
+        backend.write_torque(np.zeros(6))
+        t0 = time.perf_counter()
+        backend.advance()  # waits at most feedback_timeout for what does not come
+        took = time.perf_counter() - t0
+        assert took < wait + 1.0, (k, took, wait)
+        t0 = time.perf_counter()
+        state = backend.read_state()  # never waits, fed or not
+        assert time.perf_counter() - t0 < 0.5
+        if not silenced:
+            assert state.age == 0 and backend.fault == ""
+        elif k < cycles:
+            assert state.age == k and backend.fault == ""  # predicted, not refused
+    if silenced:  # watchdog_cycles without feedback: a fault that names the node
+        assert "no feedback" in backend.fault and "node " in backend.fault, backend.fault
+
+
+def test_backends_import_nothing_from_the_layers_above() -> None:
+    root = Path(__file__).resolve().parents[2] / "gateway" / "backends"
+    for path in sorted(root.glob("*.py")):
+        text = path.read_text(encoding="utf-8")
+        for above in ("supervisor", "loop", "experiment", "record", "report", "monitor"):
+            assert f"from ..{above} import" not in text, (path.name, above)
 
 
 def test_shutdown_is_idempotent_and_final(backend: ArmBackend) -> None:

@@ -120,10 +120,18 @@ def test_a_diverging_run_fails_and_the_next_run_starts_clean() -> None:
     assert r_good.metrics["max_error"] == execute(good).metrics["max_error"]
 
 
-def test_a_run_that_cannot_be_set_up_is_an_error_record() -> None:
-    spec = _spec(parameters={"backend_options": {"values": [{"h_internal": 1e-3,
-                                                             "bogus": 1}]}})
-    rec = execute(spec, WorkerCache())
+def test_a_run_that_cannot_be_set_up_is_an_error_record(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # What the sweep file can show is refused before any run (gateway.checks); what only
+    # opening the backend finds (a drive that does not answer) ends that run as an error.
+    from armcosim.gateway.campaign import runner
+    from armcosim.gateway.errors import BackendInitError
+
+    def unreachable(cfg: Any) -> Any:
+        raise BackendInitError("node 3: no boot-up within 2 s (is the drive bogus?)")
+
+    monkeypatch.setattr(runner, "open_backend", unreachable)
+    rec = execute(_spec(parameters={}), WorkerCache())
     assert rec.status == "error" and "bogus" in rec.reason
     assert "Traceback" in rec.error and math.isnan(rec.metrics["max_error"])
     assert verdict(rec.status, rec.reason, rec.metrics, ())[0] == "error"
