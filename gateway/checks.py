@@ -21,6 +21,7 @@ from typing import Any
 
 from armcosim.models.errors import Problem
 from armcosim.models.robot import N_JOINTS
+from armcosim.models.values import as_number
 
 from .errors import ConfigError
 
@@ -174,10 +175,10 @@ class Checker:
         elif unit:
             parts.append(unit)
         want = " ".join(parts) if len(parts) < 3 else f"{parts[0]} {parts[1]} and {parts[2]}"
-        if isinstance(value, bool) or not isinstance(value, int | float):
+        x = as_number(value)
+        if x is None:
             self.add(where, value, want)
             return None
-        x = float(value)
         if not math.isfinite(x) or (positive and not x > 0) or \
                 (minimum is not None and x < minimum) or (maximum is not None and x > maximum):
             self.add(where, value, want)

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import KinematicsOnlyError, Problem, RobotFileError
+from .values import as_number
 
 ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
 
@@ -395,7 +396,7 @@ class _Checker:
         self.problems.append(Problem(path, _show(value), expected, "warning"))
 
     def number(self, path: str, value: Any) -> float | None:
-        x = _as_number(value)
+        x = as_number(value)
         if x is None:
             self.error(path, value, "a number")
         elif not math.isfinite(x):
@@ -429,17 +430,6 @@ class _Checker:
         if any(x is None for x in items):
             return None
         return tuple(float(x) for x in items if x is not None)
-
-
-def _as_number(value: Any) -> float | None:
-    """``value`` as a float if it is a TOML integer or float (not a bool), else None."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        return None
-    try:
-        return float(value)
-    except OverflowError:
-        # TOML integers are unbounded in tomllib; one beyond float range is not finite.
-        return math.inf
 
 
 class _Literal(str):
@@ -755,7 +745,7 @@ def _raw(joint: dict[str, Any], key: str, default: float | None) -> float | None
     """
     if key not in joint:
         return default
-    x = _as_number(joint[key])
+    x = as_number(joint[key])
     return x if x is not None and math.isfinite(x) else None
 
 

@@ -11,7 +11,6 @@ its options only from these.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +20,7 @@ from typing import Any
 import can
 
 from armcosim.models.robot import N_JOINTS, RobotSpec
+from armcosim.models.values import finite_number
 
 from ..can.faults import FaultConfig
 from ..can.units import DriveUnits, axis_scalings
@@ -162,11 +162,11 @@ def check_options(spec: RobotSpec, period: float, options: Mapping[str, Any]) ->
 
 def number(key: str, value: Any, *, minimum: float = 0.0, allow_zero: bool = False) -> float:
     """A finite number > ``minimum`` (>= with ``allow_zero``), else a ``ConfigError``."""
-    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-    if not ok or value < minimum or (value == minimum and not allow_zero):
+    x = finite_number(value)
+    if x is None or x < minimum or (x == minimum and not allow_zero):
         rel = ">=" if allow_zero else ">"
         raise ConfigError(f"{KEY}.{key} = {value!r}: expected a finite number {rel} {minimum}")
-    return float(value)
+    return x
 
 
 def _integer(key: str, value: Any, low: int, high: int) -> int:

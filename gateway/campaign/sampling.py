@@ -70,6 +70,8 @@ from numpy.typing import NDArray
 from scipy import stats
 from scipy.stats import qmc
 
+from armcosim.models.values import as_number, finite_number
+
 from ..errors import ConfigError
 
 METHODS = ("grid", "lhs", "sobol", "halton", "monte_carlo", "saltelli", "morris")
@@ -173,14 +175,15 @@ class Parameter:
 
 
 def _is_number(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool)
+    return as_number(v) is not None
 
 
 def _num(where: str, raw: dict[str, Any], key: str) -> float:
     v = raw[key]
-    if not _is_number(v) or not math.isfinite(float(v)):
+    x = finite_number(v)
+    if x is None:
         raise ConfigError(f"{where}.{key} = {v!r}: expected a finite number")
-    return float(v)
+    return x
 
 
 def parse_parameter(key: str, raw: Any) -> Parameter:

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from armcosim.models.robot import N_JOINTS
+from armcosim.models.values import as_number
 
 from ..control.servo import LAWS
 from ..errors import GatewayError
@@ -77,9 +78,9 @@ def _reject_constant(name: str) -> Any:
 
 
 def _number(key: str, value: Any, *, lo: float, hi: float, strict_lo: bool) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
+    x = as_number(value)
+    if x is None:
         raise ProtocolError(f"{key} = {_short(value)}: expected a number")
-    x = float(value)
     if not math.isfinite(x) or x > hi or (x <= lo if strict_lo else x < lo):
         want = f"{'>' if strict_lo else '>='} {lo:g} and <= {hi:g}"
         raise ProtocolError(f"{key} = {_short(value)}: expected a number {want}")

@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 
 from armcosim.models.errors import RobotFileError
 from armcosim.models.robot import N_JOINTS, RobotSpec, load_robot_spec
+from armcosim.models.values import as_number
 
 from ..errors import GatewayError
 from ..record import CHANNELS, RunDirectoryError, read_run, read_run_json
@@ -90,16 +91,12 @@ class RunSummary:
 
 def _num(x: Any) -> float | None:
     """A JSON number, or a numeric string such as ``"inf"``/``"nan"``; else None."""
-    if isinstance(x, bool):
-        return None
-    if isinstance(x, int | float):
-        return float(x)
     if isinstance(x, str):
         try:
             return float(x)
         except ValueError:
             return None
-    return None
+    return as_number(x)
 
 
 

@@ -179,13 +179,6 @@ def test_an_interrupted_campaign_resumes_without_redoing_finished_runs(
     assert summary.skipped == n and summary.executed == 0
 
 
-def _fmu_available() -> bool:
-    import importlib.util
-
-    return importlib.util.find_spec("armcosim.models.fmu_build") is not None
-
-
-@pytest.mark.skipif(not _fmu_available(), reason="the FMU build (models/fmu_build) is not there")
 def test_fmu_campaign_opens_one_fmu_per_worker(client: Any, tmp_path: Path) -> None:
     from armcosim.models.fmu_build import ensure_fmu
     from armcosim.models.robot import load_robot_spec

@@ -226,13 +226,6 @@ def test_criteria_messages_name_metric_value_and_bound() -> None:
 # ------------------------------------------------------------------ fmu
 
 
-def _fmu_available() -> bool:
-    import importlib.util
-
-    return importlib.util.find_spec("armcosim.models.fmu_build") is not None
-
-
-@pytest.mark.skipif(not _fmu_available(), reason="the FMU build (models/fmu_build) is not there")
 def test_fmu_reset_runs_exactly_like_a_new_instance() -> None:
     from armcosim.gateway.backends.fmu import FmuBackend
 
@@ -249,7 +242,6 @@ def test_fmu_reset_runs_exactly_like_a_new_instance() -> None:
     assert np.array_equal(again, first) and not np.allclose(heavy, first)
 
 
-@pytest.mark.skipif(not _fmu_available(), reason="the FMU build (models/fmu_build) is not there")
 def test_fmu_campaign_runs_match_the_sim_backend_within_integration_noise() -> None:
     data = short_sweep(sampling={"method": "grid"},
                        parameters={"plant.m[6]": [0.5, 2.0]})
