@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from armcosim.gateway.commands.import_robot import write_robot
+from armcosim.gateway.commands.import_robot import check_output, write_robot
 from armcosim.models.errors import InputError
 from armcosim.models.robot import load_robot_spec
 
@@ -42,6 +42,7 @@ def run(args: argparse.Namespace) -> int:
     """Load the robot, write its URDF, print one line."""
     from armcosim.models.urdf import spec_to_urdf
 
+    check_output(args.output, args.force)
     spec = load_robot_spec(args.robot)
     if args.meshes is not None and not args.meshes.is_dir():
         raise InputError(f"--meshes {str(args.meshes)!r}: not a directory")

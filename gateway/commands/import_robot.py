@@ -51,6 +51,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         q.add_argument("--force", action="store_true", help="overwrite an existing output")
 
 
+def check_output(path: Path, force: bool) -> None:
+    """Refuse an output that exists (without ``force``) or cannot be written, before work."""
+    from armcosim.gateway.record import check_output_file
+
+    if path.exists() and not force:
+        raise InputError(f"-o {str(path)!r}: the file exists (give --force to replace it)")
+    check_output_file(path, "-o")
+
+
 def write_robot(path: Path, text: str, force: bool) -> None:
     """Write ``text`` to ``path`` atomically; an existing file only with ``force``."""
     if path.exists() and not force:
@@ -66,6 +75,7 @@ def write_robot(path: Path, text: str, force: bool) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Convert, validate, write; print warnings to stderr and one summary line."""
+    check_output(args.output, args.force)
     text = read_input_text(args.file, "URDF" if args.source == "urdf" else "DH table")
     joints: tuple[str, ...]
     if args.source == "urdf":

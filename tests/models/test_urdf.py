@@ -266,3 +266,15 @@ def test_export_uses_meshes_named_after_the_links(tmp_path: Path) -> None:
     assert pin.buildModelFromUrdf(str(out)).nq == 6
     assert main(["export", "urdf", "puma560", "--meshes", str(tmp_path / "none"),
                  "-o", str(tmp_path / "q.urdf")]) == 2
+
+
+def test_unwritable_output_is_refused_before_any_work(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]
+                                                      ) -> None:
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    for argv in (["export", "urdf", "puma560", "-o", str(blocker / "x.urdf")],
+                 ["import", "urdf", str(DATA / "puma_like.urdf"), "-o", str(blocker / "x.toml")]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert str(blocker) in err and "Traceback" not in err
