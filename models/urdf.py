@@ -8,7 +8,8 @@ Link i's inertia (given in DH frame i) goes in unchanged, with the inertial orig
 ``F_i`` followed by the centre of mass. ``flange`` is DH frame 6, ``tool0`` the tool.
 Motor data that URDF cannot hold (Jm, G, B, Tc on the motor side) go in an
 ``<armcosim:motor>`` element that other parsers ignore; ``<dynamics>`` carries the
-joint-side equivalents G²·B and |G|·(Tc+ - Tc-)/2 for viewers and simulators.
+joint-side equivalents G²·B and |G|·(Tc+ - Tc-)/2 for viewers and simulators; gravity,
+which URDF lacks, goes in ``<armcosim:gravity>``.
 
 Import (:func:`urdf_to_document`): the chain from the base link to the tip link at q = 0
 gives six joint axes as lines in the base link's frame; standard DH frames are put on
@@ -120,12 +121,14 @@ def spec_to_urdf(spec: RobotSpec, *, visuals: bool = True,
     str
         A URDF document with links ``base_link``, ``link1`` … ``link6``, ``flange`` and
         ``tool0``, and joints ``joint1`` … ``joint6`` (plus fixed ``flange_joint`` and
-        ``tool0_joint``). URDF has no gravity: it is given in a comment.
+        ``tool0_joint``). URDF has no gravity: it goes in ``<armcosim:gravity xyz>``,
+        which other parsers ignore.
     """
     robot = ET.Element("robot", name=spec.name)
     robot.append(ET.Comment(
         f" written by armcosim export urdf from {Path(spec.path).name or spec.name}; "
-        f"gravity {list(spec.gravity)} m/s^2 (URDF has no gravity) "))
+        f"gravity {list(spec.gravity)} m/s^2 (URDF has no gravity of its own) "))
+    ET.SubElement(robot, f"{{{NS}}}gravity", xyz=_vec(spec.gravity))
     _mesh(ET.SubElement(robot, "link", name="base_link"), meshes)
     parent = "base_link"
     placement = spec.base_matrix
@@ -611,8 +614,8 @@ def _convert(root: ET.Element, text: str, where: str, base: str | None, tip: str
                  "the URDF); base = base link <- DH frame 0, tool = DH frame 6 <- tip link; "
                  "link masses, centres of mass and inertias (fixed child links merged) in "
                  "the DH link frames. URDF has no gravity: -9.81 m/s^2 along the base "
-                 "link's z is assumed.",
-        "gravity": [0.0, 0.0, -9.81],
+                 "link's z unless an <armcosim:gravity> element (our export) says otherwise.",
+        "gravity": _gravity(root),
         "base": [[_clean(x) for x in row] for row in base_T],
         "tool": [[_clean(x) for x in row] for row in tool_T],
         "joint": doc_joints,
@@ -622,6 +625,14 @@ def _convert(root: ET.Element, text: str, where: str, base: str | None, tip: str
     if spec is None or errors:
         raise RobotFileError(where, errors)
     return UrdfImport(doc, spec, tuple(j.name for j in movable))
+
+
+def _gravity(root: ET.Element) -> list[float]:
+    """``<armcosim:gravity xyz>`` if the URDF has it (our export), else -9.81 m/s² along z."""
+    el = root.find(f"{{{NS}}}gravity")
+    if el is None:
+        return [0.0, 0.0, -9.81]
+    return [float(x) for x in _floats(el.get("xyz"), 3, "robot.gravity", (0.0, 0.0, -9.81))]
 
 
 def _chain(base: str, tip: str | None, by_parent: dict[str, list[_Joint]],

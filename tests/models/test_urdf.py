@@ -68,7 +68,7 @@ def test_round_trip_reproduces_every_shipped_robot(name: str) -> None:
     text = document_to_toml(imp.document)
     back, problems = parse_robot(tomllib.loads(text))
     assert back is not None, problems
-    assert back.arm_type == spec.arm_type
+    assert back.arm_type == spec.arm_type and back.gravity == spec.gravity
     q, qd, qdd = states(spec, 200, seed=3)
     assert_close(ref.fkine(back, q), ref.fkine(spec, q), ROUND_TRIP_TOL, f"{name} fkine")
     scaled(ref.rne(back, q, qd, qdd), ref.rne(spec, q, qd, qdd), ROUND_TRIP_TOL, f"{name} rne")
@@ -278,3 +278,15 @@ def test_unwritable_output_is_refused_before_any_work(tmp_path: Path,
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert str(blocker) in err and "Traceback" not in err
+
+
+def test_gravity_survives_the_round_trip() -> None:
+    from dataclasses import replace
+
+    spec = replace(load_robot_spec("stanford"), gravity=(0.5, -1.0, -3.7))
+    text = spec_to_urdf(spec)
+    assert urdf_to_document(text).spec.gravity == (0.5, -1.0, -3.7)
+    # Pinocchio's parser ignores the element; a URDF without it gets Earth's gravity.
+    assert pin.buildModelFromXML(text).nq == 6
+    plain = (DATA / "puma_like.urdf").read_text()
+    assert urdf_to_document(plain).spec.gravity == (0.0, 0.0, -9.81)
