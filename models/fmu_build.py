@@ -330,13 +330,20 @@ def _toolchain() -> list[str]:
     return parts
 
 
-def _compile(stage: Path, c_files: Sequence[SourceFile], unit_object: Path, binary: Path) -> None:
-    """Compile every staged C file except the generated unit, link with its cached object."""
+def _compile(stage: Path, c_files: Sequence[SourceFile], unit_object: Path, binary: Path,
+             *, windows: str | None = None) -> None:
+    """Compile every staged C file except the generated unit, link with its cached object.
+
+    With ``windows`` (the MinGW cross compiler's path) the Windows DLL, from the same
+    staged sources, with :data:`WINDOWS_FLAGS` and libgcc linked in (the DLL needs
+    nothing of MinGW's at run time).
+    """
     sources = stage / "sources"
-    objects = stage.parent / "obj"
+    objects = stage.parent / ("obj_windows" if windows else "obj")
     if objects.exists():
         shutil.rmtree(objects)
     objects.mkdir(parents=True)
+    cc, flags = (windows, WINDOWS_FLAGS) if windows else (codegen.CC, CFLAGS)
     includes = ["-I", ".", "-I", str(fmi_headers_dir())]
     linked = [str(unit_object.resolve())]
     for c in c_files:
@@ -344,36 +351,14 @@ def _compile(stage: Path, c_files: Sequence[SourceFile], unit_object: Path, bina
         if name == UNIT_SOURCE:
             continue
         obj = objects.resolve() / (Path(name).stem + ".o")
-        _run([codegen.CC, *CFLAGS, *c.extra_flags, *includes, "-c", name, "-o", str(obj)],
-             f"compiling {name}", sources)
+        _run([cc, *flags, *c.extra_flags, *includes, "-c", name, "-o", str(obj)],
+             f"compiling {name}{' for Windows' if windows else ''}", sources)
         linked.append(str(obj))
     binary.parent.mkdir(parents=True, exist_ok=True)
-    _run([codegen.CC, "-shared", "-o", str(binary.resolve()), *linked, "-lm"],
+    link = ["-static-libgcc"] if windows else []
+    libs = [] if windows else ["-lm"]
+    _run([cc, "-shared", *link, "-o", str(binary.resolve()), *linked, *libs],
          f"linking {binary.name}", sources)
-
-
-def _compile_windows(stage: Path, c_files: Sequence[SourceFile], unit_object: Path,
-                     dll: Path, cc: str) -> None:
-    """The Windows DLL from the same staged sources, by the MinGW cross compiler."""
-    sources = stage / "sources"
-    objects = stage.parent / "obj_windows"
-    if objects.exists():
-        shutil.rmtree(objects)
-    objects.mkdir(parents=True)
-    includes = ["-I", ".", "-I", str(fmi_headers_dir())]
-    linked = [str(unit_object.resolve())]
-    for c in c_files:
-        name = c.path.name
-        if name == UNIT_SOURCE:
-            continue
-        obj = objects.resolve() / (Path(name).stem + ".o")
-        _run([cc, *WINDOWS_FLAGS, *c.extra_flags, *includes, "-c", name, "-o", str(obj)],
-             f"compiling {name} for Windows", sources)
-        linked.append(str(obj))
-    dll.parent.mkdir(parents=True, exist_ok=True)
-    # libgcc linked in: the DLL needs nothing of MinGW's at run time
-    _run([cc, "-shared", "-static-libgcc", "-o", str(dll.resolve()), *linked],
-         f"linking {dll.name}", sources)
 
 
 def reference_outputs() -> list[str]:
@@ -501,8 +486,8 @@ def ensure_fmu(spec: RobotSpec | str | Path, *, fmi_version: int = 3) -> Path:
         if cross is not None:
             dll = (stage / "binaries" / WINDOWS_DIRECTORY[version]
                    / f"{request.info.model_identifier}.dll")
-            _compile_windows(stage, c_files, ensure_fmu_object(spec.arm_type, windows=True),
-                             dll, cross)
+            _compile(stage, c_files, ensure_fmu_object(spec.arm_type, windows=True), dll,
+                     windows=cross)
             check_windows_binary(dll, version, cross)
         _write_reference(stage)
         zip_directory(stage, output)

@@ -16,20 +16,11 @@ from armcosim.models.robot import N_JOINTS, RobotSpec, load_robot_spec
 from armcosim.models.values import as_number
 
 from ..errors import GatewayError
+from ..events import Event
 from ..record import CHANNELS, RunDirectoryError, read_run, read_run_json
 
-
-@dataclass(frozen=True)
-class RunEvent:
-    """One supervisor event as read from ``events.json`` (``joint`` 0: not joint-specific)."""
-
-    t: float  # s
-    k: int
-    kind: str
-    joint: int
-    value: float
-    limit: float
-    message: str
+RunEvent = Event
+"""One event as read back from ``events.json``: the same type the run wrote."""
 
 
 @dataclass
