@@ -37,7 +37,12 @@
 #define MASK_fmi2NewDiscreteStates              M_EVENT
 #define MASK_fmi2EnterContinuousTimeMode        M_EVENT
 #define MASK_fmi2CompletedIntegratorStep        M_CT
+/* in eventMode only for a pure discrete-time FMU (FMI 2.0.5 section 3.2.3, condition 8) */
+#if FMU_N_STATES > 0
+#define MASK_fmi2SetTime                        M_CT
+#else
 #define MASK_fmi2SetTime                        (M_EVENT | M_CT)
+#endif
 #define MASK_fmi2SetContinuousStates            M_CT
 #define MASK_fmi2GetDerivatives                 (M_INIT | M_EVENT | M_CT | M_TERM | M_ERR)
 #define MASK_fmi2GetEventIndicators             (M_INIT | M_EVENT | M_CT | M_TERM | M_ERR)

@@ -51,14 +51,16 @@
 #define MASK_fmi3UpdateDiscreteStates           (M_EVENT | M_CLOCK)
 #define MASK_fmi3EnterContinuousTimeMode        M_EVENT
 #define MASK_fmi3CompletedIntegratorStep        M_CT
-#define MASK_fmi3SetTime                        (M_EVENT | M_CT)
+/* Continuous-Time Mode only: Event Mode does not list it (FMI 3.0.2 section 2.3.5) */
+#define MASK_fmi3SetTime                        M_CT
 #define MASK_fmi3SetContinuousStates            M_CT
 #define MASK_fmi3GetContinuousStateDerivatives  (M_INIT | M_EVENT | M_CT | M_TERM)
 #define MASK_fmi3GetEventIndicators             (M_INIT | M_EVENT | M_CT | M_TERM)
 #define MASK_fmi3GetContinuousStates            (M_INIT | M_EVENT | M_CT | M_TERM)
-#define MASK_fmi3GetNominalsOfContinuousStates  (M_INST | M_INIT | M_EVENT | M_CT | M_TERM)
-#define MASK_fmi3GetNumberOfEventIndicators     \
-    (M_INST | M_INIT | M_EVENT | M_CT | M_TERM | M_CONF | M_RECO)
+/* Initialization Mode, super state Initialized, Terminated: not Instantiated */
+#define MASK_fmi3GetNominalsOfContinuousStates  (M_INIT | M_EVENT | M_CT | M_TERM)
+/* the two states that list them: Instantiated and Event Mode (FMI 3.0.2 2.3.2, 2.3.5) */
+#define MASK_fmi3GetNumberOfEventIndicators     (M_INST | M_EVENT)
 #define MASK_fmi3GetNumberOfContinuousStates    MASK_fmi3GetNumberOfEventIndicators
 #define MASK_fmi3EnterStepMode                  M_EVENT
 #define MASK_fmi3GetOutputDerivatives           (M_STEP | M_DISC | M_TERM)

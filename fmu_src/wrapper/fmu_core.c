@@ -443,7 +443,7 @@ static const char *fmu_core_not_settable(const FmuInstance *instance, const FmuV
     }
     switch (instance->sim.mode) {
     case FMU_MODE_INSTANTIATED:
-        return NULL;
+        return NULL; /* FMI 2 inputs too: see fmu_core_set_float64 */
     case FMU_MODE_INITIALIZATION:
         if (v->initial == FMU_INITIAL_APPROX && !input) {
             return "it has initial=\"approx\" and can only be set before entering "
@@ -655,6 +655,17 @@ FmuStatus fmu_core_set_float64(FmuInstance *instance, const char *fn,
             if (status > FMU_WARNING) {
                 return status;
             }
+        }
+        if (instance->fmi_version == 2 && sim->mode == FMU_MODE_INSTANTIATED &&
+            v->causality == FMU_CAUSALITY_INPUT) {
+            /* FMI 2.0.5 section 2.2.7 allows no input to be set before
+             * fmi2EnterInitializationMode, but FMPy (start values) and the FMU Compliance
+             * Checker (input files) do it: take it, and say so with logging on (not as a
+             * warning: FMPy calls a stale logger after a simulate_fmu with its own one) */
+            fmu_log(instance, FMU_OK, FMU_LOG_EVENTS,
+                    "%s: non-conforming call: FMI 2 allows no input to be set before "
+                    "fmi2EnterInitializationMode (FMI 2.0.5 section 2.2.7); %s = %.16g is "
+                    "taken as its start value", fn, v->name, value);
         }
         if (v->causality == FMU_CAUSALITY_PARAMETER) {
             sim->parameters_changed = true;

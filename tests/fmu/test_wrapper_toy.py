@@ -368,6 +368,68 @@ def test_fmi3_get_in_instantiated_gives_start_values(toy_fmus: dict[int, BuiltFm
         assert "fmi2GetReal: illegal call in instantiated" in inst.fails(lambda: inst.get("L"))
 
 
+def test_fmi2_input_before_initialization_is_taken_with_a_warning(
+        toy_fmus: dict[int, BuiltFmu]) -> None:
+    # FMI 2.0.5 section 2.2.7 allows no input to be set before fmi2EnterInitializationMode
+    # ("this prevents any changes to the input"), but FMPy (start values) and the FMU
+    # Compliance Checker (input files) do it: taken, and with logging on logged as
+    # non-conforming. FMI 3.0 lists inputs in Instantiated.
+    with Instance(toy_fmus[2], logging_on=True) as inst:
+        mark = len(inst.log.records)
+        inst.set(tau=0.5)
+        assert "fmi2SetReal: non-conforming call: FMI 2 allows no input to be set before " \
+               "fmi2EnterInitializationMode (FMI 2.0.5 section 2.2.7); tau = 0.5 is taken " \
+               "as its start value" in inst.log.since(mark)
+        inst.enter_initialization()
+        assert inst.get("tau") == [0.5]
+        mark = len(inst.log.records)
+        inst.set(tau=0.7)  # Initialization Mode: conforming, no message
+        assert "non-conforming" not in inst.log.since(mark)
+    with Instance(toy_fmus[3], logging_on=True) as inst:
+        mark = len(inst.log.records)
+        inst.set(tau=0.5)
+        assert inst.get("tau") == [0.5] and "non-conforming" not in inst.log.since(mark)
+    with Instance(toy_fmus[2]) as inst:  # logging off: no message
+        inst.set(tau=0.5)
+        assert inst.log.records == []
+
+
+def test_set_time_only_in_continuous_time_mode(toy: BuiltFmu) -> None:
+    # FMI 2.0.5 section 3.2.3: fmi2SetTime in Event Mode only for a pure discrete-time
+    # FMU (condition 8); FMI 3.0.2 section 2.3.5: Event Mode does not list fmi3SetTime.
+    event_mode = "eventMode" if toy.version == 2 else "Event Mode"
+    with Instance(toy, model_exchange=True) as inst:
+        inst.enter_initialization()
+        inst.fmu.exitInitializationMode()  # to Event Mode
+        assert f"SetTime: illegal call in {event_mode}" in inst.fails(
+            lambda: inst.fmu.setTime(0.1))
+    with Instance(toy, model_exchange=True) as inst:
+        inst.initialize()  # to Continuous-Time Mode
+        inst.fmu.setTime(0.1)
+        assert inst.get("time") == [0.1]
+
+
+def test_fmi3_model_exchange_inquiries_in_the_listed_states(
+        toy_fmus: dict[int, BuiltFmu]) -> None:
+    # FMI 3.0.2 section 2.3: fmi3GetNumberOfContinuousStates and
+    # fmi3GetNumberOfEventIndicators are listed in Instantiated and Event Mode only;
+    # fmi3GetNominalsOfContinuousStates in Initialization Mode, super state Initialized
+    # and Terminated, not in Instantiated.
+    nominals = (ctypes.c_double * 2)()
+    with Instance(toy_fmus[3], model_exchange=True) as inst:
+        assert inst.fmu.getNumberOfContinuousStates() == 2
+        assert inst.fmu.getNumberOfEventIndicators() == 0
+        assert "fmi3GetNominalsOfContinuousStates: illegal call in Instantiated" in inst.fails(
+            lambda: inst.fmu.getNominalsOfContinuousStates(nominals, 2))
+    for number_of in ("getNumberOfContinuousStates", "getNumberOfEventIndicators"):
+        with Instance(toy_fmus[3], model_exchange=True) as inst:
+            inst.enter_initialization()
+            inst.fmu.getNominalsOfContinuousStates(nominals, 2)
+            assert list(nominals) == [1.0, 1.0]
+            assert "illegal call in Initialization Mode (allowed in: Instantiated, Event " \
+                   "Mode)" in inst.fails(getattr(inst.fmu, number_of))
+
+
 def test_free_instance_accepts_null(toy: BuiltFmu) -> None:
     library = ctypes.CDLL(str(toy.binary))
     free_instance = getattr(library, f"fmi{toy.version}FreeInstance")
@@ -647,9 +709,11 @@ def test_model_exchange_states_derivatives_and_jacobian(toy: BuiltFmu) -> None:
         accel = (0.2 - 0.1 * -0.2 - 9.81 * math.sin(0.3)) / 1.0
         assert list(dx) == pytest.approx([-0.2, accel], abs=1e-15)
         assert inst.get("der(phi)", "der(omega)") == pytest.approx(list(dx), abs=1e-15)
-        if toy.version == 3:
+        if toy.version == 3:  # listed in Instantiated and Event Mode only
+            fmu.enterEventMode()
             assert fmu.getNumberOfContinuousStates() == 2
             assert fmu.getNumberOfEventIndicators() == 0
+            fmu.enterContinuousTimeMode()
         knowns = [VR["phi"], VR["omega"], VR["tau"]]
         unknowns = [VR["der(phi)"], VR["der(omega)"], VR["E"]]
         jacobian = np.array([
