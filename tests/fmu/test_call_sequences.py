@@ -1,7 +1,8 @@
-"""Random FMI call sequences against the puma560 FMUs, under ASan and UBSan.
+"""Random FMI call sequences against the puma560 and the toy FMUs, under ASan and UBSan.
 
 ``harness/call_sequence.c`` makes 2 000 random call sequences per FMU and interface
-(FMI 2 and 3, Co-Simulation and Model Exchange): legal and illegal calls, wrong value
+(FMI 2 and 3, Co-Simulation and Model Exchange; the toy adds states with
+``initial="exact"``, a calculated parameter and output): legal and illegal calls, wrong value
 references, array sizes and NULL arguments. It checks every status against its own model
 of the standard's state machine, written from the standards' text (FMI 2.0.5 sections
 4.2.4 and 3.2.3, FMI 3.0.2 section 2.3 and the state sections of chapters 3 and 4), not
@@ -36,7 +37,8 @@ from fmpy import extract, read_model_description
 
 from armcosim.models import codegen
 from armcosim.models.fmu_build import ensure_fmu
-from armcosim.models.fmu_package import fmi_headers_dir
+from armcosim.models.fmu_package import FmuRequest, SourceFile, build_fmu, fmi_headers_dir
+from tests.fmu.toy.table import INDEX_HTML, INFO, MODEL_C, MODEL_DATA_H, TABLE
 
 HARNESS = Path(__file__).parent / "harness" / "call_sequence.c"
 SANITIZE = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all",
@@ -47,7 +49,8 @@ SEED = 20261225
 # ASan's leak check on: an FMU state or instance not freed fails the run
 ENV = {"ASAN_OPTIONS": "detect_leaks=1:abort_on_error=0", "UBSAN_OPTIONS": "print_stacktrace=1",
        "PATH": "/usr/bin:/bin"}
-CASES = [(2, "cs"), (2, "me"), (3, "cs"), (3, "me")]
+FMUS = ("puma560", "toy")
+CASES = [(f, v, i) for f in FMUS for v in (2, 3) for i in ("cs", "me")]
 # FUNCTION:STATE:CAUSALITY of the non-conformance the FMU takes on purpose (see above)
 TOLERATED = {2: ("fmi2SetReal:instantiated:i",), 3: ()}
 
@@ -102,24 +105,25 @@ def _harness_args(unzipped: Path, version: int) -> tuple[str, tuple[str, ...]]:
     states = {v.name for v in state_of.values() if v is not None}
     initial_unknowns = {u.variable.name for u in md.initialUnknowns} if version == 2 else set()
 
-    def first(what: str, test: Callable[[Any], bool]) -> Any:
+    def first(test: Callable[[Any], bool]) -> list[Any]:
         found = [v for v in variables if test(v)]
-        assert found, f"the FMU has no {what}"
-        return found[0]
+        return found[:1]
 
     chosen = [
-        first("independent variable", lambda v: v.causality == "independent"),
-        first("input", lambda v: v.causality == "input"),
-        state,  # an output with initial="calculated"
+        *first(lambda v: v.causality == "independent"),
+        *first(lambda v: v.causality == "input"),
+        state,  # an output (puma560: initial="calculated", toy: "exact")
         der,  # a local with initial="calculated"
-        first("fixed parameter", lambda v: v.causality == "parameter"
-              and v.variability == "fixed" and v.max is None),
-        first("parameter with a max", lambda v: v.causality == "parameter"
-              and v.max is not None),
-        first("tunable parameter", lambda v: v.causality == "parameter"
-              and v.variability == "tunable"),
-        first("constant", lambda v: v.variability == "constant"),
+        *first(lambda v: v.causality == "parameter" and v.variability == "fixed"
+               and v.max is None),
+        *first(lambda v: v.causality == "parameter" and v.max is not None),
+        *first(lambda v: v.causality == "parameter" and v.variability == "tunable"),
+        *first(lambda v: v.variability == "constant"),
+        *first(lambda v: v.causality == "calculatedParameter"),
+        *first(lambda v: v.causality == "output" and v.initial == "calculated"
+               and v.name not in states),
     ]
+    assert len(chosen) >= 8, [v.name for v in chosen]
     codes = {"independent": "t", "input": "i", "output": "o", "parameter": "p",
              "calculatedParameter": "c", "local": "l"}
     var_args = []
@@ -155,29 +159,39 @@ def harness() -> Path:
     return exe
 
 
+def _fmu(name: str, version: int, root: Path) -> Path:
+    if name == "puma560":
+        return ensure_fmu(name, fmi_version=version)
+    request = FmuRequest(TABLE, INFO, (SourceFile(MODEL_C),), (MODEL_DATA_H,), INDEX_HTML)
+    return build_fmu(request, fmi_version=2 if version == 2 else 3,
+                     output=root / f"toy_fmi{version}.fmu", work_dir=root / "work")
+
+
 @pytest.fixture(scope="module")
-def sanitized(tmp_path_factory: pytest.TempPathFactory) -> dict[int, Sanitized]:
-    """Both FMUs compiled from their ``sources/`` with the sanitizers, in parallel."""
+def sanitized(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, int], Sanitized]:
+    """Every FMU compiled from its ``sources/`` with the sanitizers, two at a time."""
     root = tmp_path_factory.mktemp("call_sequence")
     headers = fmi_headers_dir()
     flags = ["-std=c99", "-O1", "-fPIC", "-shared", *SANITIZE, "-Wall", "-Wextra",
              "-Wno-unused-parameter", "-I", ".", "-I", str(headers)]
-    jobs = []
-    built: dict[int, Sanitized] = {}
-    for version in (2, 3):
-        fmu = ensure_fmu("puma560", fmi_version=version)
-        unzipped = Path(extract(str(fmu), str(root / f"fmi{version}")))
+    jobs: list[tuple[subprocess.Popen[bytes], Path]] = []
+    built: dict[tuple[str, int], Sanitized] = {}
+    for name, version in ((f, v) for f in FMUS for v in (2, 3)):
+        if len(jobs) == 2:  # two cores
+            _finish(*jobs.pop(0))
+        fmu = _fmu(name, version, root)
+        unzipped = Path(extract(str(fmu), str(root / f"{name}_fmi{version}")))
         md = read_model_description(str(unzipped))
         sources = unzipped / "sources"
         files = md.buildConfigurations[0].sourceFileSets[0].sourceFiles
         key = _digest([*(p.read_bytes() for p in sorted(sources.iterdir())),
                        " ".join(flags).encode(), _compiler_version()])
-        binary = codegen.build_dir() / "call_sequence" / f"puma560-fmi{version}-{key}.so"
+        binary = codegen.build_dir() / "call_sequence" / f"{name}-fmi{version}-{key}.so"
         if not binary.exists():
             binary.parent.mkdir(parents=True, exist_ok=True)
             jobs.append((_build([codegen.CC, *flags, *files, "-lm"], binary, sources), binary))
         token, args = _harness_args(unzipped, version)
-        built[version] = Sanitized(version, binary, token, args)
+        built[name, version] = Sanitized(version, binary, token, args)
     for job, binary in jobs:
         _finish(job, binary)
     for s in built.values():  # the instrumentation is really in the FMU
@@ -231,11 +245,12 @@ def _sanitizer_silent(run: Run) -> None:
         assert marker not in run.stderr, run.stderr[-4000:]
 
 
-@pytest.mark.parametrize(("version", "interface"), CASES,
-                         ids=[f"fmi{v}-{i}" for v, i in CASES])
+@pytest.mark.parametrize(("fmu", "version", "interface"), CASES,
+                         ids=[f"{f}-fmi{v}-{i}" for f, v, i in CASES])
 def test_random_call_sequences_find_no_accepted_illegal_call(
-        harness: Path, sanitized: dict[int, Sanitized], version: int, interface: str) -> None:
-    run = run_harness(harness, sanitized[version], interface)
+        harness: Path, sanitized: dict[tuple[str, int], Sanitized], fmu: str, version: int,
+        interface: str) -> None:
+    run = run_harness(harness, sanitized[fmu, version], interface)
     _sanitizer_silent(run)
     assert run.returncode == 0, "\n".join(run.mismatches[:20]) or run.stderr[-4000:]
     assert run.mismatches == []
@@ -265,25 +280,26 @@ def test_random_call_sequences_find_no_accepted_illegal_call(
     (3, "cs", "fmi3DoStep", "step"),
     (3, "me", "fmi3SetContinuousStates", "continuousTime"),
 ])
-def test_a_wrong_oracle_entry_is_detected(harness: Path, sanitized: dict[int, Sanitized],
+def test_a_wrong_oracle_entry_is_detected(harness: Path,
+                                          sanitized: dict[tuple[str, int], Sanitized],
                                           version: int, interface: str, function: str,
                                           state: str) -> None:
     # The check is not vacuous: called "illegal" where the standard allows it, the
     # FMU's OK is reported as an accepted illegal call and the run fails.
-    run = run_harness(harness, sanitized[version], interface, f"flip={function}:{state}",
-                      sequences=300)
+    run = run_harness(harness, sanitized["puma560", version], interface,
+                      f"flip={function}:{state}", sequences=300)
     _sanitizer_silent(run)
     assert run.returncode == 1
     assert any(f"{function} in {state}: illegal (illegal in this state) returned 0" in m
                for m in run.mismatches), run.mismatches[:5]
 
 
-def test_a_call_wrongly_called_legal_shows_as_refused(harness: Path,
-                                                      sanitized: dict[int, Sanitized]) -> None:
+def test_a_call_wrongly_called_legal_shows_as_refused(
+        harness: Path, sanitized: dict[tuple[str, int], Sanitized]) -> None:
     # The other direction: called "legal" where the standard forbids it, the FMU's
     # Error is reported as a refused legal call (not a failure: a legal call may fail).
-    run = run_harness(harness, sanitized[3], "cs", "flip=fmi3ExitInitializationMode:step",
-                      sequences=300)
+    run = run_harness(harness, sanitized["puma560", 3], "cs",
+                      "flip=fmi3ExitInitializationMode:step", sequences=300)
     assert run.returncode == 0
     assert any("fmi3ExitInitializationMode in step returned 3" in r for r in run.refused)
 

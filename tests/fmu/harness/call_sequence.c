@@ -319,6 +319,8 @@ static size_t pick_values(Ctx *x, Call *call, int set, unsigned vr[2], double va
                 if (bad_chance(2)) {
                     value[i] = NAN;
                     escalate(call, K_LOOSE, "NaN input");
+                } else if (v->has_max && value[i] > v->max) {
+                    escalate(call, K_LOOSE, "value above max");
                 }
             } else if (v->has_max && bad_chance(10)) {
                 value[i] = 2.0 * v->max + 1.0;
