@@ -66,7 +66,9 @@ class CanopenSimBackend(CanopenBackend):
             "interface": "virtual", "channel": channel, "bitrate": config.bus.bitrate,
             "node_ids": config.cia402.node_ids, "period": period,
             "inner_steps": inner_steps, "plant": plant, "plant_options": plant_options,
-            "q0": q0, "qd0": qd0, "axes": options.get("axes"), "eds": config.cia402.eds}
+            "q0": q0, "qd0": qd0, "axes": options.get("axes"), "eds": config.cia402.eds,
+            # the drives watch SYNC in wall-clock time, which only a paced master keeps
+            "sync_watchdog": 10 if config.pacing.pace else 0}
         try:
             self._sim: SimulatedDrive | None = SimulatedDrive(spec, **(sim | dict(drive or {})))
         except TypeError as err:

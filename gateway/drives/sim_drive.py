@@ -19,7 +19,10 @@ once per SYNC, so the drive is a co-simulation slave whose step is the SYNC peri
   and hold; an axis without power is held by its brake (a stiff PID hold).
 * Faults (EMCY + FAULT state): an internal fault injected by a test, a following
   error beyond 0x6065, a PDO of the wrong length (EMCY 0x8210), leaving NMT
-  OPERATIONAL while powered (0x8100).
+  OPERATIONAL while powered (0x8100), and the drive's own SYNC watchdog: an enabled
+  axis that sees no SYNC for ``sync_watchdog`` periods (at least
+  :data:`SYNC_WATCHDOG_FLOOR` s) faults (EMCY 0x8700, sync controller) and brakes,
+  as a real drive does when its master goes silent.
 
 Thread model: every frame is handled in the drive's one receive thread, under one
 lock; its handler never raises (errors are counted and logged).
@@ -66,6 +69,10 @@ EMCY_COMMUNICATION = 0x8100
 EMCY_FOLLOWING_ERROR = 0x8611
 NMT_OPERATIONAL, NMT_STOPPED, NMT_PREOP = 5, 4, 127
 MAX_CATCH_UP = 8  # SYNC periods integrated at most for one SYNC after lost ones
+EMCY_SYNC_LOST = 0x8700  # CiA 402 error code "sync controller": no SYNC in time
+#: the SYNC watchdog never fires before this, s: a Python process's scheduling pauses
+#: (a garbage collection, a loaded machine) are not a silent master
+SYNC_WATCHDOG_FLOOR = 0.1
 
 _SIGNED = {8: "b", 16: "h", 32: "i"}
 _UNSIGNED = {8: "B", 16: "H", 32: "I"}
@@ -134,6 +141,10 @@ class SimulatedDrive:
         the inner rate).
     trace:
         Log every frame the drive sends and receives to this ASC/BLF file.
+    sync_watchdog:
+        SYNC periods an enabled axis waits for a SYNC before it faults (EMCY 0x8700)
+        and brakes; the timeout is at least :data:`SYNC_WATCHDOG_FLOOR` s. 0: off (for
+        a co-simulation whose master is not paced in wall-clock time).
     """
 
     def __init__(
@@ -156,8 +167,14 @@ class SimulatedDrive:
         eds: str | Path | None = None,
         bandwidth: float | None = None,
         trace: str | Path | None = None,
+        sync_watchdog: int = 10,
     ) -> None:
         self._is_shutdown = True
+        if isinstance(sync_watchdog, bool) or not isinstance(sync_watchdog, int) or \
+                not 0 <= sync_watchdog <= 100_000:
+            raise ConfigError(f"drive.sync_watchdog = {sync_watchdog!r}: expected SYNC "
+                              "periods, an integer in 0..100000 (0: off)")
+        self.sync_watchdog = sync_watchdog
         ids = list(node_ids)
         if len(ids) != N_JOINTS or len(set(ids)) != N_JOINTS or \
                 not all(isinstance(n, int) and 1 <= n <= 127 for n in ids):
@@ -188,7 +205,7 @@ class SimulatedDrive:
         self.stats: dict[str, int] = dict.fromkeys(
             ("syncs", "sync_lost", "sync_duplicate", "sync_stale", "sync_malformed",
              "rpdo", "rpdo_malformed", "tpdo", "emcy", "nmt", "error_frames", "ignored",
-             "callback_errors"), 0)
+             "callback_errors", "sync_timeouts"), 0)
         # ---- per-axis drive state
         n = N_JOINTS
         self.state402 = [State.SWITCH_ON_DISABLED] * n
@@ -251,7 +268,15 @@ class SimulatedDrive:
             node.add_write_callback(self._writer(j))
         self._sync_id = 0x80
         self.network.notifier = can.Notifier(bus, [_DriveListener(self)], timeout=0.1)
+        self._last_sync = time.monotonic()  # of the last SYNC (or of enabling an axis)
+        self._watchdog_stop = threading.Event()
+        self._watchdog: threading.Thread | None = None
+        if sync_watchdog:
+            self._watchdog = threading.Thread(target=self._watch_sync, daemon=True,
+                                              name="drive-sim sync watchdog")
         self._is_shutdown = False
+        if self._watchdog is not None:
+            self._watchdog.start()
         for node in self.nodes:  # boot-up, then PRE-OPERATIONAL with heartbeat
             node.nmt.send_command(0x81)
             node.nmt.send_command(0x80)
@@ -455,8 +480,35 @@ class SimulatedDrive:
             self._v_ref[j] = st.qd[j] if new in (State.QUICK_STOP_ACTIVE,
                                                   State.FAULT_REACTION_ACTIVE) else 0.0
             self._integral[j] = self._tau[j] / self._ki[j]  # bumpless
+        if new is State.OPERATION_ENABLED:
+            self._last_sync = time.monotonic()  # the first SYNC has a whole timeout
         self.state402[j] = new
         log.debug("drive-sim node %d: %s -> %s", self.node_ids[j], old.value, new.value)
+
+    @property
+    def sync_timeout(self) -> float:
+        """The SYNC watchdog's timeout, s (inf: off)."""
+        if not self.sync_watchdog:
+            return math.inf
+        return max(self.sync_watchdog * self.period, SYNC_WATCHDOG_FLOOR)
+
+    def _watch_sync(self) -> None:
+        """Fault every enabled axis when no SYNC came for :attr:`sync_timeout`."""
+        while not self._watchdog_stop.wait(min(self.sync_timeout / 4, 0.05)):
+            with self._lock:
+                late = time.monotonic() - self._last_sync
+                timeout = self.sync_timeout
+                if late <= timeout:
+                    continue
+                enabled = [j for j, st in enumerate(self.state402)
+                           if st is State.OPERATION_ENABLED]
+                if not enabled:
+                    continue
+                self.stats["sync_timeouts"] += 1
+                log.warning("drive-sim: no SYNC for %.3f s (watchdog %.3f s): axes %s fault",
+                            late, timeout, ", ".join(str(self.node_ids[j]) for j in enabled))
+                for j in enabled:
+                    self._fault(j, EMCY_SYNC_LOST)
 
     def _controlword(self, j: int, cw: int) -> None:
         qs_option = self._od_int(j, c.QUICK_STOP_OPTION)
@@ -600,6 +652,7 @@ class SimulatedDrive:
             self._last_counter = counter
         if n > 1:
             self.stats["sync_lost"] += n - 1
+        self._last_sync = time.monotonic()
         self.stats["syncs"] += 1
         self.sync_count += n
         self._step(min(n, MAX_CATCH_UP))
@@ -776,6 +829,9 @@ class SimulatedDrive:
         if self._is_shutdown:
             return
         self._is_shutdown = True
+        self._watchdog_stop.set()
+        if self._watchdog is not None:
+            self._watchdog.join(timeout=2.0)
         for node in self.nodes:
             node.nmt.stop_heartbeat()
         if self.network.notifier is not None:
