@@ -129,10 +129,10 @@ communication step. A step whose result is not finite is discarded (status Disca
 state stays at its start.</li>
 <li><b>Model Exchange</b>: continuous states (q[1..6], qd[1..6]) with derivatives
 der(q[i]) = qd[i] and der(qd[i]) = qdd[i]. There are no event indicators: with
-v_friction &gt; 0 the friction law is smooth, but the joint-stop damping force jumps by
-d_stop·|qd| when a joint enters its stop (see below), which a variable-step solver crosses
-by step-size control. Directional derivatives ∂(derivatives, outputs)/∂(states, inputs) come
-from CasADi's forward mode, exact to rounding.</li>
+v_friction &gt; 0 the friction law is smooth, and the joint-stop force is continuous
+through impact (see below; its derivative jumps where a joint enters a stop, which a
+variable-step solver crosses by step-size control). Directional derivatives
+∂(derivatives, outputs)/∂(states, inputs) come from CasADi's forward mode, exact to rounding.</li>
 <li>FMU state get/set/serialize, reset, any number of instances per process.</li>
 </ul>
 
@@ -166,15 +166,17 @@ Setting B and Tc to zero removes friction.</p>
 
 <h3>Joint stops</h3>
 <pre>
-tau_stop,i = min(0, −k_stop·(q_i − qlim_hi[i]) − d_stop·qd_i)   for q_i &gt; qlim_hi[i]
-tau_stop,i = max(0, −k_stop·(q_i − qlim_lo[i]) − d_stop·qd_i)   for q_i &lt; qlim_lo[i]
-tau_stop,i = 0                                                   otherwise
+tau_stop,i = min(0, −(q_i − qlim_hi[i])·(k_stop + d_stop·qd_i))   for q_i &gt; qlim_hi[i]
+tau_stop,i = max(0,  (qlim_lo[i] − q_i)·(k_stop − d_stop·qd_i))   for q_i &lt; qlim_lo[i]
+tau_stop,i = 0                                                      otherwise
 </pre>
-<p>One-sided spring–dampers with <b>k_stop = {_num(k_stop)}</b> (N·m/rad, or N/m for prismatic
-joints) and <b>d_stop = {_num(d_stop)}</b> (N·m·s/rad, or N·s/m): a stop only pushes, so a joint
-never sticks to its limit. The spring force is continuous at the limit; the damping force is
-not (it starts at d_stop·|qd| on impact), so results across an impact converge only to first
-order in the step size. k_stop = d_stop = 0 removes the stops. The RK4 step must resolve
+<p>One-sided Hunt–Crossley contacts (Hunt &amp; Crossley 1975, exponent 1): with penetration
+δ and its rate δ′ the stop pushes back with δ·(k_stop + d_stop·δ′), <b>k_stop = {_num(k_stop)}</b>
+(N·m/rad, or N/m for prismatic joints) and <b>d_stop = {_num(d_stop)}</b> (N·m·s/rad², or
+N·s/m²). The damping is proportional to the penetration, so the stop torque is zero at contact
+whatever the impact velocity: it is continuous through impact, without the jump of d_stop·|qd|
+a linear spring–damper has. A stop only pushes, so a joint never sticks to its limit.
+k_stop = d_stop = 0 removes the stops. The RK4 step must resolve
 the stop: h_internal well below 2/√(k_stop/J) for the smallest joint inertia J.</p>
 
 <h3>Tool outputs</h3>

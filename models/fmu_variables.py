@@ -95,6 +95,7 @@ TOOL_OUTPUTS: tuple[tuple[str, str, str | None, str], ...] = (
 
 EXTRA_UNITS = (
     Unit("N.m/rad", (("kg", 1), ("m", 2), ("s", -2), ("rad", -1))),
+    Unit("N.m.s/rad2", (("kg", 1), ("m", 2), ("s", -1), ("rad", -2))),  # d_stop
     Unit("N/m", (("kg", 1), ("s", -2))),
     Unit("rad/m", (("rad", 1), ("m", -1))),
     Unit("m", (("m", 1),), display_units=(DisplayUnit("mm", 1e3),)),
@@ -183,7 +184,7 @@ def _param_variable(info: ParamInfo, arm_type: str, start: float) -> Variable:
             if not all_revolute:
                 mixed = {"v_friction": "rad/s for revolute, m/s for prismatic joints",
                          "k_stop": "N.m/rad for revolute, N/m for prismatic joints",
-                         "d_stop": "N.m.s/rad for revolute, N.s/m for prismatic joints"}[base]
+                         "d_stop": "N.m.s/rad2 for revolute, N.s/m2 for prismatic joints"}[base]
                 unit = None
                 text = f"{text}; the same number in {mixed}"
     if text.startswith("unused"):

@@ -66,7 +66,7 @@ GLOBAL_PARAMS: tuple[tuple[str, str, str], ...] = (
       for c in range(4)),
     ("v_friction", "rad/s", "Coulomb friction regularisation velocity (0: exact law)"),
     ("k_stop", "N.m/rad", "joint-stop stiffness (0: no stops)"),
-    ("d_stop", "N.m.s/rad", "joint-stop damping"),
+    ("d_stop", "N.m.s/rad2", "joint-stop damping per unit penetration (Hunt-Crossley)"),
 )
 
 N_P = N_JOINTS * N_JOINT_PARAMS + len(GLOBAL_PARAMS)
@@ -81,7 +81,10 @@ N_K = N_K_BASE + N_HOISTED
 # Simulation-law defaults for a robot file (which does not state them).
 DEFAULT_V_FRICTION = 1e-2  # rad/s: wide enough for a 1 ms RK4 step to resolve the band
 DEFAULT_K_STOP = 1e5  # N·m/rad
-DEFAULT_D_STOP = 1e3  # N·m·s/rad
+# N·m·s/rad²: Hunt–Crossley damping, d_stop/k_stop = 3 s/rad, so an impact at 0.1 rad/s
+# rebounds with a restitution of about 1 - (2/3)·3·0.1 = 0.8 and a faster one far less
+# (a falling puma560 settles on its stops as with the linear law before: no chatter)
+DEFAULT_D_STOP = 3e5
 
 
 def joint_index(joint: int, name: str) -> int:

@@ -43,8 +43,8 @@ implementation of the textbook equations in the DH link frames).
 
 The simulation law (``friction_sim``, ``joint_stops``) used by the FMU replaces
 the discontinuous Coulomb term by ``|G|·Tc±·tanh(qd/v_friction)`` and adds
-one-sided spring–damper joint stops outside ``[qlim_lo, qlim_hi]``; the Python
-API keeps the exact law.
+one-sided Hunt–Crossley joint stops outside ``[qlim_lo, qlim_hi]`` (continuous
+through impact); the Python API keeps the exact law.
 """
 
 from __future__ import annotations
@@ -406,11 +406,16 @@ def friction_sim(qd: ca.SX, k: ca.SX) -> ca.SX:
 
 
 def joint_stops(q: ca.SX, qd: ca.SX, k: ca.SX) -> ca.SX:
-    """One-sided spring–damper torque outside the joint limits, (6,).
+    """Hunt–Crossley contact torque outside the joint limits, (6,).
 
-    ``tau = -k_stop·depth - d_stop·qd`` while the joint is beyond a limit, but
-    never pulling the joint into the stop (a stop can only push), so the model
-    does not stick to a limit.
+    With the penetration ``δ >= 0`` beyond a limit and its rate ``δ'`` (``qd`` at the
+    upper limit, ``-qd`` at the lower), the stop pushes back with
+    ``δ·(k_stop + d_stop·δ')`` (Hunt & Crossley 1975, exponent 1): the damping is
+    proportional to the penetration, so the torque is zero at contact whatever the
+    impact velocity and the stop dynamics have no jump (a linear spring–damper jumps
+    by ``d_stop·|qd|`` on impact). It never pulls the joint into the stop (a stop
+    can only push), so the model does not stick to a limit. Units: k_stop N·m/rad
+    (N/m), d_stop N·m·s/rad² (N·s/m²).
     """
     kst, dst = k[global_index("k_stop")], k[global_index("d_stop")]
     out = []
@@ -418,8 +423,8 @@ def joint_stops(q: ca.SX, qd: ca.SX, k: ca.SX) -> ca.SX:
         lo, hi = kp(k, j, "qlim_lo"), kp(k, j, "qlim_hi")
         x, v = q[j - 1], qd[j - 1]
         # min(0, ·) and max(0, ·) as selections: CasADi's fmin/fmax are library calls.
-        upper = -kst * (x - hi) - dst * v
-        lower = -kst * (x - lo) - dst * v
+        upper = -(x - hi) * (kst + dst * v)  # δ = x - hi, δ' = v
+        lower = (lo - x) * (kst - dst * v)  # δ = lo - x, δ' = -v
         out.append(ca.if_else(x > hi, ca.if_else(upper < 0, upper, 0), 0)
                    + ca.if_else(x < lo, ca.if_else(lower > 0, lower, 0), 0))
     return ca.vertcat(*out)

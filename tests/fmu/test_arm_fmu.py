@@ -425,7 +425,7 @@ def test_puma_with_full_coulomb_friction_runs_10_s_smoothly(arms: Arms) -> None:
     # flips the sign of some joint velocity in more than a tenth of the steps.
     exact = run({"v_friction": 0.0})
     assert sign_flips(exact[:, 6:12]).max() > n // 10
-    # Bounded: the largest acceleration is the stop impact (d_stop·|qd| ≈ 2.4e3 N·m).
+    # Bounded: the largest acceleration is a stop impact.
     assert np.abs(qdd).max() < 1e3
     # Smooth: the second difference of q is h²·qdd to O(h³) except at the few steps where a
     # joint enters or leaves its stop (the stop force has a jump there: see the agreement test).
@@ -740,7 +740,7 @@ def test_documentation_lists_every_variable_and_the_laws(arms: Arms, robot: str)
     for v in table.variables:
         assert f"<code>{v.name}</code>" in html
     assert "v_friction = 0.01</b>" in html
-    assert "k_stop = 100000</b>" in html and "d_stop = 1000</b>" in html
+    assert "k_stop = 100000</b>" in html and "d_stop = 300000</b>" in html
     assert "tanh(qd_i / v_friction)" in html
 
 
