@@ -134,10 +134,10 @@ def test_only_fmi_functions_are_exported(arms: Arms, robot: str, version: int) -
 # dynamics stiff near qd = 0: d(tau_f)/d(qd) = |G|·Tc/v_friction reaches ~2.5e3 N·m·s/rad
 # for the Puma's joint 1, i.e. eigenvalues of ~1e3 1/s. With h = 0.1 ms, h·λ ≈ 0.1 and
 # RK4's local error (h·λ)^5/120 stays far below 1e-9; 1 ms (h·λ ≈ 1) is stable but
-# only ~1e-7 accurate there. The joint stops are off: the stop force jumps by
-# d_stop·|qd| when a joint enters its stop, and neither integrator locates that event,
-# so no two integrators agree to 1e-6 across a contact (the prismatic joints fall for
-# metres in 2 s and would hit their stops).
+# only ~1e-7 accurate there. The joint stops are off: the Hunt-Crossley stop force is
+# continuous but its slope jumps when a joint enters its stop, and neither integrator
+# locates that event, so no two integrators agree to 1e-6 across a contact (the
+# prismatic joints fall for metres in 2 s and would hit their stops).
 H_AGREE = 1e-4
 ME_RTOL = 1e-10
 
