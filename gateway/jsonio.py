@@ -66,6 +66,11 @@ def dumps(x: Any, *, indent: int | None = None, compact: bool = False,
           sort_keys: bool = False) -> str:
     """Strict JSON text of ``x`` (see the module docstring); ``compact``: no spaces."""
     separators = (",", ":") if compact else None
+    try:  # plain JSON data (the monitor's frames, 100 a second) at the C encoder's speed
+        return json.dumps(x, indent=indent, separators=separators, sort_keys=sort_keys,
+                          allow_nan=False)
+    except (ValueError, TypeError):  # a NaN, a NumPy value, a path: convert, then write
+        pass
     return json.dumps(jsonable(x), indent=indent, separators=separators, sort_keys=sort_keys,
                       allow_nan=False)
 

@@ -21,8 +21,9 @@ once per SYNC, so the drive is a co-simulation slave whose step is the SYNC peri
   error beyond 0x6065, a PDO of the wrong length (EMCY 0x8210), leaving NMT
   OPERATIONAL while powered (0x8100), and the drive's own SYNC watchdog: an enabled
   axis that sees no SYNC for ``sync_watchdog`` periods (at least
-  :data:`SYNC_WATCHDOG_FLOOR` s) faults (EMCY 0x8700, sync controller) and brakes,
-  as a real drive does when its master goes silent.
+  :data:`SYNC_WATCHDOG_FLOOR` s; armed by the first SYNC after enabling) faults
+  (EMCY 0x8700, sync controller) and brakes, as a real drive does when its master
+  goes silent.
 
 Thread model: every frame is handled in the drive's one receive thread, under one
 lock; its handler never raises (errors are counted and logged).
@@ -71,8 +72,9 @@ NMT_OPERATIONAL, NMT_STOPPED, NMT_PREOP = 5, 4, 127
 MAX_CATCH_UP = 8  # SYNC periods integrated at most for one SYNC after lost ones
 EMCY_SYNC_LOST = 0x8700  # CiA 402 error code "sync controller": no SYNC in time
 #: the SYNC watchdog never fires before this, s: a Python process's scheduling pauses
-#: (a garbage collection, a loaded machine) are not a silent master
-SYNC_WATCHDOG_FLOOR = 0.1
+#: (a garbage collection, a loaded machine: 30 ms seen on a shared CI core) are not a
+#: silent master
+SYNC_WATCHDOG_FLOOR = 0.25
 
 _SIGNED = {8: "b", 16: "h", 32: "i"}
 _UNSIGNED = {8: "B", 16: "H", 32: "I"}
@@ -268,7 +270,10 @@ class SimulatedDrive:
             node.add_write_callback(self._writer(j))
         self._sync_id = 0x80
         self.network.notifier = can.Notifier(bus, [_DriveListener(self)], timeout=0.1)
-        self._last_sync = time.monotonic()  # of the last SYNC (or of enabling an axis)
+        self._last_sync = time.monotonic()  # of the last SYNC
+        # armed by the first SYNC after an axis is enabled (as drives do): the set-up
+        # between enabling and the first cycle is no lost SYNC
+        self._sync_armed = False
         self._watchdog_stop = threading.Event()
         self._watchdog: threading.Thread | None = None
         if sync_watchdog:
@@ -481,7 +486,7 @@ class SimulatedDrive:
                                                   State.FAULT_REACTION_ACTIVE) else 0.0
             self._integral[j] = self._tau[j] / self._ki[j]  # bumpless
         if new is State.OPERATION_ENABLED:
-            self._last_sync = time.monotonic()  # the first SYNC has a whole timeout
+            self._sync_armed = False  # until its first SYNC
         self.state402[j] = new
         log.debug("drive-sim node %d: %s -> %s", self.node_ids[j], old.value, new.value)
 
@@ -498,7 +503,7 @@ class SimulatedDrive:
             with self._lock:
                 late = time.monotonic() - self._last_sync
                 timeout = self.sync_timeout
-                if late <= timeout:
+                if not self._sync_armed or late <= timeout:
                     continue
                 enabled = [j for j, st in enumerate(self.state402)
                            if st is State.OPERATION_ENABLED]
@@ -653,6 +658,7 @@ class SimulatedDrive:
         if n > 1:
             self.stats["sync_lost"] += n - 1
         self._last_sync = time.monotonic()
+        self._sync_armed = True
         self.stats["syncs"] += 1
         self.sync_count += n
         self._step(min(n, MAX_CATCH_UP))

@@ -120,9 +120,20 @@ def test_a_diverging_run_fails_and_the_next_run_starts_clean() -> None:
     assert r_good.metrics["max_error"] == execute(good).metrics["max_error"]
 
 
-def test_a_run_that_cannot_be_set_up_is_an_error_record() -> None:
-    spec = _spec(parameters={"backend_options": {"values": [{"h_internal": 1e-3,
-                                                             "bogus": 1}]}})
+def test_a_run_that_cannot_be_set_up_is_an_error_record(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # a backend that fails to open (a misspelt option never gets this far: it is
+    # refused when the campaign is parsed)
+    from armcosim.gateway import backends
+
+    monkeypatch.setitem(backends.BACKENDS, "failing-sim",
+                        ("tests.gateway.test_campaign_outputs", "FailingSim"))
+    monkeypatch.setitem(backends.BACKEND_OPTIONS, "failing-sim",
+                        backends.BACKEND_OPTIONS["sim"] | {"bogus": "true: fail to open"})
+    data = short_sweep(sampling={"method": "grid"}, parameters={
+        "backend_options": {"values": [{"h_internal": 1e-3, "bogus": True}]}})
+    data["override"]["backend"] = "failing-sim"
+    spec = make(data).runs[0]
     rec = execute(spec, WorkerCache())
     assert rec.status == "error" and "bogus" in rec.reason
     assert "Traceback" in rec.error and math.isnan(rec.metrics["max_error"])

@@ -29,8 +29,12 @@ def test_a_5_s_run_at_1_khz_has_a_monotonic_trace(tmp_path: Path, suffix: str) -
         "trajectory": {"points": [[0.0] * 6, [0.2, -0.2, 0.2, 0.2, -0.2, 0.2]],
                        "durations": [2.0]},
         "controller": {"law": "computed_torque", "kp": 400.0, "kd": 40.0},
+        # generous watchdogs: the subject is the trace, and a loaded machine must not
+        # end the run early (the drives' SYNC watchdog is armed, at its 0.25 s floor)
         "backend_options": {"trace": str(trace), "heartbeat_period": 0,
-                            "master_heartbeat": 0, "pace": True},
+                            "master_heartbeat": 0, "pace": True, "watchdog_cycles": 1000,
+                            "feedback_timeout": 0.05},
+        "limits": {"max_feedback_age": 1000},
     })
     out = run_experiment(cfg, progress=False, output_dir=tmp_path / "run")
     # a loaded machine may miss deadlines and stop the run under control: the trace
