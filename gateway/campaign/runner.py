@@ -38,7 +38,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from armcosim.models.arm import Arm, arm_from_spec
 from armcosim.models.params import param_table
@@ -47,7 +47,7 @@ from ..backends import backend_class
 from ..backends.base import ArmBackend, JointState
 from ..config import RunConfig
 from ..control.servo import Servo, ServoConfig
-from ..errors import BackendInitError, ConfigError
+from ..errors import BackendInitError, ConfigError, GatewayError
 from ..experiment import make_path
 from ..loop import ControlLoop
 from ..supervisor import Supervisor
@@ -64,7 +64,8 @@ class RunRecord:
     """What one run produced (a row of the results, before the verdict).
 
     ``status``: ``completed``, ``stopped`` (controlled stop by the supervisor),
-    ``failed`` (raised or diverged in the loop), ``error`` (could not be set up) or
+    ``failed`` (raised or diverged in the loop), ``timeout`` (took longer than its
+    wall-clock limit, :func:`run_timeout`), ``error`` (could not be set up) or
     ``lost`` (the infrastructure lost it: its worker died repeatedly). ``duration``
     is the wall-clock time of the whole run on its worker, s.
     """
@@ -101,12 +102,51 @@ def nan_metrics() -> dict[str, float]:
     return dict.fromkeys(metric_columns(), math.nan)
 
 
-class Lease(ArmBackend):
-    """Lends a backend to one :class:`ControlLoop`; ``shutdown`` ends the lease only."""
+#: the wall-clock limit of a run without ``execution.run_timeout``: this much plus
+#: ``TIMEOUT_PER_SIM_S`` s per simulated s (generous: a loaded machine must not time out)
+TIMEOUT_BASE_S = 60.0
+TIMEOUT_PER_SIM_S = 20.0
 
-    def __init__(self, inner: ArmBackend) -> None:
+
+def sim_time(cfg: RunConfig, path: Any = None) -> float:
+    """The simulated time of a run, s, as ``ControlLoop`` computes it.
+
+    ``path`` is the run's path if made already; without it, a path timed by
+    ``durations`` is not made (its length is their sum), one timed by ``vmax`` is.
+    """
+    if cfg.duration is not None:
+        return float(cfg.duration)
+    if path is None and cfg.durations is not None:
+        return float(sum(cfg.durations)) + cfg.settle
+    path = make_path(cfg) if path is None else path
+    return float(path.t_end - path.t0) + cfg.settle
+
+
+def run_timeout(spec: RunSpec, sim_time: float) -> float:
+    """The run's wall-clock limit, s: ``execution.run_timeout``, else derived from ``sim_time``."""
+    if spec.run_timeout is not None:
+        return spec.run_timeout
+    return TIMEOUT_BASE_S + TIMEOUT_PER_SIM_S * sim_time
+
+
+class RunTimeoutError(GatewayError, TimeoutError):
+    """A run took longer than its wall-clock limit (it ends with status ``timeout``)."""
+
+
+class Lease(ArmBackend):
+    """Lends a backend to one :class:`ControlLoop`; ``shutdown`` ends the lease only.
+
+    With ``deadline`` (a ``time.perf_counter()`` value, s) every ``advance`` past it
+    raises :class:`RunTimeoutError`, which ends the loop (``timed_out`` is then True).
+    """
+
+    def __init__(self, inner: ArmBackend, deadline: float = math.inf,
+                 limit: float = math.inf) -> None:
         super().__init__(inner.spec, period=inner.period, t0=inner.t0)
         self.inner = inner
+        self.deadline = deadline
+        self.limit = limit
+        self.timed_out = False
 
     @property
     def t(self) -> float:
@@ -118,10 +158,15 @@ class Lease(ArmBackend):
         self._check_open("enable")
         self.inner.enable()
 
-    def read_state(self, timeout: float | None = None) -> JointState:
+    def read_state(self) -> JointState:
         """The backend's state."""
         self._check_open("read_state")
-        return self.inner.read_state(timeout)
+        return self.inner.read_state()
+
+    @property
+    def commanded(self) -> NDArray[np.float64]:
+        """The torque the backend last received."""
+        return self.inner.commanded
 
     def write_torque(self, tau: ArrayLike) -> None:
         """Command the backend."""
@@ -129,8 +174,12 @@ class Lease(ArmBackend):
         self.inner.write_torque(tau)
 
     def advance(self) -> None:
-        """Advance the backend by one period."""
+        """Advance the backend by one period (unless the run is past its deadline)."""
         self._check_open("advance")
+        if time.perf_counter() > self.deadline:
+            self.timed_out = True
+            raise RunTimeoutError(f"the run took more than {self.limit:.6g} s of wall-clock "
+                                  "time (execution.run_timeout)")
         self.inner.advance()
 
     # what a control loop may also ask of a backend (position mode, drive faults)
@@ -154,7 +203,7 @@ class Lease(ArmBackend):
         take = getattr(self.inner, "take_events", None)
         return list(take()) if take is not None else []
 
-    def _read_state_internal(self, timeout: float | None) -> None:
+    def _read_state_internal(self) -> None:
         return None
 
     def _write_torque_internal(self, tau: Any) -> None:
@@ -324,7 +373,10 @@ def execute(spec: RunSpec, cache: WorkerCache | None = None) -> RunRecord:
                 _close(backend)
             raise
         supervisor = Supervisor(cfg.limits)
-        loop = ControlLoop(Lease(backend), servo, path, supervisor,
+        simulated = sim_time(cfg, path)
+        limit = run_timeout(spec, simulated)
+        lease = Lease(backend, deadline=wall0 + limit, limit=limit)
+        loop = ControlLoop(lease, servo, path, supervisor,
                            duration=cfg.duration, settle=cfg.settle)
         with _quiet():
             result = loop.run()
@@ -338,12 +390,16 @@ def execute(spec: RunSpec, cache: WorkerCache | None = None) -> RunRecord:
             raise KeyboardInterrupt
         arrays = loop.recorder.arrays()
         metrics = compute_metrics(
-            t=arrays["t"], e=arrays["e"], tau=arrays["tau"],
+            t=arrays["t"], e=arrays["e"], tau=arrays["tau"], qd=arrays["qd"],
             saturated=loop.recorder.saturated[: loop.recorder.n],
             tau_max=cfg.limits.tau_max, t_end=path.t_end,
             completed=result.status == "completed", dt=cfg.servo_period,
             wall_time=result.wall_time, settling_band=spec.settling_band)
         ts = _timeseries(loop, spec) if spec.timeseries else None
+        if lease.timed_out:  # the metrics are those of the part that ran
+            return record("timeout", f"the run took more than {limit:.6g} s of wall-clock "
+                          f"time, stopped at t = {result.sim_time:.6g} s of {simulated:.6g} s",
+                          metrics, reused, ts=ts)
         return record(result.status, result.reason, metrics, reused, ts=ts)
     except Exception as err:  # recorded, and the campaign goes on
         return record("error", f"{type(err).__name__}: {err}", nan_metrics(), reused,

@@ -7,8 +7,10 @@ Finished runs are journaled as they come back: run the same command again after
 an interruption and only the missing runs are carried out (``--fresh`` starts over).
 
 Writes ``results.parquet`` (one row per run), ``junit.xml`` (one test case per
-run), ``report.html`` and, with ``--timeseries``, each run's recording. Exit
-code 0 when every run passes, 1 when one fails, 2 for an invalid campaign.
+run), ``report.html``, ``campaign.json`` (the design and how it was executed: lost
+workers, retried runs, timeouts), with ``[analysis]`` ``sensitivity.json`` and, with
+``--timeseries``, each run's recording. Exit code 0 when every run passes, 1 when
+one fails, 2 for an invalid campaign.
 """
 
 from __future__ import annotations
@@ -23,7 +25,8 @@ from typing import Any
 
 from armcosim.gateway import jsonio
 
-HELP = "run a campaign of closed-loop runs (grid, Latin hypercube, Monte Carlo) on Dask"
+HELP = ("run a campaign of closed-loop runs (grid, Latin hypercube, Sobol', Halton, Monte "
+        "Carlo; Saltelli / Morris for sensitivity analysis) on Dask")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -105,8 +108,14 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"sweep {summary.name}: {summary.total} runs ({summary.skipped} finished before, "
               f"{summary.executed} run now in {summary.wall_time:.1f} s on "
-              f"{len(summary.workers) or 1} worker(s)): {summary.passed} pass, "
+              f"{summary.n_workers} worker(s)): {summary.passed} pass, "
               f"{summary.failed} fail, {summary.errors} error")
+        if summary.lost_workers:
+            print(f"  {len(summary.lost_workers)} worker(s) lost during the sweep "
+                  f"({', '.join(summary.lost_workers)}); {summary.retried_runs} run(s) "
+                  "retried on other workers")
+        if summary.timeouts:
+            print(f"  {summary.timeouts} run(s) timed out (execution.run_timeout)")
         from armcosim.gateway.campaign.report import severity
 
         bad = [r for r in summary.rows if r["verdict"] != "pass"]
@@ -120,4 +129,6 @@ def run(args: argparse.Namespace) -> int:
             print(f"junit:   {summary.junit}")
         if summary.html:
             print(f"report:  {summary.html}")
+        if summary.sensitivity:
+            print(f"sensitivity: {summary.sensitivity}")
     return 0 if summary.passed == summary.total else 1

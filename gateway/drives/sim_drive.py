@@ -52,6 +52,7 @@ from armcosim.models.robot import N_JOINTS, RobotSpec
 
 from ..backends.base import ArmBackend
 from ..can.frames import fast_message
+from ..can.listener import SafeListener
 from ..can.trace import TracingBus
 from ..can.units import DriveUnits, axis_scalings
 from ..errors import BackendInitError, ConfigError
@@ -269,7 +270,8 @@ class SimulatedDrive:
             node.add_read_callback(self._reader(j))
             node.add_write_callback(self._writer(j))
         self._sync_id = 0x80
-        self.network.notifier = can.Notifier(bus, [_DriveListener(self)], timeout=0.1)
+        self.network.notifier = can.Notifier(
+            bus, [SafeListener(self._on_frame, self._on_receive_problem)], timeout=0.1)
         self._last_sync = time.monotonic()  # of the last SYNC
         # armed by the first SYNC after an axis is enabled (as drives do): the set-up
         # between enabling and the first cycle is no lost SYNC
@@ -784,6 +786,16 @@ class SimulatedDrive:
                               self.node_ids[j], p.cob_id, err)
 
     # ---- frame entry point (receive thread)
+    def _on_receive_problem(self, msg: can.Message | None, err: Exception) -> None:
+        """A frame the drive could not handle, or a receive error: counted and logged,
+        never raised into the receive thread (see SafeListener)."""
+        self.stats["callback_errors"] += 1
+        if msg is None:
+            log.error("drive-sim: bus receive error: %s", err)
+        else:
+            log.warning("drive-sim: frame 0x%03X %s not handled: %s: %s", msg.arbitration_id,
+                        bytes(msg.data).hex(), type(err).__name__, err)
+
     def _on_frame(self, msg: can.Message) -> None:
         if msg.is_error_frame:
             self.stats["error_frames"] += 1
@@ -851,25 +863,3 @@ class SimulatedDrive:
 
     def __exit__(self, *exc: object) -> None:
         self.shutdown()
-
-
-class _DriveListener(can.Listener):
-    """The drive's only listener: never raises (an exception would end the thread)."""
-
-    def __init__(self, drive: SimulatedDrive) -> None:
-        self.drive = drive
-
-    def on_message_received(self, msg: can.Message) -> None:
-        try:
-            self.drive._on_frame(msg)
-        except Exception as err:  # count, log, keep receiving
-            self.drive.stats["callback_errors"] += 1
-            log.warning("drive-sim: frame 0x%03X %s not handled: %s: %s", msg.arbitration_id,
-                        bytes(msg.data).hex(), type(err).__name__, err)
-
-    def on_error(self, exc: Exception) -> None:
-        self.drive.stats["callback_errors"] += 1
-        log.error("drive-sim: bus receive error: %s", exc)
-
-    def stop(self) -> None:
-        return None

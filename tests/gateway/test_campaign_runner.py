@@ -122,19 +122,16 @@ def test_a_diverging_run_fails_and_the_next_run_starts_clean() -> None:
 
 def test_a_run_that_cannot_be_set_up_is_an_error_record(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    # a backend that fails to open (a misspelt option never gets this far: it is
-    # refused when the campaign is parsed)
-    from armcosim.gateway import backends
+    # What the sweep file can show is refused before any run (gateway.checks); what only
+    # opening the backend finds (a drive that does not answer) ends that run as an error.
+    from armcosim.gateway.campaign import runner
+    from armcosim.gateway.errors import BackendInitError
 
-    monkeypatch.setitem(backends.BACKENDS, "failing-sim",
-                        ("tests.gateway.test_campaign_outputs", "FailingSim"))
-    monkeypatch.setitem(backends.BACKEND_OPTIONS, "failing-sim",
-                        backends.BACKEND_OPTIONS["sim"] | {"bogus": "true: fail to open"})
-    data = short_sweep(sampling={"method": "grid"}, parameters={
-        "backend_options": {"values": [{"h_internal": 1e-3, "bogus": True}]}})
-    data["override"]["backend"] = "failing-sim"
-    spec = make(data).runs[0]
-    rec = execute(spec, WorkerCache())
+    def unreachable(cfg: Any) -> Any:
+        raise BackendInitError("node 3: no boot-up within 2 s (is the drive bogus?)")
+
+    monkeypatch.setattr(runner, "open_backend", unreachable)
+    rec = execute(_spec(parameters={}), WorkerCache())
     assert rec.status == "error" and "bogus" in rec.reason
     assert "Traceback" in rec.error and math.isnan(rec.metrics["max_error"])
     assert verdict(rec.status, rec.reason, rec.metrics, ())[0] == "error"
@@ -153,10 +150,12 @@ def test_the_loop_does_not_shut_the_cached_backend() -> None:
 
 
 def _metrics(e: np.ndarray, *, completed: bool = True, t_end: float = 0.4,
-             tau: np.ndarray | None = None, sat: np.ndarray | None = None) -> dict[str, float]:
+             tau: np.ndarray | None = None, sat: np.ndarray | None = None,
+             qd: np.ndarray | None = None) -> dict[str, float]:
     n = e.shape[0]
     t = np.asarray(np.arange(n) * 0.1, dtype=np.float64)
     return compute_metrics(t=t, e=e, tau=np.zeros((n, 6)) if tau is None else tau,
+                           qd=np.zeros((n, 6)) if qd is None else qd,
                            saturated=np.zeros(n, int) if sat is None else sat,
                            tau_max=(10.0,) * 6, t_end=t_end, completed=completed, dt=0.1,
                            wall_time=0.5, settling_band=1e-3)
@@ -180,6 +179,19 @@ def test_tracking_and_torque_metrics() -> None:
     assert m["saturation"] == pytest.approx(1 / 6)
     assert m["steps"] == 6 and m["sim_time"] == pytest.approx(0.6)
     assert m["real_time_factor"] == pytest.approx(1.2)
+
+
+def test_energy_is_the_work_of_the_drives() -> None:
+    tau, qd = np.zeros((6, 6)), np.zeros((6, 6))
+    tau[:, 0] = [2.0, 2.0, 2.0, -2.0, -2.0, 0.0]  # N·m
+    qd[:, 0] = [0.5, 0.5, -0.5, -0.5, 0.5, 9.0]   # rad/s: power 1, 1, -1, 1, -1, 0 W
+    tau[:, 1] = [1.0] * 6
+    qd[:, 1] = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]     # 1 W all along
+    m = _metrics(_errors([0.0] * 6), tau=tau, qd=qd)
+    assert m["energy[1]"] == pytest.approx(5 * 1.0 * 0.1)  # braking work counts too
+    assert m["energy[2]"] == pytest.approx(6 * 0.1) and m["energy[3]"] == 0.0
+    # the arm: |total power| 2, 2, 0, 2, 0, 1 W over 0.1 s steps
+    assert m["energy"] == pytest.approx((2 + 2 + 0 + 2 + 0 + 1) * 0.1)
 
 
 @pytest.mark.parametrize(("joint2", "kwargs", "expected"), [
@@ -270,3 +282,54 @@ def test_varying_the_robot_takes_each_robots_nominal_and_backend() -> None:
         cache.close()
     assert [r.status for r in recs] == ["completed"] * 2 and cache.opened == 2
     assert len(cache.arms) == 2  # one controller model per robot
+
+
+def test_a_run_that_does_not_end_in_time_ends_as_timeout(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import json
+    import time
+
+    from armcosim.gateway.campaign import run_campaign
+    from armcosim.gateway.campaign.runner import (
+        TIMEOUT_BASE_S,
+        TIMEOUT_PER_SIM_S,
+        run_timeout,
+        sim_time,
+    )
+    from armcosim.gateway.experiment import make_path
+
+    # a plant that takes at least 1 ms per step: 20 s simulated at 500 Hz need >= 10 s
+    advance = SimBackend.advance
+
+    def slow(self: SimBackend) -> None:
+        time.sleep(1e-3)
+        advance(self)
+
+    monkeypatch.setattr(SimBackend, "advance", slow)
+    data = short_sweep(sampling={"method": "grid"}, parameters={"duration": [20.0, 0.3]},
+                       execution={"run_timeout": 1.5}, output={"html": True, "junit": True})
+    campaign = make(data, tmp_path)
+    summary = run_campaign(campaign, serial=True, resume=False)
+    slow_run, quick = summary.rows
+    assert slow_run["status"] == "timeout" and slow_run["verdict"] == "fail"
+    assert "run timed out: the run took more than 1.5 s of wall-clock time" in \
+        slow_run["message"]
+    assert 1.5 <= slow_run["duration"] < 5.0 and slow_run["steps"] <= 1500
+    assert quick["status"] == "completed"  # the next run starts clean
+    assert summary.timeouts == 1
+    assert json.loads((tmp_path / "out" / "campaign.json").read_text())["execution"][
+        "timeouts"] == 1
+    junit = (tmp_path / "out" / "junit.xml").read_text()
+    assert 'type="timeout"' in junit
+    assert "1 run(s) timed out" in (tmp_path / "out" / "report.html").read_text()
+    # a resumed campaign keeps the result: a timeout is a finished run
+    again = run_campaign(make(data, tmp_path), serial=True)
+    assert again.executed == 0 and again.timeouts == 1
+    # without execution.run_timeout the limit follows the simulated time
+    auto = make(short_sweep(), tmp_path).runs[0]
+    assert auto.run_timeout is None
+    assert run_timeout(auto, 0.3) == TIMEOUT_BASE_S + TIMEOUT_PER_SIM_S * 0.3
+    # the simulated time without making the path is the path's (0.2 s + 0.1 s settle)
+    assert sim_time(auto.config) == pytest.approx(sim_time(auto.config, make_path(auto.config)))
+    assert sim_time(auto.config) == pytest.approx(0.3)
+    assert sim_time(campaign.runs[0].config) == 20.0  # a fixed duration
