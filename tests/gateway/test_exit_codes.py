@@ -27,6 +27,8 @@ NOT_A_DIR = "/proc/armcosim-x"  # nothing, not even root, creates a directory th
 #: every subcommand with an input error (exit 2)
 INPUT_ERRORS: dict[str, list[str]] = {
     "check": ["check", "nosuchbot"],
+    "import": ["import", "urdf", "/nonexistent/arm.urdf"],
+    "export": ["export", "urdf", "nosuchbot"],
     "build": ["build", "--robot", "nosuchbot"],
     "simulate": ["simulate", "nosuchbot"],
     "verify": ["verify", "--robot", "nosuchbot"],
