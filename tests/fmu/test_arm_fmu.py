@@ -136,10 +136,10 @@ def test_only_fmi_functions_are_exported(arms: Arms, robot: str, version: int) -
 # dynamics stiff near qd = 0: d(tau_f)/d(qd) = |G|·Tc/v_friction reaches ~2.5e3 N·m·s/rad
 # for the Puma's joint 1, i.e. eigenvalues of ~1e3 1/s. With h = 0.1 ms, h·λ ≈ 0.1 and
 # RK4's local error (h·λ)^5/120 stays far below 1e-9; 1 ms (h·λ ≈ 1) is stable but
-# only ~1e-7 accurate there. The joint stops are off: the stop force jumps by
-# d_stop·|qd| when a joint enters its stop, and neither integrator locates that event,
-# so no two integrators agree to 1e-6 across a contact (the prismatic joints fall for
-# metres in 2 s and would hit their stops).
+# only ~1e-7 accurate there. The joint stops are off: the Hunt-Crossley stop force is
+# continuous but its slope jumps when a joint enters its stop, and neither integrator
+# locates that event, so no two integrators agree to 1e-6 across a contact (the
+# prismatic joints fall for metres in 2 s and would hit their stops).
 H_AGREE = 1e-4
 ME_RTOL = 1e-10
 
@@ -427,7 +427,7 @@ def test_puma_with_full_coulomb_friction_runs_10_s_smoothly(arms: Arms) -> None:
     # flips the sign of some joint velocity in more than a tenth of the steps.
     exact = run({"v_friction": 0.0})
     assert sign_flips(exact[:, 6:12]).max() > n // 10
-    # Bounded: the largest acceleration is the stop impact (d_stop·|qd| ≈ 2.4e3 N·m).
+    # Bounded: the largest acceleration is a stop impact.
     assert np.abs(qdd).max() < 1e3
     # Smooth: the second difference of q is h²·qdd to O(h³) except at the few steps where a
     # joint enters or leaves its stop (the stop force has a jump there: see the agreement test).
@@ -781,7 +781,7 @@ def test_documentation_lists_every_variable_and_the_laws(arms: Arms, robot: str)
     for v in table.variables:
         assert f"<code>{v.name}</code>" in html
     assert "v_friction = 0.01</b>" in html
-    assert "k_stop = 100000</b>" in html and "d_stop = 1000</b>" in html
+    assert "k_stop = 100000</b>" in html and "d_stop = 300000</b>" in html
     assert "tanh(qd_i / v_friction)" in html
 
 
