@@ -1,0 +1,428 @@
+/*
+ * model.c: the controller FMU's model glue: the gateway's control loop
+ * (gateway/loop.py) for one servo step, as FMI co-simulation.
+ *
+ * Per communication point t_k = t_start + k * servo_period (never accumulated):
+ *   reference  (q_ref, qd_ref, qdd_ref) = the path at t_k: the samples of
+ *              controller_path.h interpolated as gateway/trajectory/interpolator.py
+ *              does (cubic Hermite for q and qd, linear for qdd, holds outside), or
+ *              the stop ramp once a controlled stop began;
+ *   supervise  e = q_ref - q; acs_servo_limits (position, velocity, tracking error):
+ *              any violation starts the stop ramp from (q, qd, t_k), and the
+ *              reference of this step is the ramp's;
+ *   servo      acs_servo_step (models/csrc/servo.c): tau, saturation;
+ *              a saturated torque with torque_reaction = 1 starts the ramp for the
+ *              steps after this one.
+ * Outputs are computed from the inputs of the same point (lazily, on a get); doStep
+ * computes the same and commits it (integrator, ramp, k). This is gateway/loop.py's
+ * order: read the state, reference, check, control, write, advance.
+ */
+#include <math.h>
+#include <stddef.h>
+#include <string.h>
+
+#include "armcosim_gen.h"
+#include "controller_path.h"
+#include "controller_robots.h"
+#include "fmu_model.h"
+
+#define CTRL_STATIC_ASSERT(name, condition) \
+    typedef char ctrl_static_assert_##name[(condition) ? 1 : -1]
+
+CTRL_STATIC_ASSERT(q, vr_q_1 == CTRL_VR_Q && vr_qd_6 == CTRL_VR_QD + 5);
+CTRL_STATIC_ASSERT(out, vr_tau_1 == CTRL_VR_TAU && vr_e_6 == CTRL_VR_E + 5 &&
+                            vr_status == CTRL_VR_STATUS && vr_limit_mask == CTRL_VR_LIMIT_MASK);
+CTRL_STATIC_ASSERT(par, vr_kp_1 == CTRL_VR_KP && vr_robot_hash == CTRL_VR_ROBOT_HASH &&
+                            vr_arm_robot_hash == CTRL_VR_ARM_HASH);
+CTRL_STATIC_ASSERT(n, ACS_SERVO_N == NJ && FMU_N_STATES == 0);
+
+#define CTRL_STATUS_TRACKING 0.0
+#define CTRL_STATUS_CLIPPED 1.0
+#define CTRL_STATUS_STOPPING 2.0
+#define CTRL_TORQUE_BIT 18
+
+/* ------------------------------------------------------------------------
+ * Robot identity
+ * ------------------------------------------------------------------------ */
+
+/* FNV-1a (64 bit) over the little-endian bytes of p, low 52 bits: exact as a double.
+ * gateway/fmu_loop/controller.py (robot_hash) computes the same. */
+static double ctrl_robot_hash(const double p[CTRL_N_P]) {
+    uint64_t h = 0xCBF29CE484222325ull;
+    for (int i = 0; i < CTRL_N_P; i++) {
+        uint64_t bits;
+        memcpy(&bits, &p[i], sizeof bits);
+        for (int b = 0; b < 8; b++) {
+            h ^= (bits >> (8 * b)) & 0xFFu;
+            h *= 0x100000001B3ull;
+        }
+    }
+    return (double)(h & ((1ull << 52) - 1));
+}
+
+static const char *ctrl_robot_name(double hash) {
+    for (int i = 0; i < CTRL_N_KNOWN_ROBOTS; i++) {
+        if (ctrl_known_robots[i].hash == hash) {
+            return ctrl_known_robots[i].name;
+        }
+    }
+    return NULL;
+}
+
+/* The arm's robot must be the one whose model the controller runs. */
+static FmuStatus ctrl_check_arm(FmuInstance *instance, const ModelData *m, const char *caller) {
+    if (m->arm_hash == 0.0 || m->arm_hash == m->p_hash) {
+        return FMU_OK;
+    }
+    const char *arm = ctrl_robot_name(m->arm_hash);
+    const char *own = ctrl_robot_name(m->p_hash);
+    return fmu_error(instance,
+                     "%s: this controller runs the model of robot '%s' (robot_hash %.0f%s%s%s) "
+                     "but its arm FMU reports arm_robot_hash %.0f (%s%s%s): connect the arm FMU "
+                     "of robot '%s', or set the same robot parameters in both FMUs",
+                     caller, CTRL_ROBOT_NAME, m->p_hash, own ? ", the parameters of '" : "",
+                     own ? own : "", own ? "'" : ", robot parameters changed", m->arm_hash,
+                     arm ? "the robot file '" : "no shipped robot file",
+                     arm ? arm : "", arm ? "'" : "", CTRL_ROBOT_NAME);
+}
+
+/* ------------------------------------------------------------------------
+ * Parameters
+ * ------------------------------------------------------------------------ */
+
+void fmu_model_set_start_values(ModelData *m) {
+    memset(&m->d, 0, sizeof m->d);
+}
+
+static void ctrl_servo_config(ModelData *m) {
+    acs_servo *s = &m->d.servo;
+    s->law = (int)m->law;
+    s->d_on_measurement = m->d_on_measurement != 0.0;
+    s->dt = m->servo_period;
+    memcpy(s->kp, m->kp, sizeof s->kp);
+    memcpy(s->kd, m->kd, sizeof s->kd);
+    memcpy(s->kff, m->kff, sizeof s->kff);
+    memcpy(s->tau_max, m->tau_max, sizeof s->tau_max);
+    memcpy(s->i_max, m->i_max, sizeof s->i_max);
+    /* Bumpless change of ki, as Servo.set_gains: ki * integral stays continuous. */
+    for (int j = 0; j < NJ; j++) {
+        if (m->ki[j] > 0.0 && s->ki[j] > 0.0) {
+            s->integ[j] *= s->ki[j] / m->ki[j];
+        }
+        s->ki[j] = m->ki[j];
+    }
+}
+
+FmuStatus fmu_model_parameters_changed(FmuInstance *instance, ModelData *m) {
+    static const char fn[] = "fmu_model_parameters_changed";
+    const double law = m->law;
+    if (!(law == 0.0 || law == 1.0 || law == 2.0)) {
+        return fmu_error(instance, "%s: law = %.16g, expected 0 (PID), 1 (PID with gravity) or "
+                         "2 (computed torque)", fn, law);
+    }
+    for (int j = 0; j < NJ; j++) {
+        if (!(m->tau_max[j] > 0.0) || !(m->i_max[j] > 0.0) || !(m->stop_decel[j] > 0.0)) {
+            return fmu_error(instance, "%s: tau_max[%d] = %.16g, i_max[%d] = %.16g and "
+                             "stop_deceleration[%d] = %.16g must be > 0", fn, j + 1,
+                             m->tau_max[j], j + 1, m->i_max[j], j + 1, m->stop_decel[j]);
+        }
+        if (!(m->q_lo[j] < m->q_hi[j])) {
+            return fmu_error(instance, "%s: q_lo[%d] = %.16g must be less than q_hi[%d] = %.16g",
+                             fn, j + 1, m->q_lo[j], j + 1, m->q_hi[j]);
+        }
+    }
+    casadi_int sz_arg, sz_res, sz_iw, sz_w;
+    if (acs_derive_work(&sz_arg, &sz_res, &sz_iw, &sz_w) != 0 || sz_iw > ACS_SERVO_IW ||
+        sz_w > ACS_SERVO_W) {
+        return fmu_error(instance, "%s: acs_derive needs more work memory than the servo's",
+                         fn);
+    }
+    casadi_int iw[ACS_SERVO_IW];
+    double w[ACS_SERVO_W];
+    double k[CTRL_N_K];
+    const double *arg[] = {m->p};
+    double *res[] = {k};
+    if (acs_derive(arg, res, iw, w, 0) != 0) {
+        return fmu_error(instance, "%s: acs_derive failed", fn);
+    }
+    for (int i = 0; i < CTRL_N_K; i++) {
+        if (!isfinite(k[i])) {
+            return fmu_error(instance, "%s: acs_derive gives k[%d] = %.16g, not a finite number",
+                             fn, i, k[i]);
+        }
+    }
+    memcpy(m->k_const, k, sizeof k);
+    m->p_hash = ctrl_robot_hash(m->p);
+    ctrl_servo_config(m);
+    return FMU_OK;
+}
+
+FmuStatus fmu_model_exit_initialization(FmuInstance *instance, ModelData *m) {
+    if (m->robot_hash != m->p_hash) {
+        fmu_log(instance, FMU_OK, FMU_LOG_EVENTS,
+                "robot parameters differ from the robot file '%s' the FMU was built with "
+                "(robot_hash %.0f, now %.0f)", CTRL_ROBOT_NAME, m->robot_hash, m->p_hash);
+    }
+    memset(m->d.servo.integ, 0, sizeof m->d.servo.integ);
+    return ctrl_check_arm(instance, m, "fmu_model_exit_initialization");
+}
+
+/* ------------------------------------------------------------------------
+ * Reference: PathInterpolator.at and _StopRamp.at
+ * ------------------------------------------------------------------------ */
+
+static void ctrl_path_at(double t, double q[NJ], double qd[NJ], double qdd[NJ]) {
+    const int n = CTRL_N_SAMPLES;
+    if (t < ctrl_path_t[0] || t >= ctrl_path_t[n - 1]) {
+        const int last = t >= ctrl_path_t[n - 1];
+        const int exact = t == ctrl_path_t[n - 1];
+        for (int j = 0; j < NJ; j++) {
+            q[j] = ctrl_path[last ? n - 1 : 0][0][j];
+            qd[j] = exact ? ctrl_path[n - 1][1][j] : 0.0;
+            qdd[j] = exact ? ctrl_path[n - 1][2][j] : 0.0;
+        }
+        return;
+    }
+    /* bisect_right(t_samples, t) - 1 */
+    int lo = 0, hi = n;
+    while (lo < hi) {
+        const int mid = (lo + hi) / 2;
+        if (t < ctrl_path_t[mid]) {
+            hi = mid;
+        } else {
+            lo = mid + 1;
+        }
+    }
+    const int i = lo - 1;
+    const double h = ctrl_path_t[i + 1] - ctrl_path_t[i];
+    const double s = (t - ctrl_path_t[i]) / h;
+    const double s2 = s * s, s3 = s * s * s;
+    for (int j = 0; j < NJ; j++) {
+        const double q0 = ctrl_path[i][0][j], v0 = ctrl_path[i][1][j], a0 = ctrl_path[i][2][j];
+        const double q1 = ctrl_path[i + 1][0][j], v1 = ctrl_path[i + 1][1][j];
+        const double a1 = ctrl_path[i + 1][2][j];
+        /* Coefficients per power of s, as the interpolator's basis rows. */
+        const double cq0 = q0, cq1 = h * v0, cq2 = -3.0 * q0 + -2.0 * h * v0 + 3.0 * q1 + -h * v1;
+        const double cq3 = 2.0 * q0 + h * v0 + -2.0 * q1 + h * v1;
+        const double cv0 = v0, cv1 = -6.0 / h * q0 + -4.0 * v0 + 6.0 / h * q1 + -2.0 * v1;
+        const double cv2 = 6.0 / h * q0 + 3.0 * v0 + -6.0 / h * q1 + 3.0 * v1;
+        q[j] = cq0 + s * cq1 + s2 * cq2 + s3 * cq3;
+        qd[j] = cv0 + s * cv1 + s2 * cv2;
+        qdd[j] = a0 + s * (-a0 + a1);
+    }
+}
+
+static void ctrl_ramp_at(const CtrlDiscrete *d, const double decel[NJ], double t, double q[NJ],
+                         double qd[NJ], double qdd[NJ]) {
+    for (int j = 0; j < NJ; j++) {
+        const double qd0 = d->ramp_qd0[j];
+        const double a = qd0 > 0.0 ? -decel[j] : qd0 < 0.0 ? decel[j] : 0.0;
+        const double T = fabs(qd0) / decel[j];
+        const double dt = t - d->ramp_t0;
+        const double tau = fmin(fmax(dt, 0.0), T);
+        const int moving = dt < T;
+        q[j] = d->ramp_q0[j] + qd0 * tau + 0.5 * a * tau * tau;
+        qd[j] = moving ? qd0 + a * tau : 0.0;
+        qdd[j] = moving ? a : 0.0;
+    }
+}
+
+static void ctrl_begin_stop(CtrlDiscrete *d, const ModelData *m, double t, double mask) {
+    d->stopping = 1;
+    d->ramp_t0 = t;
+    memcpy(d->ramp_q0, m->q, sizeof d->ramp_q0);
+    memcpy(d->ramp_qd0, m->qd, sizeof d->ramp_qd0);
+    d->limit_mask = mask;
+}
+
+/* ------------------------------------------------------------------------
+ * One servo step from the current inputs into *d (a copy, or the committed state)
+ * ------------------------------------------------------------------------ */
+
+static FmuStatus ctrl_step(FmuInstance *instance, ModelData *m, CtrlDiscrete *d, double t,
+                           const char *caller) {
+    if (d->k == 0.0) {
+        d->t_start = t;
+    }
+    const double t_k = d->t_start + d->k * m->servo_period;
+    double q_ref[NJ], qd_ref[NJ], qdd_ref[NJ], e[NJ], lim[4 * NJ], tau[NJ];
+    for (int j = 0; j < NJ; j++) {
+        if (!(isfinite(m->q[j]) && isfinite(m->qd[j]))) {
+            return fmu_error(instance, "%s: q[%d] = %.16g, qd[%d] = %.16g at t = %.16g: not a "
+                             "finite state", caller, j + 1, m->q[j], j + 1, m->qd[j], t_k);
+        }
+    }
+    if (d->stopping) {
+        ctrl_ramp_at(d, m->stop_decel, t_k, q_ref, qd_ref, qdd_ref);
+    } else {
+        ctrl_path_at(t_k, q_ref, qd_ref, qdd_ref);
+    }
+    for (int j = 0; j < NJ; j++) {
+        e[j] = q_ref[j] - m->q[j];
+        lim[j] = m->q_lo[j];
+        lim[NJ + j] = m->q_hi[j];
+        lim[2 * NJ + j] = m->qd_max[j];
+        lim[3 * NJ + j] = m->e_max;
+    }
+    const int violated = acs_servo_limits(m->q, m->qd, e, lim);
+    if (violated && !d->stopping) {
+        ctrl_begin_stop(d, m, t_k, (double)violated);
+        fmu_log(instance, FMU_OK, FMU_LOG_EVENTS, "t = %.16g s: controlled stop (limit bits "
+                "0x%x: position 0-5, velocity 6-11, tracking error 12-17)", t_k, violated);
+        ctrl_ramp_at(d, m->stop_decel, t_k, q_ref, qd_ref, qdd_ref);
+        for (int j = 0; j < NJ; j++) {
+            e[j] = q_ref[j] - m->q[j];
+        }
+    }
+    const int rc = acs_servo_step(&d->servo, m->k_const, m->q, m->qd, q_ref, qd_ref, qdd_ref,
+                                  tau);
+    if (rc != ACS_SERVO_OK) {
+        static const char *const why[] = {"ok", "unknown control law",
+                                          "a generated model function failed",
+                                          "work vectors too small for the generated code",
+                                          "the torque is not finite"};
+        return fmu_error(instance, "%s: servo step at t = %.16g s failed: %s", caller, t_k,
+                         rc >= 0 && rc <= 4 ? why[rc] : "unknown code");
+    }
+    const int saturated = d->servo.saturated;
+    if (saturated && m->reaction != 0.0 && !d->stopping) {
+        /* as the gateway: the ramp starts now, its reference from the next step on */
+        ctrl_begin_stop(d, m, t_k, (double)(1 << CTRL_TORQUE_BIT));
+        fmu_log(instance, FMU_OK, FMU_LOG_EVENTS, "t = %.16g s: controlled stop (torque limit, "
+                "saturated joints 0x%x)", t_k, saturated);
+    }
+    memcpy(m->tau, tau, sizeof tau);
+    memcpy(m->q_ref, q_ref, sizeof q_ref);
+    memcpy(m->qd_ref, qd_ref, sizeof qd_ref);
+    memcpy(m->e, e, sizeof e);
+    m->stop = d->stopping ? 1.0 : 0.0;
+    m->limit_mask = d->limit_mask;
+    m->status = d->stopping ? CTRL_STATUS_STOPPING
+                : saturated ? CTRL_STATUS_CLIPPED : CTRL_STATUS_TRACKING;
+    return FMU_OK;
+}
+
+FmuStatus fmu_model_calculate_values(FmuInstance *instance, ModelData *m, double t) {
+    CtrlDiscrete copy = m->d; /* outputs only: doStep commits */
+    return ctrl_step(instance, m, &copy, t, "fmu_model_calculate_values");
+}
+
+/* ------------------------------------------------------------------------
+ * Get and set
+ * ------------------------------------------------------------------------ */
+
+static int ctrl_block(FmuValueReference vr, int first, int n) {
+    const long i = (long)vr - (long)first;
+    return i >= 0 && i < n ? (int)i : -1;
+}
+
+/* The Float64 storage of a parameter or input, or NULL. */
+static double *ctrl_slot(ModelData *m, FmuValueReference vr) {
+    int i;
+    if ((i = ctrl_block(vr, CTRL_VR_P, CTRL_N_P)) >= 0) return &m->p[i];
+    if ((i = ctrl_block(vr, CTRL_VR_Q, NJ)) >= 0) return &m->q[i];
+    if ((i = ctrl_block(vr, CTRL_VR_QD, NJ)) >= 0) return &m->qd[i];
+    if ((i = ctrl_block(vr, CTRL_VR_KP, NJ)) >= 0) return &m->kp[i];
+    if ((i = ctrl_block(vr, CTRL_VR_KI, NJ)) >= 0) return &m->ki[i];
+    if ((i = ctrl_block(vr, CTRL_VR_KD, NJ)) >= 0) return &m->kd[i];
+    if ((i = ctrl_block(vr, CTRL_VR_KFF, NJ)) >= 0) return &m->kff[i];
+    if ((i = ctrl_block(vr, CTRL_VR_TAU_MAX, NJ)) >= 0) return &m->tau_max[i];
+    if ((i = ctrl_block(vr, CTRL_VR_I_MAX, NJ)) >= 0) return &m->i_max[i];
+    if ((i = ctrl_block(vr, CTRL_VR_Q_LO, NJ)) >= 0) return &m->q_lo[i];
+    if ((i = ctrl_block(vr, CTRL_VR_Q_HI, NJ)) >= 0) return &m->q_hi[i];
+    if ((i = ctrl_block(vr, CTRL_VR_QD_MAX, NJ)) >= 0) return &m->qd_max[i];
+    if ((i = ctrl_block(vr, CTRL_VR_STOP_DECEL, NJ)) >= 0) return &m->stop_decel[i];
+    switch (vr) {
+    case CTRL_VR_ARM_HASH: return &m->arm_hash;
+    case CTRL_VR_E_MAX: return &m->e_max;
+    case CTRL_VR_REACTION: return &m->reaction;
+    case CTRL_VR_LAW: return &m->law;
+    case CTRL_VR_D_ON_MEASUREMENT: return &m->d_on_measurement;
+    case CTRL_VR_SERVO_PERIOD: return &m->servo_period;
+    case CTRL_VR_ROBOT_HASH: return &m->robot_hash;
+    default: return NULL;
+    }
+}
+
+FmuStatus fmu_model_set_float64(FmuInstance *instance, ModelData *m, FmuValueReference vr,
+                                double value) {
+    double *slot = ctrl_slot(m, vr);
+    if (slot == NULL) {
+        return fmu_error(instance, "fmu_model_set_float64: %s (value reference %u) cannot be set",
+                         fmu_variable_name(vr), (unsigned)vr);
+    }
+    *slot = value;
+    return FMU_OK;
+}
+
+FmuStatus fmu_model_get_float64(FmuInstance *instance, const ModelData *m, FmuValueReference vr,
+                                double *value) {
+    int i;
+    const double *src = ctrl_slot((ModelData *)m, vr); /* read only */
+    if (src != NULL) {
+        *value = *src;
+    } else if ((i = ctrl_block(vr, CTRL_VR_TAU, NJ)) >= 0) {
+        *value = m->tau[i];
+    } else if ((i = ctrl_block(vr, CTRL_VR_Q_REF, NJ)) >= 0) {
+        *value = m->q_ref[i];
+    } else if ((i = ctrl_block(vr, CTRL_VR_QD_REF, NJ)) >= 0) {
+        *value = m->qd_ref[i];
+    } else if ((i = ctrl_block(vr, CTRL_VR_E, NJ)) >= 0) {
+        *value = m->e[i];
+    } else if (vr == CTRL_VR_STATUS) {
+        *value = m->status;
+    } else if (vr == CTRL_VR_STOP) {
+        *value = m->stop;
+    } else if (vr == CTRL_VR_LIMIT_MASK) {
+        *value = m->limit_mask;
+    } else {
+        return fmu_error(instance, "fmu_model_get_float64: value reference %u is not a variable "
+                         "of the controller", (unsigned)vr);
+    }
+    return FMU_OK;
+}
+
+/* ------------------------------------------------------------------------
+ * No continuous states: co-simulation only
+ * ------------------------------------------------------------------------ */
+
+void fmu_model_get_continuous_states(const ModelData *m, double x[]) {
+    (void)m;
+    (void)x;
+}
+
+void fmu_model_set_continuous_states(ModelData *m, const double x[]) {
+    (void)m;
+    (void)x;
+}
+
+FmuStatus fmu_model_get_derivatives(FmuInstance *instance, ModelData *m, double t, double dx[]) {
+    (void)m;
+    (void)t;
+    (void)dx;
+    return fmu_error(instance, "fmu_model_get_derivatives: the controller has no continuous "
+                     "states");
+}
+
+double fmu_model_internal_step(const ModelData *m) { return m->servo_period; }
+
+FmuStatus fmu_model_do_step(FmuInstance *instance, ModelData *m, double t, double h) {
+    static const char fn[] = "fmu_model_do_step";
+    if (!(fabs(h - m->servo_period) <= 1e-9 * m->servo_period)) {
+        return fmu_error(instance, "%s: a step of %.16g s from t = %.16g: the communication step "
+                         "must be a whole multiple of servo_period = %.16g s", fn, h, t,
+                         m->servo_period);
+    }
+    FmuStatus status = ctrl_check_arm(instance, m, fn);
+    if (status != FMU_OK) {
+        return status;
+    }
+    CtrlDiscrete next = m->d;
+    status = ctrl_step(instance, m, &next, t, fn);
+    if (status != FMU_OK) {
+        return status;
+    }
+    next.k += 1.0;
+    m->d = next;
+    return FMU_OK;
+}

@@ -1,0 +1,46 @@
+/*
+ * model_data.h: the controller FMU's ModelData, plain data (no pointers), so that an
+ * FMU state is one copy of this block. The variables are in
+ * gateway/fmu_loop/controller.py; sizes and value-reference blocks come from the
+ * generated controller_layout.h.
+ */
+#ifndef MODEL_DATA_H
+#define MODEL_DATA_H
+
+#include "controller_layout.h"
+#include "servo.h"
+
+#define NJ CTRL_N_JOINTS
+
+/* What a communication step commits: the servo's integrator, the stop ramp, the count. */
+typedef struct {
+    acs_servo servo;          /* law, gains, limits, integral of e */
+    int stopping;             /* a controlled stop is under way */
+    double ramp_t0;           /* s, when it began */
+    double ramp_q0[NJ];       /* state it began from */
+    double ramp_qd0[NJ];
+    double limit_mask;        /* what requested the stop (bits, see the variable table) */
+    double k;                 /* servo steps taken (an integer) */
+    double t_start;           /* s, time of step 0 */
+} CtrlDiscrete;
+
+typedef struct ModelData {
+    /* parameters */
+    double kp[NJ], ki[NJ], kd[NJ], kff[NJ];
+    double tau_max[NJ], i_max[NJ];
+    double q_lo[NJ], q_hi[NJ], qd_max[NJ], stop_decel[NJ];
+    double e_max, reaction, law, d_on_measurement, servo_period, robot_hash;
+    double p[CTRL_N_P];       /* robot parameters, layout of models/params.py */
+    /* calculated parameters */
+    double k_const[CTRL_N_K]; /* kernel constants, acs_derive(p) */
+    double p_hash;            /* robot hash of p (ctrl_robot_hash) */
+    /* inputs */
+    double q[NJ], qd[NJ], arm_hash;
+    /* discrete state */
+    CtrlDiscrete d;
+    /* outputs of the current communication point */
+    double tau[NJ], q_ref[NJ], qd_ref[NJ], e[NJ], status, stop;
+    double limit_mask;
+} ModelData;
+
+#endif /* MODEL_DATA_H */

@@ -1,0 +1,527 @@
+"""The controller FMU of one run configuration: variable table, generated headers, build.
+
+The controller FMU is the gateway's controller of a ``RUN.toml`` (:mod:`armcosim.gateway.loop`)
+as an FMI 2.0 / 3.0 co-simulation unit, built from the same sources:
+
+* the path is sampled at the path rate by the gateway's own trajectory code
+  (:func:`armcosim.gateway.experiment.make_path`) at build time and compiled in as a
+  table (``controller_path.h``); the FMU interpolates it at the servo rate with the
+  arithmetic of :class:`~armcosim.gateway.trajectory.PathInterpolator` (cubic Hermite
+  for q and qd, linear for qdd, holds outside the path);
+* the servo laws are ``models/csrc/servo.c`` (PID, PID with gravity, computed torque),
+  compiled into the FMU with the same CasADi functions (``acs_derive``, ``acs_rne_sim``,
+  ``acs_gravload``) as the arm type's ctypes library;
+* the supervisor's limits (position, velocity, tracking error: ``acs_servo_limits``;
+  torque saturation with the reaction ``clip`` or ``stop``) and its controlled stop (a
+  constant-deceleration ramp to rest, as :class:`armcosim.gateway.loop._StopRamp`).
+
+Variables (``j`` = 1..6; one table, :func:`controller_variable_table`)
+
+=======================  ===========  ==========  ==========================================
+name                     causality    variability meaning
+=======================  ===========  ==========  ==========================================
+``q[j]``, ``qd[j]``      input        continuous  measured joint position, velocity
+``arm_robot_hash``       input        discrete    the arm FMU's ``robot_hash`` (0: unchecked)
+``tau[j]``               output       discrete    commanded torque (saturated), N.m or N
+``q_ref[j]``, ``qd_ref`` output       discrete    the reference at the current time
+``e[j]``                 output       discrete    tracking error q_ref - q
+``status``               output       discrete    0 tracking, 1 torque clipped, 2 stopping
+``stop``                 output       discrete    1 once a controlled stop was requested
+``limit_mask``           output       discrete    violation bits at the stop (acs_servo_limits)
+``kp[j]`` … ``kff[j]``   parameter    tunable     gains (units as in ``servo.h``)
+``tau_max[j]`` …         parameter    fixed       limits, law, rates (see the table)
+``robot_hash``           parameter    fixed       identity of the robot the FMU was built for
+every entry of ``p``     parameter    tunable     the robot parameters, as in the arm FMU
+=======================  ===========  ==========  ==========================================
+
+Outputs depend directly on the inputs at the same communication point (the torque of
+step k is computed from q, qd at t_k); ``fmi*DoStep`` commits the step (integrator,
+stop ramp, step counter). A master that sets q, qd, reads tau, sets the arm's tau and
+steps both therefore runs exactly the gateway's order of operations.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import struct
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from armcosim.models import codegen
+from armcosim.models.fmu_interface import (
+    DefaultExperiment,
+    ModelInfo,
+    Unit,
+    Variable,
+    VariableTable,
+)
+from armcosim.models.fmu_package import (
+    WRAPPER_DIR,
+    FmuBuildError,
+    FmuRequest,
+    SourceFile,
+    build_fmu,
+)
+from armcosim.models.fmu_variables import EXTRA_UNITS, JointUnits, _package_version, joint_types
+from armcosim.models.params import N_K, N_P, param_table, robot_params
+from armcosim.models.robot import N_JOINTS, load_robot_spec
+
+from ..config import RunConfig
+from ..control.servo import LAWS
+from ..errors import ConfigError
+from ..trajectory import Samples
+
+GAIN_UNITS = (Unit("1/s", (("s", -1),)), Unit("1/s2", (("s", -2),)), Unit("1/s3", (("s", -3),)))
+"""Units of the computed-torque gains (per s^n: kp 1/s2, ki 1/s3, kd 1/s)."""
+
+GLUE_DIR = WRAPPER_DIR / "controller"
+"""The controller's model glue: ``model.c``, ``model_data.h`` and the two unit files."""
+
+GEN_NAME = "armcosim_gen"  # servo.c includes "armcosim_gen.h"
+CONTROLLER_FUNCTIONS = ("acs_derive", "acs_rne_sim", "acs_gravload")
+"""The arm type's generated functions the servo laws call (taken unchanged)."""
+MAX_SAMPLES = 200_000
+"""Most path samples compiled into one controller FMU (about 30 MB of C)."""
+NO_LIMIT = 1e300
+"""Stands for an infinite limit in a parameter (an FMU start value must be finite)."""
+
+VR_TIME = 0
+VR_Q = 1
+VR_QD = VR_Q + N_JOINTS
+VR_ARM_HASH = 20
+VR_TAU = 101
+VR_Q_REF = VR_TAU + N_JOINTS
+VR_QD_REF = VR_Q_REF + N_JOINTS
+VR_E = VR_QD_REF + N_JOINTS
+VR_STATUS = VR_E + N_JOINTS
+VR_STOP = VR_STATUS + 1
+VR_LIMIT_MASK = VR_STOP + 1
+VR_KP = 201
+VR_KI = VR_KP + N_JOINTS
+VR_KD = VR_KI + N_JOINTS
+VR_KFF = VR_KD + N_JOINTS
+VR_TAU_MAX = VR_KFF + N_JOINTS
+VR_I_MAX = VR_TAU_MAX + N_JOINTS
+VR_Q_LO = VR_I_MAX + N_JOINTS
+VR_Q_HI = VR_Q_LO + N_JOINTS
+VR_QD_MAX = VR_Q_HI + N_JOINTS
+VR_STOP_DECEL = VR_QD_MAX + N_JOINTS
+VR_E_MAX = VR_STOP_DECEL + N_JOINTS
+VR_REACTION = VR_E_MAX + 1
+VR_LAW = VR_REACTION + 1
+VR_D_ON_MEASUREMENT = VR_LAW + 1
+VR_SERVO_PERIOD = VR_D_ON_MEASUREMENT + 1
+VR_ROBOT_HASH = VR_SERVO_PERIOD + 1
+VR_P = 1000
+
+BACKEND_OPTIONS = frozenset({"fmi", "h_internal", "parameters"})
+"""``backend_options`` a loop package represents (the arm FMU's own options)."""
+
+
+def robot_hash(p: np.ndarray[Any, np.dtype[np.float64]]) -> int:
+    """Identity of a robot parameter vector: FNV-1a (64 bit) over the little-endian bytes
+    of ``p`` (N_P float64), keeping the low 52 bits so that it is exact as a Float64.
+
+    ``fmu_src/controller/model.c`` (``ctrl_robot_hash``) computes the same number from
+    the FMU's current parameters.
+    """
+    h = 0xCBF29CE484222325
+    for byte in struct.pack(f"<{N_P}d", *(float(x) for x in p)):
+        h = ((h ^ byte) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+    return h & ((1 << 52) - 1)
+
+
+@dataclass(frozen=True)
+class ControllerPlan:
+    """What the controller FMU of a run configuration is made of (validated)."""
+
+    config: RunConfig
+    path: Samples
+    stop_time: float  # s: the run's length, the default experiment's stop time
+
+    @property
+    def name(self) -> str:
+        """The run's name; the FMU's model identifier is ``<name>_controller``."""
+        return self.config.name
+
+    @property
+    def model_identifier(self) -> str:
+        """A C identifier: the run name with ``-`` as ``_``, then ``_controller``."""
+        return self.config.name.replace("-", "_") + "_controller"
+
+
+def plan_controller(cfg: RunConfig) -> ControllerPlan:
+    """Check that a run configuration can be a controller FMU; sample its path.
+
+    Raises
+    ------
+    ConfigError
+        Naming the key, for what the controller FMU and the loop package cannot
+        represent: another backend than ``fmu`` or ``sim`` (the loop's plant is the arm
+        FMU), arm FMU options other than ``fmi``, ``h_internal`` and ``parameters``, or
+        a path of more than :data:`MAX_SAMPLES` samples.
+    """
+    from ..experiment import make_path
+
+    if cfg.backend not in ("fmu", "sim"):
+        raise ConfigError(f"backend = {cfg.backend!r}: a loop package's plant is the arm FMU; "
+                          "expected 'fmu' (or 'sim', the same model)")
+    for key in sorted(set(cfg.backend_options) - BACKEND_OPTIONS):
+        raise ConfigError(f"backend_options.{key}: a loop package cannot represent it "
+                          f"(expected only {', '.join(sorted(BACKEND_OPTIONS))})")
+    params = cfg.backend_options.get("parameters", {})
+    if not isinstance(params, dict):
+        raise ConfigError(f"backend_options.parameters = {params!r}: expected a table of arm "
+                          "FMU parameter values")
+    names = {info.name for info in param_table()}
+    for key, value in params.items():
+        if key not in names:
+            raise ConfigError(f"backend_options.parameters.{key}: not a robot parameter the "
+                              "controller FMU shares with the arm (expected a name of "
+                              "armcosim.models.params.param_table)")
+        if isinstance(value, bool) or not isinstance(value, int | float) or \
+                not math.isfinite(value):
+            raise ConfigError(f"backend_options.parameters.{key} = {value!r}: expected a "
+                              "finite number")
+    n_expected = _path_length(cfg) * cfg.path_hz + 2
+    if n_expected > MAX_SAMPLES:
+        raise ConfigError(f"rates.path_hz = {cfg.path_hz!r}: the path would have about "
+                          f"{n_expected:.0f} samples, more than the {MAX_SAMPLES} a controller "
+                          "FMU carries")
+    path = make_path(cfg)
+    if path.t.shape[0] > MAX_SAMPLES:
+        raise ConfigError(f"rates.path_hz = {cfg.path_hz!r}: {path.t.shape[0]} path samples, "
+                          f"more than the {MAX_SAMPLES} a controller FMU carries")
+    total = (path.t_end - path.t0 + cfg.settle) if cfg.duration is None else cfg.duration
+    n_steps = max(1, math.ceil(total / cfg.servo_period - 1e-9) + 1)
+    return ControllerPlan(cfg, path, n_steps * cfg.servo_period)
+
+
+def _path_length(cfg: RunConfig) -> float:
+    """An upper bound of the path's duration (s), before sampling it."""
+    if cfg.durations is not None:
+        return float(sum(cfg.durations))
+    return 0.0  # vmax-timed: checked after sampling
+
+
+def _robot_p(cfg: RunConfig) -> np.ndarray[Any, np.dtype[np.float64]]:
+    """The robot parameters of the controller's model: the robot file's.
+
+    As in the gateway, whose servo runs ``arm_from_spec(cfg.robot)``:
+    ``backend_options.parameters`` change the plant (the arm FMU) only.
+    """
+    return robot_params(cfg.robot)
+
+
+def _finite(x: float) -> float:
+    return x if math.isfinite(x) else NO_LIMIT
+
+
+def controller_variable_table(plan: ControllerPlan) -> VariableTable:
+    """The controller FMU's variables, the run configuration's values as start values."""
+    from armcosim.models.fmu_variables import _param_variable
+
+    cfg = plan.config
+    spec = cfg.robot
+    units = [JointUnits.of(t) for t in joint_types(spec.arm_type)]
+    lim = cfg.limits
+    law = cfg.law
+    pid = law != "computed_torque"
+    v: list[Variable] = [Variable("time", VR_TIME, "independent", unit="s",
+                                  description="simulation time")]
+
+    def joints(fmt: str, vr: int, causality: Any, variability: Any, unit: Sequence[str | None],
+               text: str, start: tuple[float, ...] | None = None,
+               lo: float | None = None) -> None:
+        for j in range(N_JOINTS):
+            v.append(Variable(fmt.format(j + 1), vr + j, causality, variability,
+                              start=None if start is None else float(start[j]), unit=unit[j],
+                              min_value=lo, description=text.format(j + 1)))
+
+    pos = [u.position for u in units]
+    vel = [u.velocity for u in units]
+    eff = [u.effort for u in units]
+    joints("q[{}]", VR_Q, "input", "continuous", pos, "measured position of joint {}",
+           (0.0,) * N_JOINTS)
+    joints("qd[{}]", VR_QD, "input", "continuous", vel, "measured velocity of joint {}",
+           (0.0,) * N_JOINTS)
+    v.append(Variable("arm_robot_hash", VR_ARM_HASH, "input", "discrete", start=0.0,
+                      description="the arm FMU's robot_hash; 0: not connected, no check"))
+    for j in range(N_JOINTS):
+        v.append(Variable(f"tau[{j + 1}]", VR_TAU + j, "output", "discrete", unit=eff[j],
+                          description=f"commanded effort of joint {j + 1} (saturated)",
+                          dependencies=(f"q[{j + 1}]", f"qd[{j + 1}]") if pid else None))
+    for j in range(N_JOINTS):
+        v.append(Variable(f"q_ref[{j + 1}]", VR_Q_REF + j, "output", "discrete", unit=pos[j],
+                          description=f"reference position of joint {j + 1}",
+                          dependencies=()))
+    for j in range(N_JOINTS):
+        v.append(Variable(f"qd_ref[{j + 1}]", VR_QD_REF + j, "output", "discrete",
+                          unit=vel[j], description=f"reference velocity of joint {j + 1}",
+                          dependencies=()))
+    for j in range(N_JOINTS):
+        v.append(Variable(f"e[{j + 1}]", VR_E + j, "output", "discrete", unit=pos[j],
+                          description=f"tracking error q_ref - q of joint {j + 1}",
+                          dependencies=(f"q[{j + 1}]",)))
+    v.append(Variable("status", VR_STATUS, "output", "discrete",
+                      description="0 tracking, 1 a torque is clipped, 2 controlled stop"))
+    v.append(Variable("stop", VR_STOP, "output", "discrete",
+                      description="1 once a controlled stop was requested (latched)"))
+    v.append(Variable("limit_mask", VR_LIMIT_MASK, "output", "discrete",
+                      description="what stopped the run: bit j-1 position, 5+j velocity, "
+                                  "11+j tracking error of joint j, bit 18 torque"))
+    g = cfg.gains
+    if law == "computed_torque":
+        gain_units: tuple[Sequence[str | None], ...] = (
+            ["1/s2"] * N_JOINTS, ["1/s3"] * N_JOINTS, ["1/s"] * N_JOINTS, [None] * N_JOINTS)
+    else:
+        gain_units = ([None] * N_JOINTS,) * 4
+    joints("kp[{}]", VR_KP, "parameter", "tunable", gain_units[0],
+           "proportional gain of joint {}", g.kp, 0.0)
+    joints("ki[{}]", VR_KI, "parameter", "tunable", gain_units[1], "integral gain of joint {}",
+           g.ki, 0.0)
+    joints("kd[{}]", VR_KD, "parameter", "tunable", gain_units[2],
+           "derivative gain of joint {}", g.kd, 0.0)
+    joints("kff[{}]", VR_KFF, "parameter", "tunable", gain_units[3],
+           "PID acceleration feed-forward of joint {} (kg.m2 or kg)", g.kff, 0.0)
+    joints("tau_max[{}]", VR_TAU_MAX, "parameter", "fixed", eff,
+           "torque saturation of joint {}", lim.tau_max)
+    joints("i_max[{}]", VR_I_MAX, "parameter", "fixed", [None] * N_JOINTS,
+           "bound of |ki * integral(e)| of joint {} (1e300: none)",
+           tuple(_finite(x) for x in cfg.i_max))
+    joints("q_lo[{}]", VR_Q_LO, "parameter", "fixed", pos, "lower position limit of joint {}",
+           lim.q_lo)
+    joints("q_hi[{}]", VR_Q_HI, "parameter", "fixed", pos, "upper position limit of joint {}",
+           lim.q_hi)
+    joints("qd_max[{}]", VR_QD_MAX, "parameter", "fixed", vel,
+           "velocity limit of joint {} (1e300: none)", tuple(_finite(x) for x in lim.qd_max))
+    joints("stop_deceleration[{}]", VR_STOP_DECEL, "parameter", "fixed",
+           [u.acceleration for u in units], "deceleration of a controlled stop, joint {}",
+           lim.stop_deceleration)
+    v.append(Variable("tracking_error_max", VR_E_MAX, "parameter", "fixed",
+                      start=_finite(lim.tracking_error_max),
+                      description="tracking error (rad or m, any joint) that stops the run "
+                                  "(1e300: none)"))
+    v.append(Variable("torque_reaction", VR_REACTION, "parameter", "fixed",
+                      start=float(lim.torque_reaction == "stop"), min_value=0.0, max_value=1.0,
+                      description="0: clip a saturated torque (and report it), 1: stop"))
+    v.append(Variable("law", VR_LAW, "parameter", "fixed", start=float(LAWS[law]),
+                      min_value=0.0, max_value=2.0,
+                      description="0 PID, 1 PID with gravity compensation, 2 computed torque"))
+    v.append(Variable("d_on_measurement", VR_D_ON_MEASUREMENT, "parameter", "fixed",
+                      start=float(cfg.d_on_measurement), min_value=0.0, max_value=1.0,
+                      description="1: the derivative acts on -qd only"))
+    v.append(Variable("servo_period", VR_SERVO_PERIOD, "parameter", "fixed",
+                      start=cfg.servo_period, unit="s", min_value=1e-6, max_value=1.0,
+                      description="the servo period: the communication step and the "
+                                  "controller's internal step"))
+    p = _robot_p(cfg)
+    v.append(Variable("robot_hash", VR_ROBOT_HASH, "parameter", "fixed",
+                      start=float(robot_hash(p)),
+                      description=f"identity of the robot parameters the FMU was built with "
+                                  f"({spec.name}); compared with arm_robot_hash"))
+    for info in param_table():
+        var = _param_variable(info, spec.arm_type, float(p[info.index]))
+        v.append(Variable(var.name, VR_P + info.index, var.causality, var.variability,
+                          start=var.start, unit=var.unit, display_unit=var.display_unit,
+                          min_value=var.min_value, max_value=var.max_value,
+                          description=var.description))
+    return VariableTable(f"armcosim controller {plan.name} ({spec.name}, {law})", tuple(v),
+                         (*EXTRA_UNITS, *GAIN_UNITS))
+
+
+def controller_model_info(plan: ControllerPlan) -> ModelInfo:
+    """Model information: co-simulation only, the servo period as internal step."""
+    cfg = plan.config
+    return ModelInfo(
+        model_name=f"armcosim.{plan.model_identifier}",
+        model_identifier=plan.model_identifier,
+        internal_step_size=cfg.servo_period,
+        description=(f"the armcosim gateway's {cfg.law} controller of run {cfg.name!r} for "
+                     f"{cfg.robot.name}: path sampled at {cfg.path_hz:g} Hz, interpolated at "
+                     f"the servo rate {cfg.servo_hz:g} Hz, supervisor limits and stop"),
+        author="armcosim",
+        version=_package_version(),
+        license_name="MIT",
+        default_experiment=DefaultExperiment(start_time=0.0, stop_time=plan.stop_time,
+                                             step_size=cfg.servo_period),
+        model_exchange=False,
+        co_simulation=True,
+    )
+
+
+def _c_double(x: float) -> str:
+    return repr(float(x))
+
+
+def render_layout_h(plan: ControllerPlan) -> str:
+    """``controller_layout.h``: sizes, value-reference blocks and the path table size."""
+    blocks = (("Q", VR_Q), ("QD", VR_QD), ("ARM_HASH", VR_ARM_HASH), ("TAU", VR_TAU),
+              ("Q_REF", VR_Q_REF), ("QD_REF", VR_QD_REF), ("E", VR_E), ("STATUS", VR_STATUS),
+              ("STOP", VR_STOP), ("LIMIT_MASK", VR_LIMIT_MASK), ("KP", VR_KP), ("KI", VR_KI),
+              ("KD", VR_KD), ("KFF", VR_KFF), ("TAU_MAX", VR_TAU_MAX), ("I_MAX", VR_I_MAX),
+              ("Q_LO", VR_Q_LO), ("Q_HI", VR_Q_HI), ("QD_MAX", VR_QD_MAX),
+              ("STOP_DECEL", VR_STOP_DECEL), ("E_MAX", VR_E_MAX), ("REACTION", VR_REACTION),
+              ("LAW", VR_LAW), ("D_ON_MEASUREMENT", VR_D_ON_MEASUREMENT),
+              ("SERVO_PERIOD", VR_SERVO_PERIOD), ("ROBOT_HASH", VR_ROBOT_HASH), ("P", VR_P))
+    lines = ["/* GENERATED by armcosim.gateway.fmu_loop.controller; do not edit. */",
+             "#ifndef CONTROLLER_LAYOUT_H", "#define CONTROLLER_LAYOUT_H", "",
+             f"#define CTRL_N_JOINTS {N_JOINTS}", f"#define CTRL_N_P {N_P}",
+             f"#define CTRL_N_K {N_K}",
+             f"#define CTRL_N_SAMPLES {plan.path.t.shape[0]} /* path samples */",
+             f'#define CTRL_ROBOT_NAME "{plan.config.robot.name}"', ""]
+    lines += [f"#define CTRL_VR_{name} {vr}" for name, vr in blocks]
+    lines += ["", "#endif /* CONTROLLER_LAYOUT_H */", ""]
+    return "\n".join(lines)
+
+
+def render_path_h(plan: ControllerPlan) -> str:
+    """``controller_path.h``: the path samples (t; q, qd, qdd per joint), bit-exact."""
+    s = plan.path
+    rows_t = ",\n".join("    " + _c_double(t) for t in s.t.tolist())
+    data = np.stack([s.q, s.qd, s.qdd], axis=1)  # (samples, 3, joints)
+    rows = []
+    for sample in data:
+        rows.append("    {" + ", ".join("{" + ", ".join(_c_double(x) for x in r) + "}"
+                                          for r in sample) + "}")
+    return "\n".join([
+        f"/* GENERATED by armcosim.gateway.fmu_loop.controller from run {plan.name!r}: the "
+        f"path sampled at {plan.config.path_hz!r} Hz by the gateway's trajectory code; do "
+        "not edit. */",
+        "#ifndef CONTROLLER_PATH_H", "#define CONTROLLER_PATH_H", "",
+        '#include "controller_layout.h"', "",
+        "/* Sample times, s, strictly increasing. */",
+        "static const double ctrl_path_t[CTRL_N_SAMPLES] = {", rows_t, "};", "",
+        "/* Per sample: q, qd, qdd of the six joints (rad or m, /s, /s^2). */",
+        "static const double ctrl_path[CTRL_N_SAMPLES][3][CTRL_N_JOINTS] = {",
+        ",\n".join(rows), "};", "", "#endif /* CONTROLLER_PATH_H */", ""])
+
+
+def render_robots_h() -> str:
+    """``controller_robots.h``: the robot hash of every shipped robot file, so that a
+    refusal can name the robot an arm FMU was built for."""
+    from armcosim.models.robot import ROBOTS_DIR
+
+    entries = []
+    for path in sorted(ROBOTS_DIR.glob("*.toml")):
+        spec = load_robot_spec(path)
+        entries.append(f'    {{{robot_hash(robot_params(spec))}.0, "{spec.name}"}}')
+    return "\n".join([
+        "/* GENERATED by armcosim.gateway.fmu_loop.controller: robot_hash of the shipped "
+        "robot files (models/robots/NAME.toml); do not edit. */",
+        "#ifndef CONTROLLER_ROBOTS_H", "#define CONTROLLER_ROBOTS_H", "",
+        "typedef struct { double hash; const char *name; } CtrlKnownRobot;",
+        f"#define CTRL_N_KNOWN_ROBOTS {len(entries)}",
+        "static const CtrlKnownRobot ctrl_known_robots[CTRL_N_KNOWN_ROBOTS] = {",
+        ",\n".join(entries), "};", "", "#endif /* CONTROLLER_ROBOTS_H */", ""])
+
+
+# ---------------------------------------------------------------------------
+# Generated C of the arm type (the servo's model terms) and the FMU
+# ---------------------------------------------------------------------------
+
+
+def controller_codegen_hash(arm_type: str) -> str:
+    """Content hash of the controller's generated C of an arm type."""
+    return codegen.sha256([codegen.generation_hash(arm_type), "controller 1",
+                           *CONTROLLER_FUNCTIONS, repr(sorted(codegen.CODEGEN_OPTIONS.items()))])
+
+
+def ensure_controller_codegen(arm_type: str) -> Path:
+    """``build/gen_ctrl/<T>/armcosim_gen.inc`` and ``.h``: the servo's model functions,
+    generated by the library's pipeline (:func:`codegen.generate_c`) unless cached."""
+    from armcosim.models.symbolic.functions import functions
+
+    directory = codegen.build_dir() / "gen_ctrl" / arm_type
+
+    def make(tmp: Path) -> None:
+        by_name = {f.name(): f for f in functions(arm_type)}
+        codegen.generate_c([by_name[n] for n in CONTROLLER_FUNCTIONS], tmp, GEN_NAME,
+                           f"the controller C of arm type {arm_type}")
+        # an included fragment, not a .c: see fmu_src/controller/controller_casadi_unit.c
+        (tmp / f"{GEN_NAME}.c").rename(tmp / f"{GEN_NAME}.inc")
+
+    codegen.cached_directory(f"gen_ctrl_{arm_type}", directory,
+                             controller_codegen_hash(arm_type),
+                             [f"{GEN_NAME}.inc", f"{GEN_NAME}.h"], make)
+    return directory
+
+
+def controller_fmu_path(plan: ControllerPlan, fmi_version: int, directory: Path) -> Path:
+    """``<directory>/controller.fmu`` (FMI 3) or ``controller_fmi2.fmu``."""
+    return directory / ("controller.fmu" if fmi_version == 3 else "controller_fmi2.fmu")
+
+
+def build_controller_fmu(plan: ControllerPlan, *, fmi_version: int, output: Path) -> Path:
+    """Build the controller FMU of a plan (FMI 2 or 3, co-simulation) at ``output``.
+
+    Raises
+    ------
+    FmuBuildError
+        If generating, compiling or zipping fails.
+    """
+    if fmi_version not in (2, 3):
+        raise FmuBuildError(f"fmi_version = {fmi_version!r}: expected 2 or 3")
+    arm_type = plan.config.robot.arm_type
+    gen = ensure_controller_codegen(arm_type)
+    work = codegen.build_dir() / "ctrl_work" / plan.name / f"fmi{fmi_version}"
+    inputs = work / "input"
+    if inputs.exists():
+        shutil.rmtree(inputs)
+    inputs.mkdir(parents=True)
+    (inputs / "controller_layout.h").write_text(render_layout_h(plan), encoding="utf-8")
+    (inputs / "controller_path.h").write_text(render_path_h(plan), encoding="utf-8")
+    (inputs / "controller_robots.h").write_text(render_robots_h(), encoding="utf-8")
+    # servo.c as an included fragment (see servo_unit.c): compiled once, hidden
+    shutil.copyfile(codegen.CSRC_DIR / "servo.c", inputs / "servo.inc")
+    table = controller_variable_table(plan)
+    info = controller_model_info(plan)
+    doc = inputs / "index.html"
+    doc.write_text(_documentation(plan, table), encoding="utf-8")
+    request = FmuRequest(
+        table=table, info=info,
+        model_sources=(SourceFile(GLUE_DIR / "model.c"),
+                       SourceFile(GLUE_DIR / "servo_unit.c"),
+                       SourceFile(GLUE_DIR / "controller_casadi_unit.c",
+                                  (*codegen.generated_flags(),))),
+        model_headers=(GLUE_DIR / "model_data.h", inputs / "controller_layout.h",
+                       inputs / "controller_path.h", inputs / "controller_robots.h",
+                       inputs / "servo.inc", codegen.CSRC_DIR / "servo.h",
+                       gen / f"{GEN_NAME}.inc", gen / f"{GEN_NAME}.h"),
+        documentation=doc,
+    )
+    with codegen.build_lock(f"ctrl_{plan.name}_fmi{fmi_version}"):
+        build_fmu(request, fmi_version=2 if fmi_version == 2 else 3, output=output,
+                  work_dir=work / "build", compiler=codegen.CC)
+    return output
+
+
+def _documentation(plan: ControllerPlan, table: VariableTable) -> str:
+    import html
+
+    cfg = plan.config
+    rows = "\n".join(
+        f"<tr><td>{html.escape(v.name)}</td><td>{v.causality}</td><td>{v.variability}</td>"
+        f"<td>{'' if v.start is None else repr(v.start)}</td><td>{html.escape(v.unit or '')}"
+        f"</td><td>{html.escape(v.description)}</td></tr>" for v in table.variables)
+    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{plan.model_identifier}"
+            f"</title></head><body><h1>{html.escape(table.name)}</h1>"
+            f"<p>Generated by armcosim from <code>{html.escape(cfg.source or cfg.name)}</code>: "
+            f"{cfg.law} at {cfg.servo_hz:g} Hz, path at {cfg.path_hz:g} Hz "
+            f"({plan.path.t.shape[0]} samples, {plan.path.t_end:g} s). Inputs q, qd are set, "
+            "outputs read, then the step is taken: the torque of a communication point is "
+            "computed from that point's inputs.</p><table><tr><th>name</th><th>causality</th>"
+            "<th>variability</th><th>start</th><th>unit</th><th>description</th></tr>"
+            f"{rows}</table></body></html>\n")
+
+
+def load_plan(path: Path) -> ControllerPlan:
+    """Read a ``RUN.toml`` and plan its controller FMU (``ConfigError`` naming the key)."""
+    from ..config import load_run_config
+
+    return plan_controller(load_run_config(path))
