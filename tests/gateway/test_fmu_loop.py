@@ -27,6 +27,7 @@ from armcosim.gateway.fmu_loop.controller import (
     build_controller_fmu,
     plan_controller,
 )
+from armcosim.gateway.fmu_loop.master import LoopResult, run_loop
 
 CONFIGS = Path(_configs_init).resolve().parent
 DEMOS = ("pid", "computed_torque")
@@ -53,6 +54,39 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, int], Pat
             fmus[name, v] = build_controller_fmu(plan, fmi_version=v,
                                                  output=out / f"{name}_fmi{v}.fmu")
     return fmus
+
+
+def gateway_run(cfg: RunConfig, status: str = "completed") -> dict[str, np.ndarray[Any, Any]]:
+    """The recording of ``armcosim run`` of ``cfg`` (the same objects run_experiment builds)."""
+    from armcosim.gateway.control.servo import Servo, ServoConfig
+    from armcosim.gateway.experiment import make_backend, make_path
+    from armcosim.gateway.loop import ControlLoop
+    from armcosim.gateway.supervisor import Supervisor
+
+    backend = make_backend(cfg)
+    servo = Servo(backend.arm, ServoConfig(law=cfg.law, gains=cfg.gains, dt=cfg.servo_period,
+                                           tau_max=cfg.limits.tau_max, i_max=cfg.i_max,
+                                           d_on_measurement=cfg.d_on_measurement))
+    loop = ControlLoop(backend, servo, make_path(cfg), Supervisor(cfg.limits),
+                       duration=cfg.duration, settle=cfg.settle)
+    result = loop.run()
+    assert result.status == status, result.reason
+    return loop.recorder.arrays()
+
+
+def arm_start(cfg: RunConfig) -> dict[str, float]:
+    """The arm FMU's start values the fmu backend sets for ``cfg``."""
+    start = {f"q0[{j + 1}]": float(cfg.points[0][j]) for j in range(6)}
+    start["h_internal"] = float(cfg.backend_options.get("h_internal", 1e-3))
+    start |= {k: float(v) for k, v in cfg.backend_options.get("parameters", {}).items()}
+    return start
+
+
+def master_run(cfg: RunConfig, controller: Path, fmi: int, n: int, **kw: Any) -> LoopResult:
+    from armcosim.models.fmu_build import ensure_fmu
+
+    return run_loop(controller, ensure_fmu(cfg.robot, fmi_version=fmi), n_steps=n,
+                    step=cfg.servo_period, arm_start=arm_start(cfg), **kw)
 
 
 # --------------------------------------------------------------------------
@@ -122,3 +156,83 @@ def test_plan_samples_the_gateways_path() -> None:
     np.testing.assert_array_equal(plan.path.q, path.q)
     # 4.5 s of path + 0.5 s settling at 1 kHz, both ends included
     assert plan.stop_time == pytest.approx(5001 * 1e-3, abs=1e-12)
+
+
+# --------------------------------------------------------------------------
+# (2) equivalence with armcosim run
+# --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("fmi", [3, 2])
+@pytest.mark.parametrize("name", DEMOS)
+def test_loop_of_two_fmus_equals_armcosim_run(built: dict[tuple[str, int], Path], name: str,
+                                              fmi: int) -> None:
+    cfg = _config(name, backend_options={"fmi": fmi, "h_internal": 1e-3})
+    ref = gateway_run(cfg)
+    n = ref["q"].shape[0]
+    res = master_run(cfg, built[name, fmi], fmi, n)
+    np.testing.assert_allclose(res.t, ref["t"], rtol=0, atol=1e-12)
+    assert np.abs(res.q - ref["q"]).max() <= 1e-9
+    assert np.abs(res.qd - ref["qd"]).max() <= 1e-8
+    assert np.abs(res.q_ref - ref["q_ref"]).max() <= 1e-12
+    assert np.abs(res.e - ref["e"]).max() <= 1e-9
+    np.testing.assert_allclose(res.tau, ref["tau"], rtol=1e-9, atol=1e-9)
+    assert not res.stop.any()
+    # the run moved: a loop that did nothing would match nothing
+    assert np.abs(ref["q"]).max() > 0.5
+
+
+def test_jacobi_order_delays_the_torque_by_one_step(built: dict[tuple[str, int], Path]) -> None:
+    """FMPy's SSP master passes outputs on after every FMU stepped: the arm applies the
+    torque of the previous communication point. Documented difference, measured here."""
+    cfg = _config("computed_torque", backend_options={"fmi": 3, "h_internal": 1e-3})
+    ref = gateway_run(cfg)
+    n = ref["q"].shape[0]
+    jac = master_run(cfg, built["computed_torque", 3], 3, n, scheme="jacobi")
+    gs = master_run(cfg, built["computed_torque", 3], 3, n)
+    # the controller of step k saw the state of step k-1 ...
+    assert np.abs(jac.q - ref["q"]).max() > 1e-5
+    # ... and the Gauss-Seidel order of the same FMUs has no such delay
+    assert np.abs(gs.q - ref["q"]).max() <= 1e-9
+    # the delayed loop still tracks (within the demo's 0.2 rad watchdog)
+    assert np.abs(jac.e).max() < 0.2
+
+
+def test_gain_change_changes_the_loop_like_the_gateway(
+        built: dict[tuple[str, int], Path]) -> None:
+    """A start value of kp (tunable) reaches the servo: the loop equals armcosim run with
+    the same gain in RUN.toml, and differs from the demo's."""
+    data_gain = {"law": "computed_torque", "kp": 100.0, "ki": 0.0, "kd": 20.0}
+    cfg = _config("computed_torque", controller=data_gain, duration=1.0)
+    ref = gateway_run(cfg)
+    n = ref["q"].shape[0]
+    start = {f"kp[{j}]": 100.0 for j in range(1, 7)} | {f"kd[{j}]": 20.0 for j in range(1, 7)}
+    res = master_run(cfg, built["computed_torque", 3], 3, n, controller_start=start)
+    assert np.abs(res.q - ref["q"]).max() <= 1e-9
+    demo = master_run(cfg, built["computed_torque", 3], 3, n)
+    assert np.abs(demo.q - ref["q"]).max() > 1e-4
+
+
+@pytest.mark.parametrize(("limits", "bits"), [
+    ({"tracking_error_max": 0.002, "torque_reaction": "clip"}, 0x3F000),  # e of joints 1-6
+    ({"tau_max": [20.0, 40.0, 20.0, 5.0, 5.0, 5.0], "torque_reaction": "stop"}, 1 << 18),
+])
+def test_controlled_stop_equals_the_gateways(tmp_path: Path, limits: dict[str, Any],
+                                             bits: int) -> None:
+    """A supervisor stop (tracking error; saturated torque with reaction "stop") brakes
+    along the same ramp as the gateway's loop, up to the step the gateway's run ends."""
+    cfg = _config("pid", limits=limits, duration=2.0)
+    ref = gateway_run(cfg, status="stopped")
+    n = ref["q"].shape[0]
+    fmu = build_controller_fmu(plan_controller(cfg), fmi_version=3,
+                               output=tmp_path / "stop.fmu")
+    res = master_run(cfg, fmu, 3, n)
+    assert res.stop[-1] == 1.0 and res.status[-1] == 2.0
+    k_stop = int(np.argmax(res.stop))
+    mask = int(res.limit_mask[-1])
+    assert mask and mask & ~bits == 0, hex(mask)
+    assert 0 < k_stop < n - 10
+    assert np.abs(res.q_ref - ref["q_ref"]).max() <= 1e-9
+    assert np.abs(res.q - ref["q"]).max() <= 1e-9
+    # the last reference is at rest (the ramp ended) and the arm follows it
+    assert np.abs(res.qd_ref[-1]).max() == 0.0
