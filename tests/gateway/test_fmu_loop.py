@@ -236,3 +236,104 @@ def test_controlled_stop_equals_the_gateways(tmp_path: Path, limits: dict[str, A
     assert np.abs(res.q - ref["q"]).max() <= 1e-9
     # the last reference is at rest (the ramp ended) and the arm follows it
     assert np.abs(res.qd_ref[-1]).max() == 0.0
+
+
+# --------------------------------------------------------------------------
+# (3) the SSP package
+# --------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def ssp(built: dict[tuple[str, int], Path], tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The computed-torque demo's loop package (FMI 2 FMUs, for FMPy's SSP master)."""
+    from armcosim.gateway.fmu_loop.ssp import write_ssp
+    from armcosim.models.fmu_build import ensure_fmu
+
+    cfg = load_run_config(CONFIGS / "demo_computed_torque.toml")
+    out = tmp_path_factory.mktemp("ssp") / "computed_torque.ssp"
+    return write_ssp(plan_controller(cfg), built["computed_torque", 2],
+                     ensure_fmu(cfg.robot, fmi_version=2), out)
+
+
+def test_ssp_passes_fmpy_validation(ssp: Path, tmp_path: Path) -> None:
+    from fmpy.ssp.ssd import read_ssd, read_ssv
+    from fmpy.validation import validate_fmu
+
+    ssd = read_ssd(str(ssp), validate=True)  # SSP 1.0 schema; .ssv files validated too
+    assert {c.name for c in ssd.system.elements} == {"controller", "arm"}
+    robot = read_ssv(str(ssp), resource="resources/robot.ssv", validate=True)
+    names = {p.name for p in robot.parameters}
+    assert {"arm.m[6]", "controller.m[6]", "arm.a[2]", "controller.a[2]"} <= names
+    with zipfile.ZipFile(ssp) as z:
+        z.extractall(tmp_path)
+    for fmu in ("controller.fmu", "arm.fmu"):
+        assert validate_fmu(str(tmp_path / "resources" / fmu)) == []
+
+
+def test_ssp_in_order_equals_armcosim_run(ssp: Path) -> None:
+    from armcosim.gateway.fmu_loop.ssp import simulate_loop_ssp
+
+    cfg = _config("computed_torque", backend_options={"fmi": 2, "h_internal": 1e-3})
+    ref = gateway_run(cfg)
+    res = simulate_loop_ssp(ssp)
+    assert res.q.shape == ref["q"].shape
+    assert np.abs(res.q - ref["q"]).max() <= 1e-9
+
+
+def test_fmpy_ssp_master_is_the_jacobi_order(ssp: Path) -> None:
+    """fmpy.ssp.simulation.simulate_ssp runs the package; its result is the Jacobi
+    order's (the torque one step late), step for step."""
+    from armcosim.gateway.fmu_loop.ssp import (
+        fmpy_result_q,
+        simulate_loop_ssp,
+        simulate_with_fmpy,
+    )
+
+    fm = fmpy_result_q(simulate_with_fmpy(ssp, stop_time=1.001))
+    jac = simulate_loop_ssp(ssp, scheme="jacobi", stop_time=1.001)
+    # FMPy records the connectors after each step: its row k is the state at t_(k+1)
+    assert fm.shape[0] == jac.q.shape[0]
+    assert np.abs(fm[:-1] - jac.q[1:]).max() <= 1e-12
+    assert np.abs(fm[-1]).max() > 0.0
+
+
+def _heavier_robot(tmp_path: Path, m3: float) -> Path:
+    from armcosim.models.robot import ROBOTS_DIR
+
+    text = (ROBOTS_DIR / "puma560.toml").read_text(encoding="utf-8")
+    assert text.count("\nm = 4.8\n") == 1
+    text = text.replace("\nm = 4.8\n", f"\nm = {m3!r}\n").replace(
+        'name = "puma560"', 'name = "puma560_heavy"', 1)
+    path = tmp_path / "puma560_heavy.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_ssv_gain_and_robot_parameter_changes_act_like_armcosim_run(
+        ssp: Path, tmp_path: Path) -> None:
+    from armcosim.gateway.fmu_loop.ssp import simulate_loop_ssp
+
+    demo = simulate_loop_ssp(ssp, stop_time=1.001)
+    # a gain: controller.kp/kd in the .ssv = the same gains in RUN.toml
+    gains = {f"controller.kp[{j}]": 100.0 for j in range(1, 7)}
+    gains |= {f"controller.kd[{j}]": 20.0 for j in range(1, 7)}
+    ref = gateway_run(_config("computed_torque", duration=1.0,
+                              backend_options={"fmi": 2, "h_internal": 1e-3},
+                              controller={"law": "computed_torque", "kp": 100.0, "kd": 20.0}))
+    res = simulate_loop_ssp(ssp, parameters=gains, stop_time=1.001)
+    assert np.abs(res.q - ref["q"]).max() <= 1e-9
+    assert np.abs(res.q - demo.q).max() > 1e-4
+    # a robot parameter of both FMUs (robot.ssv) = another robot file
+    heavy = {"arm.m[3]": 6.0, "controller.m[3]": 6.0}
+    ref = gateway_run(_config("computed_torque", duration=1.0, robot=str(
+        _heavier_robot(tmp_path, 6.0)), backend_options={"fmi": 2, "h_internal": 1e-3}))
+    res = simulate_loop_ssp(ssp, parameters=heavy, stop_time=1.001)
+    assert np.abs(res.q - ref["q"]).max() <= 1e-9
+    assert np.abs(res.q - demo.q).max() > 1e-7
+    # the arm's only (the plant differs from the controller's model) =
+    # backend_options.parameters
+    ref = gateway_run(_config("computed_torque", duration=1.0, backend_options={
+        "fmi": 2, "h_internal": 1e-3, "parameters": {"m[3]": 6.0}}))
+    res = simulate_loop_ssp(ssp, parameters={"arm.m[3]": 6.0}, stop_time=1.001)
+    assert np.abs(res.q - ref["q"]).max() <= 1e-9
+    assert np.abs(res.q - demo.q).max() > 1e-6
