@@ -337,3 +337,59 @@ def test_ssv_gain_and_robot_parameter_changes_act_like_armcosim_run(
     res = simulate_loop_ssp(ssp, parameters={"arm.m[3]": 6.0}, stop_time=1.001)
     assert np.abs(res.q - ref["q"]).max() <= 1e-9
     assert np.abs(res.q - demo.q).max() > 1e-6
+
+
+# --------------------------------------------------------------------------
+# (4) the container FMU
+# --------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def container(built: dict[tuple[str, int], Path],
+              tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from armcosim.gateway.fmu_loop.container import build_container_fmu
+    from armcosim.models.fmu_build import ensure_fmu
+
+    cfg = load_run_config(CONFIGS / "demo_computed_torque.toml")
+    out = tmp_path_factory.mktemp("container") / "computed_torque_loop.fmu"
+    return build_container_fmu(plan_controller(cfg), built["computed_torque", 3],
+                               ensure_fmu(cfg.robot, fmi_version=3), out,
+                               arm_start=arm_start(cfg))
+
+
+def _simulate_container(fmu: Path, stop: float, **kw: Any) -> np.ndarray[Any, Any]:
+    from fmpy import simulate_fmu
+
+    r = simulate_fmu(str(fmu), stop_time=stop, step_size=1e-3, output_interval=1e-3,
+                     output=[f"q[{j}]" for j in range(1, 7)] + ["stop"], **kw)
+    assert not np.any(r["stop"])
+    return np.stack([r[f"q[{j}]"] for j in range(1, 7)], axis=1)
+
+
+def test_container_passes_fmpy_validation(container: Path) -> None:
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(container)) == []
+    md = read_model_description(str(container))
+    assert md.fmiVersion.startswith("3")
+    names = [v.name for v in md.modelVariables]
+    assert names[0] == "time" and "tau[6]" in names and "kp[1]" in names
+
+
+def test_container_in_fmpy_equals_armcosim_run(container: Path) -> None:
+    cfg = _config("computed_torque")
+    ref = gateway_run(cfg)
+    q = _simulate_container(container, 5.0)
+    assert q.shape == ref["q"].shape
+    assert np.abs(q - ref["q"]).max() <= 1e-9
+
+
+def test_container_gain_parameter_acts_like_run_toml(container: Path) -> None:
+    cfg = _config("computed_torque", duration=1.0,
+                  controller={"law": "computed_torque", "kp": 100.0, "kd": 20.0})
+    ref = gateway_run(cfg)
+    start = {f"kp[{j}]": 100.0 for j in range(1, 7)} | {f"kd[{j}]": 20.0 for j in range(1, 7)}
+    q = _simulate_container(container, 1.0, start_values=start)
+    assert np.abs(q - ref["q"]).max() <= 1e-9
+    assert np.abs(q - _simulate_container(container, 1.0)).max() > 1e-4
