@@ -6,6 +6,10 @@ documentation and a reference result. Builds are cached by content hash: an FMU
 whose inputs did not change is not rebuilt, and an arm type's generated C is
 compiled once for all its robots and both FMI versions. Without ``--robot``, every
 shipped robot is built.
+
+``armcosim build --loop RUN.toml`` builds the closed loop of a run configuration for
+any FMI master instead: ``build/loop/<name>/{controller.fmu, controller_fmi2.fmu,
+<name>.ssp, <name>_loop.fmu}`` (see :mod:`armcosim.gateway.fmu_loop.package`).
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from pathlib import Path
 
 HELP = "build robot FMUs (FMI 2 and/or 3) into build/fmu, cached by content hash"
 
@@ -26,6 +31,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "(repeatable; default: every shipped robot)")
     p.add_argument("--fmi", choices=("2", "3", "both"), default="both",
                    help="FMI version to build (default: both)")
+    p.add_argument("--loop", type=Path, metavar="RUN.toml",
+                   help="build the closed loop of a run configuration instead: the controller "
+                        "FMU, the .ssp and the container FMU under build/loop/<name>/")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -37,6 +45,8 @@ def run(args: argparse.Namespace) -> int:
     int
         0 on success; errors (a bad robot file, a failed compile) propagate to the CLI.
     """
+    if args.loop is not None:
+        return _build_loop(args)
     from armcosim.models.fmu_build import WINDOWS_CC, ensure_fmu, fmu_path, windows_compiler
     from armcosim.models.robot import load_robot_spec, robot_names
 
@@ -68,4 +78,31 @@ def run(args: argparse.Namespace) -> int:
               f"{r['seconds']:.1f} s)")
     n_built = sum(1 for r in rows if r["built"])
     print(f"{len(rows)} FMU(s), {n_built} built, in {total:.1f} s")
+    return EXIT_OK
+
+
+def _build_loop(args: argparse.Namespace) -> int:
+    """``--loop RUN.toml``: the loop package; a RUN.toml it cannot represent is a usage
+    error naming the key (exit 2)."""
+    from armcosim.gateway.config import load_run_config
+    from armcosim.gateway.errors import ConfigError
+    from armcosim.gateway.fmu_loop.package import build_loop
+
+    if args.robot or args.fmi != "both":
+        raise ConfigError("--loop: --robot and --fmi do not apply (the robot and both FMI "
+                          "versions come from the RUN.toml)")
+    t0 = time.perf_counter()
+    pkg = build_loop(load_run_config(args.loop))
+    files = {"controller": pkg.controller, "controller_fmi2": pkg.controller_fmi2,
+             "ssp": pkg.ssp, "container": pkg.container}
+    seconds = time.perf_counter() - t0
+    if args.json:
+        print(json.dumps({"loop": pkg.plan.name, "directory": str(pkg.directory),
+                          "files": {k: str(v) for k, v in files.items()},
+                          "seconds": round(seconds, 3)}))
+        return EXIT_OK
+    for label, path in files.items():
+        print(f"{path}  ({label})")
+    print(f"loop {pkg.plan.name!r} ({pkg.plan.config.law}, {pkg.plan.config.robot.name}) in "
+          f"{seconds:.1f} s; run it with: armcosim simulate {pkg.ssp}")
     return EXIT_OK

@@ -11,6 +11,12 @@ start values of parameters and inputs, e.g. ``--param B[1]=0 --param q0[2]=0.5``
 ``--input CSV`` (a ``time`` column and input columns such as ``tau[1]``, linearly
 interpolated), ``--output out.csv|out.parquet`` (every output by default).
 
+A ``.ssp`` of ``armcosim build --loop`` runs the closed loop: ``--master gauss-seidel``
+(default: the gateway's order, equal to ``armcosim run``) or ``--master fmpy``
+(``fmpy.ssp.simulation.simulate_ssp``, whose Jacobi order delays the torque one step);
+``--param controller.kp[1]=...`` / ``arm.m[6]=...`` override its parameter sets. The
+loop's container FMU (``<name>_loop.fmu``) is an FMU like any other.
+
 Exit codes: 0 success, 1 the simulation failed (the FMU's messages are printed),
 2 a usage error, naming the option and the value.
 """
@@ -55,6 +61,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="input signals: a 'time' column and one column per input, e.g. tau[1]")
     p.add_argument("--output", type=Path, metavar="FILE",
                    help="write the result to FILE (.csv or .parquet)")
+    p.add_argument("--master", choices=("gauss-seidel", "fmpy"), default="gauss-seidel",
+                   help="for an .ssp: the gateway's order (default) or FMPy's SSP master")
 
 
 def _resolve(args: argparse.Namespace) -> Path:
@@ -167,6 +175,8 @@ def run(args: argparse.Namespace) -> int:
     _positive("--tolerance", args.tolerance)
     if args.output is not None and args.output.suffix not in (".csv", ".parquet"):
         raise ConfigError(f"--output {str(args.output)!r}: expected a .csv or .parquet file")
+    if str(args.target).endswith(".ssp"):
+        return _simulate_ssp(args)
     path = _resolve(args)
     try:
         md = read_model_description(str(path))
@@ -226,4 +236,53 @@ def run(args: argparse.Namespace) -> int:
     print(f"{path.name}: {fmi_type}, FMI {md.fmiVersion}, t = {float(result['time'][0]):g} .. "
           f"{float(last['time']):g} s, {len(result)} samples{where}")
     print(f"at the end: {shown}")
+    return EXIT_OK
+
+
+def _simulate_ssp(args: argparse.Namespace) -> int:
+    """Run a loop ``.ssp`` (``--master``, ``--stop-time``, ``--param``, ``--output``)."""
+    from armcosim.gateway.fmu_loop.ssp import simulate_loop_ssp, simulate_with_fmpy
+
+    path = Path(args.target)
+    if not path.is_file():
+        raise ConfigError(f"ROBOT|FMU = {str(path)!r}: no such .ssp file")
+    for option in ("input",):
+        if getattr(args, option) is not None:
+            raise ConfigError(f"--{option}: not supported for an .ssp (the loop has no free "
+                              "inputs)")
+    params: dict[str, float] = {}
+    for item in args.param:
+        name, sep, text = item.partition("=")
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not sep or "." not in name or not math.isfinite(value):
+            raise ConfigError(f"--param {item!r}: expected controller.NAME=VALUE or "
+                              "arm.NAME=VALUE with a finite number")
+        params[name.strip()] = value
+    try:
+        if args.master == "fmpy":
+            raw = simulate_with_fmpy(path, stop_time=args.stop_time, parameters=params)
+            result: NDArray[Any] = raw
+        else:
+            loop = simulate_loop_ssp(path, parameters=params, stop_time=args.stop_time)
+            cols = {"time": loop.t}
+            for name in ("q", "qd", "tau", "q_ref", "e"):
+                arr = getattr(loop, name)
+                cols |= {f"{name}[{j + 1}]": arr[:, j] for j in range(arr.shape[1])}
+            cols |= {"status": loop.status, "stop": loop.stop}
+            result = np.empty(len(loop.t), dtype=[(n, np.float64) for n in cols])
+            for n, v in cols.items():
+                result[n] = v
+    except ConfigError:
+        raise
+    except Exception as err:  # an FMU's or FMPy's failure: exit 1 with its message
+        print(f"armcosim simulate: {path.name} failed: {err}", file=sys.stderr)
+        return EXIT_FAIL
+    if args.output is not None:
+        _write(args.output, result)
+    where = f" -> {args.output}" if args.output is not None else ""
+    print(f"{path.name}: loop ({args.master}), t = {float(result['time'][0]):g} .. "
+          f"{float(result['time'][-1]):g} s, {len(result)} samples{where}")
     return EXIT_OK

@@ -142,7 +142,7 @@ class ControllerPlan:
 
     config: RunConfig
     path: Samples
-    stop_time: float  # s: the run's length, the default experiment's stop time
+    stop_time: float  # s: time of the run's last recorded step, the experiment's stop time
 
     @property
     def name(self) -> str:
@@ -199,7 +199,7 @@ def plan_controller(cfg: RunConfig) -> ControllerPlan:
                           f"more than the {MAX_SAMPLES} a controller FMU carries")
     total = (path.t_end - path.t0 + cfg.settle) if cfg.duration is None else cfg.duration
     n_steps = max(1, math.ceil(total / cfg.servo_period - 1e-9) + 1)
-    return ControllerPlan(cfg, path, n_steps * cfg.servo_period)
+    return ControllerPlan(cfg, path, (n_steps - 1) * cfg.servo_period)
 
 
 def _path_length(cfg: RunConfig) -> float:

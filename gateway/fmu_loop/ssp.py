@@ -264,7 +264,8 @@ def simulate_loop_ssp(ssp: Path, *, scheme: Scheme = "gauss-seidel",
     """Run an armcosim loop ``.ssp`` with :func:`.master.run_loop` (FMPy's FMU classes).
 
     ``parameters`` override the package's parameter sets (names as in the ``.ssv``,
-    e.g. ``controller.kp[1]``).
+    e.g. ``controller.kp[1]``). The result has a row per communication point from 0 to
+    ``stop_time`` (default: the package's), as ``armcosim run`` records them.
     """
     with tempfile.TemporaryDirectory(prefix="ssp_run_") as tmp:
         loop = read_loop(ssp, Path(tmp))
@@ -278,7 +279,7 @@ def simulate_loop_ssp(ssp: Path, *, scheme: Scheme = "gauss-seidel",
             else:
                 raise ConfigError(f"{key}: expected controller.<name> or arm.<name>")
         stop = loop.stop_time if stop_time is None else stop_time
-        n = max(1, round(stop / loop.step))
+        n = max(1, round(stop / loop.step) + 1)
         return run_loop(loop.controller, loop.arm, n_steps=n, step=loop.step, arm_start=a,
                         controller_start=c, scheme=scheme,
                         connect_robot_hash=loop.with_hash)
@@ -304,8 +305,8 @@ def simulate_with_fmpy(ssp: Path, *, stop_time: float | None = None,
     pset = ParameterSet(name="merged", parameters=[
         Parameter(name=k, type="Real", value=v) for k, v in merged.items()])
     stop = loop.stop_time if stop_time is None else stop_time
-    # simulate_ssp steps while time < stop: one step fewer than n rounds off
-    n = max(1, round(stop / loop.step))
+    # as simulate_loop_ssp: n communication points (simulate_ssp steps while time < stop)
+    n = max(1, round(stop / loop.step) + 1)
     return simulate_ssp(str(ssp), stop_time=(n - 0.5) * loop.step, step_size=loop.step,
                         parameter_set=pset)
 

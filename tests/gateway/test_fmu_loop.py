@@ -155,7 +155,7 @@ def test_plan_samples_the_gateways_path() -> None:
     np.testing.assert_array_equal(plan.path.t, path.t)
     np.testing.assert_array_equal(plan.path.q, path.q)
     # 4.5 s of path + 0.5 s settling at 1 kHz, both ends included
-    assert plan.stop_time == pytest.approx(5001 * 1e-3, abs=1e-12)
+    assert plan.stop_time == pytest.approx(5.0, abs=1e-12)
 
 
 # --------------------------------------------------------------------------
@@ -289,8 +289,8 @@ def test_fmpy_ssp_master_is_the_jacobi_order(ssp: Path) -> None:
         simulate_with_fmpy,
     )
 
-    fm = fmpy_result_q(simulate_with_fmpy(ssp, stop_time=1.001))
-    jac = simulate_loop_ssp(ssp, scheme="jacobi", stop_time=1.001)
+    fm = fmpy_result_q(simulate_with_fmpy(ssp, stop_time=1.0))
+    jac = simulate_loop_ssp(ssp, scheme="jacobi", stop_time=1.0)
     # FMPy records the connectors after each step: its row k is the state at t_(k+1)
     assert fm.shape[0] == jac.q.shape[0]
     assert np.abs(fm[:-1] - jac.q[1:]).max() <= 1e-12
@@ -313,28 +313,28 @@ def test_ssv_gain_and_robot_parameter_changes_act_like_armcosim_run(
         ssp: Path, tmp_path: Path) -> None:
     from armcosim.gateway.fmu_loop.ssp import simulate_loop_ssp
 
-    demo = simulate_loop_ssp(ssp, stop_time=1.001)
+    demo = simulate_loop_ssp(ssp, stop_time=1.0)
     # a gain: controller.kp/kd in the .ssv = the same gains in RUN.toml
     gains = {f"controller.kp[{j}]": 100.0 for j in range(1, 7)}
     gains |= {f"controller.kd[{j}]": 20.0 for j in range(1, 7)}
     ref = gateway_run(_config("computed_torque", duration=1.0,
                               backend_options={"fmi": 2, "h_internal": 1e-3},
                               controller={"law": "computed_torque", "kp": 100.0, "kd": 20.0}))
-    res = simulate_loop_ssp(ssp, parameters=gains, stop_time=1.001)
+    res = simulate_loop_ssp(ssp, parameters=gains, stop_time=1.0)
     assert np.abs(res.q - ref["q"]).max() <= 1e-9
     assert np.abs(res.q - demo.q).max() > 1e-4
     # a robot parameter of both FMUs (robot.ssv) = another robot file
     heavy = {"arm.m[3]": 6.0, "controller.m[3]": 6.0}
     ref = gateway_run(_config("computed_torque", duration=1.0, robot=str(
         _heavier_robot(tmp_path, 6.0)), backend_options={"fmi": 2, "h_internal": 1e-3}))
-    res = simulate_loop_ssp(ssp, parameters=heavy, stop_time=1.001)
+    res = simulate_loop_ssp(ssp, parameters=heavy, stop_time=1.0)
     assert np.abs(res.q - ref["q"]).max() <= 1e-9
     assert np.abs(res.q - demo.q).max() > 1e-7
     # the arm's only (the plant differs from the controller's model) =
     # backend_options.parameters
     ref = gateway_run(_config("computed_torque", duration=1.0, backend_options={
         "fmi": 2, "h_internal": 1e-3, "parameters": {"m[3]": 6.0}}))
-    res = simulate_loop_ssp(ssp, parameters={"arm.m[3]": 6.0}, stop_time=1.001)
+    res = simulate_loop_ssp(ssp, parameters={"arm.m[3]": 6.0}, stop_time=1.0)
     assert np.abs(res.q - ref["q"]).max() <= 1e-9
     assert np.abs(res.q - demo.q).max() > 1e-6
 
@@ -393,3 +393,51 @@ def test_container_gain_parameter_acts_like_run_toml(container: Path) -> None:
     q = _simulate_container(container, 1.0, start_values=start)
     assert np.abs(q - ref["q"]).max() <= 1e-9
     assert np.abs(q - _simulate_container(container, 1.0)).max() > 1e-4
+
+
+# --------------------------------------------------------------------------
+# (5) the commands
+# --------------------------------------------------------------------------
+
+
+def test_build_loop_and_simulate_commands(tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    import csv
+    import json
+
+    from armcosim.gateway.cli import main
+
+    assert main(["build", "--loop", str(CONFIGS / "demo_pid.toml"), "--json"]) == 0
+    files = json.loads(capsys.readouterr().out)["files"]
+    for key in ("controller", "controller_fmi2", "ssp", "container"):
+        assert Path(files[key]).is_file(), key
+    assert Path(files["ssp"]).name == "pid.ssp"
+    assert Path(files["container"]).name == "pid_loop.fmu"
+    ref = gateway_run(_config("pid", backend_options={"fmi": 2, "h_internal": 1e-3}))
+    for target in (files["ssp"], files["container"]):
+        out = tmp_path / f"{Path(target).stem}.csv"
+        assert main(["simulate", target, "--stop-time", "0.5", "--output", str(out)]) == 0
+        with out.open(encoding="utf-8") as fh:
+            rows = list(csv.DictReader(fh))
+        assert len(rows) == 501
+        q = np.array([[float(r[f"q[{j}]"]) for j in range(1, 7)] for r in rows])
+        assert np.abs(q - ref["q"][:501]).max() <= 1e-9, target
+    out = tmp_path / "fmpy.csv"
+    assert main(["simulate", files["ssp"], "--master", "fmpy", "--stop-time", "0.5",
+                 "--param", "controller.kp[1]=2000", "--output", str(out)]) == 0
+    with out.open(encoding="utf-8") as fh:
+        header = next(csv.reader(fh))
+    assert "arm.q[1]" in header and "controller.tau[1]" in header
+
+
+def test_build_loop_refuses_by_key(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from armcosim.gateway.cli import main
+
+    text = (CONFIGS / "demo_pid.toml").read_text(encoding="utf-8")
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace('backend = "fmu"', 'backend = "canopen-sim"'), encoding="utf-8")
+    assert main(["build", "--loop", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "backend = 'canopen-sim'" in err and "loop package" in err
+    assert main(["simulate", str(CONFIGS / "demo_pid.toml")[:-5] + ".ssp"]) == 2
+    assert "no such .ssp file" in capsys.readouterr().err
