@@ -91,7 +91,8 @@ def render_documentation(spec: RobotSpec, table: VariableTable, info: ModelInfo)
                                         if v.causality == "parameter"
                                         and v.variability == "tunable"]),
         ("Constants (DH entries the joint type fixes at 0)",
-         [v for v in table.variables if v.variability == "constant"]),
+         [v for v in table.variables if v.variability == "constant"
+          and v.causality != "output"]),
     )
     listed = sum(len(members) for _, members in groups)
     if listed != len(table.variables):

@@ -22,6 +22,7 @@ name                   causality    variability meaning
 ``der(qd[j])``         local        continuous  = qdd[j] (Model Exchange derivative)
 ``q0[j]``, ``qd0[j]``  parameter    fixed       initial state
 ``h_internal``         parameter    fixed       co-simulation RK4 step, s
+``robot_hash``         output       constant    identity of the robot file (:func:`robot_hash`)
 every entry of ``p``   parameter    tunable     names of :func:`armcosim.models.params.param_table`
 =====================  ===========  ==========  ============================================
 
@@ -33,6 +34,7 @@ from __future__ import annotations
 
 import importlib.metadata
 import math
+import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -76,6 +78,7 @@ VR_DER_QD = VR_DER_Q + N_JOINTS
 VR_Q0 = 301
 VR_QD0 = VR_Q0 + N_JOINTS
 VR_H_INTERNAL = VR_QD0 + N_JOINTS
+VR_ROBOT_HASH = 400
 VR_P = 1000
 """``p[i]`` has value reference ``VR_P + i``."""
 
@@ -195,6 +198,20 @@ def _param_variable(info: ParamInfo, arm_type: str, start: float) -> Variable:
         info.name, VR_P + info.index, "parameter", "tunable", start=float(start), unit=unit,
         display_unit=display, min_value=lo, max_value=hi, description=text,
     )
+
+
+def robot_hash(spec: RobotSpec) -> int:
+    """Identity of a robot file: FNV-1a (64 bit) over the little-endian bytes of its
+    parameter vector ``p`` (:func:`armcosim.models.params.robot_params`), low 52 bits, so
+    that it is exact as a Float64.
+
+    The arm FMU outputs it as the constant ``robot_hash``; a controller FMU built for the
+    same robot file carries the same number and refuses an arm whose hash differs.
+    """
+    h = 0xCBF29CE484222325
+    for byte in struct.pack(f"<{N_P}d", *(float(x) for x in robot_params(spec))):
+        h = ((h ^ byte) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+    return h & ((1 << 52) - 1)
 
 
 def default_initial_state(spec: RobotSpec) -> NDArray[np.float64]:
@@ -327,6 +344,10 @@ def arm_variable_table(
                       unit="s", display_unit="ms", min_value=lo_h, max_value=hi_h,
                       description="co-simulation: fixed RK4 step; a communication step is "
                                   "whole steps plus one shorter remainder step"))
+    v.append(Variable("robot_hash", VR_ROBOT_HASH, "output", "constant",
+                      start=float(robot_hash(spec)),
+                      description=f"identity of the robot file the FMU was built for "
+                                  f"({spec.name}); wire it to a controller's arm_robot_hash"))
     for info in params:
         v.append(_param_variable(info, spec.arm_type, float(p_start[info.index])))
     return VariableTable(f"armcosim arm {spec.name} ({spec.arm_type})", tuple(v), EXTRA_UNITS)
@@ -390,7 +411,7 @@ def render_layout_h() -> str:
         ("TAU", VR_TAU), ("Q", VR_Q), ("QD", VR_QD), ("QDD", VR_QDD), ("X_TOOL", VR_X_TOOL),
         ("QUAT_TOOL", VR_QUAT_TOOL), ("RPY_TOOL", VR_RPY_TOOL), ("DER_Q", VR_DER_Q),
         ("DER_QD", VR_DER_QD), ("Q0", VR_Q0), ("QD0", VR_QD0), ("H_INTERNAL", VR_H_INTERNAL),
-        ("P", VR_P),
+        ("ROBOT_HASH", VR_ROBOT_HASH), ("P", VR_P),
     )
     lines += [f"#define ARM_VR_{name} {vr}" for name, vr in blocks]
     lines += ["", "/* Index in p of a parameter of joint j (0-based): "

@@ -40,7 +40,8 @@ ARM_STATIC_ASSERT(tool, vr_x_tool_1 == ARM_VR_X_TOOL && vr_quat_tool_1 == ARM_VR
                             vr_rpy_tool_3 == ARM_VR_X_TOOL + ARM_N_TOOL - 1);
 ARM_STATIC_ASSERT(der, vr_der_q_1 == ARM_VR_DER_Q && vr_der_qd_6 == ARM_VR_DER_QD + 5);
 ARM_STATIC_ASSERT(initial, vr_q0_1 == ARM_VR_Q0 && vr_qd0_6 == ARM_VR_QD0 + 5 &&
-                               vr_h_internal == ARM_VR_H_INTERNAL);
+                               vr_h_internal == ARM_VR_H_INTERNAL &&
+                               vr_robot_hash == ARM_VR_ROBOT_HASH);
 ARM_STATIC_ASSERT(p, vr_a_1 == ARM_VR_P + ARM_P_A && vr_G_3 == ARM_VR_P + ARM_P_G +
                          2 * ARM_P_JOINT_STRIDE && vr_d_stop == ARM_VR_P + ARM_P_D_STOP &&
                          ARM_P_D_STOP == ARM_N_P - 1);
@@ -437,6 +438,8 @@ FmuStatus fmu_model_set_float64(FmuInstance *instance, ModelData *m, FmuValueRef
         m->qd[i] = value;
     } else if (vr == ARM_VR_H_INTERNAL) {
         m->h_internal = value;
+    } else if (vr == ARM_VR_ROBOT_HASH) {
+        m->robot_hash = value; /* constant: written once, from its start value */
     } else {
         return fmu_error(instance, "fmu_model_set_float64: %s (value reference %u) cannot be set",
                          fmu_variable_name(vr), (unsigned)vr);
@@ -467,6 +470,8 @@ FmuStatus fmu_model_get_float64(FmuInstance *instance, const ModelData *m, FmuVa
         *value = m->qd0[i];
     } else if (vr == ARM_VR_H_INTERNAL) {
         *value = m->h_internal;
+    } else if (vr == ARM_VR_ROBOT_HASH) {
+        *value = m->robot_hash;
     } else {
         return fmu_error(instance, "fmu_model_get_float64: value reference %u is not a variable "
                          "of the arm model", (unsigned)vr);

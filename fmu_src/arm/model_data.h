@@ -14,6 +14,7 @@ typedef struct ModelData {
     double q0[ARM_N_JOINTS];  /* initial state */
     double qd0[ARM_N_JOINTS];
     double h_internal;        /* s, co-simulation RK4 step */
+    double robot_hash;        /* constant output: identity of the robot file */
     /* calculated parameters */
     double k[ARM_N_K];        /* kernel constants, acs_derive(p) */
     /* inputs */

@@ -45,21 +45,6 @@ CTRL_STATIC_ASSERT(n, ACS_SERVO_N == NJ && FMU_N_STATES == 0);
  * Robot identity
  * ------------------------------------------------------------------------ */
 
-/* FNV-1a (64 bit) over the little-endian bytes of p, low 52 bits: exact as a double.
- * gateway/fmu_loop/controller.py (robot_hash) computes the same. */
-static double ctrl_robot_hash(const double p[CTRL_N_P]) {
-    uint64_t h = 0xCBF29CE484222325ull;
-    for (int i = 0; i < CTRL_N_P; i++) {
-        uint64_t bits;
-        memcpy(&bits, &p[i], sizeof bits);
-        for (int b = 0; b < 8; b++) {
-            h ^= (bits >> (8 * b)) & 0xFFu;
-            h *= 0x100000001B3ull;
-        }
-    }
-    return (double)(h & ((1ull << 52) - 1));
-}
-
 static const char *ctrl_robot_name(double hash) {
     for (int i = 0; i < CTRL_N_KNOWN_ROBOTS; i++) {
         if (ctrl_known_robots[i].hash == hash) {
@@ -69,21 +54,20 @@ static const char *ctrl_robot_name(double hash) {
     return NULL;
 }
 
-/* The arm's robot must be the one whose model the controller runs. */
+/* The arm's robot must be the one whose model the controller runs: the arm FMU's
+ * constant output robot_hash (models/fmu_variables.py) wired to arm_robot_hash. */
 static FmuStatus ctrl_check_arm(FmuInstance *instance, const ModelData *m, const char *caller) {
-    if (m->arm_hash == 0.0 || m->arm_hash == m->p_hash) {
+    if (m->arm_hash == 0.0 || m->arm_hash == m->robot_hash) {
         return FMU_OK;
     }
     const char *arm = ctrl_robot_name(m->arm_hash);
-    const char *own = ctrl_robot_name(m->p_hash);
     return fmu_error(instance,
-                     "%s: this controller runs the model of robot '%s' (robot_hash %.0f%s%s%s) "
-                     "but its arm FMU reports arm_robot_hash %.0f (%s%s%s): connect the arm FMU "
-                     "of robot '%s', or set the same robot parameters in both FMUs",
-                     caller, CTRL_ROBOT_NAME, m->p_hash, own ? ", the parameters of '" : "",
-                     own ? own : "", own ? "'" : ", robot parameters changed", m->arm_hash,
-                     arm ? "the robot file '" : "no shipped robot file",
-                     arm ? arm : "", arm ? "'" : "", CTRL_ROBOT_NAME);
+                     "%s: this controller was built for robot '%s' (robot_hash %.0f) but its "
+                     "arm FMU is %s%s%s (arm_robot_hash %.0f): wire it to the arm FMU of '%s' "
+                     "(armcosim build --robot %s), or build the loop for the arm's robot",
+                     caller, CTRL_ROBOT_NAME, m->robot_hash, arm ? "robot '" : "",
+                     arm ? arm : "of a robot file not shipped with armcosim", arm ? "'" : "",
+                     m->arm_hash, CTRL_ROBOT_NAME, CTRL_ROBOT_NAME);
 }
 
 /* ------------------------------------------------------------------------
@@ -152,17 +136,11 @@ FmuStatus fmu_model_parameters_changed(FmuInstance *instance, ModelData *m) {
         }
     }
     memcpy(m->k_const, k, sizeof k);
-    m->p_hash = ctrl_robot_hash(m->p);
     ctrl_servo_config(m);
     return FMU_OK;
 }
 
 FmuStatus fmu_model_exit_initialization(FmuInstance *instance, ModelData *m) {
-    if (m->robot_hash != m->p_hash) {
-        fmu_log(instance, FMU_OK, FMU_LOG_EVENTS,
-                "robot parameters differ from the robot file '%s' the FMU was built with "
-                "(robot_hash %.0f, now %.0f)", CTRL_ROBOT_NAME, m->robot_hash, m->p_hash);
-    }
     memset(m->d.servo.integ, 0, sizeof m->d.servo.integ);
     return ctrl_check_arm(instance, m, "fmu_model_exit_initialization");
 }

@@ -33,7 +33,6 @@ typedef struct ModelData {
     double p[CTRL_N_P];       /* robot parameters, layout of models/params.py */
     /* calculated parameters */
     double k_const[CTRL_N_K]; /* kernel constants, acs_derive(p) */
-    double p_hash;            /* robot hash of p (ctrl_robot_hash) */
     /* inputs */
     double q[NJ], qd[NJ], arm_hash;
     /* discrete state */

@@ -16,6 +16,7 @@ controller's torque of the previous point: a one-step delay in the loop.
 
 from __future__ import annotations
 
+import logging
 import shutil
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -28,6 +29,8 @@ from numpy.typing import NDArray
 from armcosim.models.robot import N_JOINTS
 
 from ..errors import BackendInitError, BackendIOError
+
+log = logging.getLogger("armcosim.fmu_loop")
 
 Scheme = Literal["gauss-seidel", "jacobi"]
 
@@ -70,8 +73,22 @@ class _Unit:
             if key not in self.vr:
                 raise BackendInitError(f"{path}: {key!r} is not a variable of this FMU")
         self.fmi3 = md.fmiVersion.startswith("3")
+        self.name = name
+        #: the FMU's log messages above OK (warnings, errors), for error messages
+        self.messages: list[str] = []
         self.unzipdir = extract(str(path))
         ident = md.coSimulation.modelIdentifier
+
+        def log3(env: object, status: int, category: bytes, message: bytes) -> None:
+            if status > 0:
+                self.messages.append(message.decode(errors="replace"))
+
+        def log2(env: object, instance: bytes, status: int, category: bytes,
+                 message: bytes) -> None:
+            # no FMPy logger proxy (it keeps one process-wide target): the wrapper sends
+            # the message as a printf format with '%' doubled and no arguments
+            log3(env, status, category, message.replace(b"%%", b"%"))
+
         try:
             if self.fmi3:
                 from fmpy.fmi3 import FMU3Slave
@@ -79,21 +96,39 @@ class _Unit:
                 self.fmu: Any = FMU3Slave(guid=md.instantiationToken,
                                           unzipDirectory=self.unzipdir,
                                           modelIdentifier=ident, instanceName=name)
-                self.fmu.instantiate()
+                self.fmu.instantiate(logMessage=log3)
                 self.fmu.enterInitializationMode(startTime=t0)
             else:
-                from fmpy.fmi2 import FMU2Slave
+                from fmpy.fmi2 import (
+                    FMU2Slave,
+                    calloc,
+                    fmi2CallbackAllocateMemoryTYPE,
+                    fmi2CallbackFreeMemoryTYPE,
+                    fmi2CallbackFunctions,
+                    fmi2CallbackLoggerTYPE,
+                    free,
+                )
 
+                callbacks = fmi2CallbackFunctions()
+                callbacks.logger = fmi2CallbackLoggerTYPE(log2)
+                callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+                callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+                self._callbacks = callbacks  # kept alive as long as the instance
                 self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzipdir,
                                      modelIdentifier=ident, instanceName=name)
-                self.fmu.instantiate()
+                self.fmu.instantiate(callbacks=callbacks)
                 self.fmu.setupExperiment(startTime=t0)
                 self.fmu.enterInitializationMode()
             if start:
                 self.set(list(start), list(start.values()))
         except Exception as err:
             shutil.rmtree(self.unzipdir, ignore_errors=True)
-            raise BackendInitError(f"initialising {path} failed: {err}") from err
+            raise BackendInitError(f"initialising {path} failed: {self.why(err)}") from err
+
+    def why(self, err: Exception) -> str:
+        """``err`` and the FMU's own messages."""
+        said = "; ".join(self.messages)
+        return f"{err}: {said}" if said else str(err)
 
     def exit_init(self) -> None:
         self.fmu.exitInitializationMode()
@@ -117,7 +152,10 @@ class _Unit:
 
     def close(self) -> None:
         try:
-            self.fmu.terminate()
+            try:
+                self.fmu.terminate()
+            except Exception as err:  # e.g. after a refusal; the instance is freed anyway
+                log.debug("%s: fmiTerminate: %s", self.name, err)
             self.fmu.freeInstance()
         finally:
             shutil.rmtree(self.unzipdir, ignore_errors=True)
@@ -127,7 +165,7 @@ def run_loop(controller: Path, arm: Path, *, n_steps: int, step: float,
              arm_start: Mapping[str, float] | None = None,
              controller_start: Mapping[str, float] | None = None,
              scheme: Scheme = "gauss-seidel", t0: float = 0.0,
-             connect_robot_hash: bool = False) -> LoopResult:
+             connect_robot_hash: bool = True) -> LoopResult:
     """Run the controller FMU against the arm FMU for ``n_steps`` communication steps.
 
     Parameters
@@ -141,8 +179,9 @@ def run_loop(controller: Path, arm: Path, *, n_steps: int, step: float,
     scheme:
         ``"gauss-seidel"`` (the gateway's order) or ``"jacobi"`` (FMPy's SSP master).
     connect_robot_hash:
-        Pass the arm's ``robot_hash`` to the controller's ``arm_robot_hash`` in
-        initialisation mode (the controller refuses an arm of another robot there).
+        Pass the arm's constant ``robot_hash`` (where it has one) to the controller's
+        ``arm_robot_hash`` in initialisation mode: the controller refuses an arm of
+        another robot file when it leaves initialisation mode.
 
     Raises
     ------
@@ -156,15 +195,16 @@ def run_loop(controller: Path, arm: Path, *, n_steps: int, step: float,
     try:
         a = _Unit(arm, "arm", dict(arm_start or {}), t0)
         units.append(a)
-        if connect_robot_hash:
+        if connect_robot_hash and "robot_hash" in a.vr:
             ctrl_start["arm_robot_hash"] = a.get_vr(a.refs(["robot_hash"]))[0]
         c = _Unit(controller, "controller", ctrl_start, t0)
         units.append(c)
-        try:
-            c.exit_init()
-            a.exit_init()
-        except Exception as err:
-            raise BackendInitError(f"leaving initialisation mode failed: {err}") from err
+        for u in (c, a):
+            try:
+                u.exit_init()
+            except Exception as err:
+                raise BackendInitError(f"the {u.name} FMU {u.path.name} refused to leave "
+                                       f"initialisation mode: {u.why(err)}") from err
         return _loop(c, a, n_steps, step, scheme, t0)
     finally:
         for u in units:
@@ -207,8 +247,9 @@ def _loop(c: _Unit, a: _Unit, n: int, h: float, scheme: Scheme, t0: float) -> Lo
                 state = list(get_a(vr_arm_out))
                 held_state, held_tau = state, values[:nj]
     except Exception as err:
+        said = "; ".join(c.messages + a.messages)
         raise BackendIOError(f"the loop failed at step {k} (t = {t0 + k * h!r} s): "
-                             f"{err}") from err
+                             f"{err}{': ' + said if said else ''}") from err
     return LoopResult(t=times, q=out[:, :nj], qd=out[:, nj:], tau=ctrl[:, :nj],
                       q_ref=ctrl[:, nj:2 * nj], qd_ref=ctrl[:, 2 * nj:3 * nj],
                       e=ctrl[:, 3 * nj:4 * nj], status=ctrl[:, -3], stop=ctrl[:, -2],

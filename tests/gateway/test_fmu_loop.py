@@ -441,3 +441,69 @@ def test_build_loop_refuses_by_key(tmp_path: Path, capsys: pytest.CaptureFixture
     assert "backend = 'canopen-sim'" in err and "loop package" in err
     assert main(["simulate", str(CONFIGS / "demo_pid.toml")[:-5] + ".ssp"]) == 2
     assert "no such .ssp file" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------
+# (6) refusals: an arm FMU of another robot
+# --------------------------------------------------------------------------
+
+
+def test_controller_refuses_the_arm_of_another_robot(built: dict[tuple[str, int], Path]
+                                                     ) -> None:
+    from fmpy import read_model_description
+
+    from armcosim.gateway.errors import BackendInitError
+    from armcosim.models.fmu_build import ensure_fmu
+    from armcosim.models.fmu_variables import robot_hash
+    from armcosim.models.robot import load_robot_spec
+
+    other = load_robot_spec("example_rrr")  # the same arm type as puma560, another robot
+    arm = ensure_fmu(other, fmi_version=3)
+    hashes = {v.name: v.start for v in read_model_description(str(arm)).modelVariables}
+    assert float(hashes["robot_hash"]) == float(robot_hash(other))
+    assert robot_hash(other) != robot_hash(load_robot_spec("puma560"))
+    cfg = load_run_config(CONFIGS / "demo_pid.toml")
+    for fmi in (3, 2):
+        with pytest.raises(BackendInitError) as info:
+            run_loop(built["pid", fmi], ensure_fmu(other, fmi_version=fmi), n_steps=10,
+                     step=1e-3, arm_start=arm_start(cfg))
+        text = str(info.value)
+        assert "built for robot 'puma560'" in text and "robot 'example_rrr'" in text, text
+    # its own robot's arm is accepted (the check ran: the hash was connected)
+    res = run_loop(built["pid", 3], ensure_fmu(cfg.robot, fmi_version=3), n_steps=10,
+                   step=1e-3, arm_start=arm_start(cfg))
+    assert res.q.shape == (10, 6)
+
+
+def test_container_and_fmpy_ssp_refuse_the_arm_of_another_robot(
+        built: dict[tuple[str, int], Path], tmp_path: Path) -> None:
+    """The container refuses when it leaves initialisation mode; FMPy's SSP master, which
+    passes values only after each step, at the first step that has the arm's hash."""
+    from fmpy import simulate_fmu
+
+    from armcosim.gateway.fmu_loop.container import build_container_fmu
+    from armcosim.gateway.fmu_loop.ssp import simulate_with_fmpy, write_ssp
+    from armcosim.models.fmu_build import ensure_fmu
+    from armcosim.models.robot import load_robot_spec
+
+    other = load_robot_spec("example_rrr")
+    cfg = load_run_config(CONFIGS / "demo_pid.toml")
+    plan = plan_controller(cfg)
+    fmu = build_container_fmu(plan, built["pid", 3], ensure_fmu(other, fmi_version=3),
+                              tmp_path / "wrong_loop.fmu", arm_start=arm_start(cfg))
+    messages: list[str] = []
+
+    def log(env: object, status: int, category: bytes, message: bytes) -> None:
+        messages.append(message.decode())
+
+    # the container exchanges its connections in initialisation mode too
+    with pytest.raises(Exception, match="fmi3ExitInitializationMode"):
+        simulate_fmu(str(fmu), stop_time=0.01, step_size=1e-3, logger=log)
+    said = " ".join(messages)
+    assert "built for robot 'puma560'" in said and "robot 'example_rrr'" in said, said
+    ssp = write_ssp(plan, built["pid", 2], ensure_fmu(other, fmi_version=2),
+                    tmp_path / "wrong.ssp")
+    # FMPy's SSP master logs through its process-wide FMI 2 logger proxy, which any
+    # earlier FMPy call with its own logger re-targets: only the refusal is checked here
+    with pytest.raises(Exception, match="fmi2DoStep"):
+        simulate_with_fmpy(ssp, stop_time=0.01)
