@@ -120,10 +120,20 @@ def build_container_fmu(plan: ControllerPlan, controller_fmu: Path, arm_fmu: Pat
             md.modelVariables.append(mv)
             mappings[mv] = [(comps[ARM], variables[ARM][var])]
         arm_names = set(variables[ARM])
-        connections = [
-            Connection(startElement=comps[a], startConnectors=[variables[a][b]],
-                       endElement=comps[c], endConnectors=[variables[c][d]])
-            for a, b, c, d in loop_connections("robot_hash" in arm_names)]
+        # one connection per pair of components and direction, with every variable: one
+        # get and one set per step each (the container formats every value it passes
+        # for its call log, so each call costs more than our FMUs' work)
+        connections: list[Any] = []
+        for a, b, c, d in loop_connections("robot_hash" in arm_names):
+            last = connections[-1] if connections else None
+            if last is not None and last.startElement is comps[a] and \
+                    last.endElement is comps[c]:
+                last.startConnectors.append(variables[a][b])
+                last.endConnectors.append(variables[c][d])
+            else:
+                connections.append(Connection(
+                    startElement=comps[a], startConnectors=[variables[a][b]],
+                    endElement=comps[c], endConnectors=[variables[c][d]]))
         config = Configuration(parallelDoStep=False, modelDescription=md,
                                components=[comps[CONTROLLER], comps[ARM]],
                                connections=connections, variableMappings=mappings)
