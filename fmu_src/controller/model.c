@@ -76,6 +76,7 @@ static FmuStatus ctrl_check_arm(FmuInstance *instance, const ModelData *m, const
 
 void fmu_model_set_start_values(ModelData *m) {
     memset(&m->d, 0, sizeof m->d);
+    m->pending_valid = 0;
 }
 
 static void ctrl_servo_config(ModelData *m) {
@@ -137,11 +138,13 @@ FmuStatus fmu_model_parameters_changed(FmuInstance *instance, ModelData *m) {
     }
     memcpy(m->k_const, k, sizeof k);
     ctrl_servo_config(m);
+    m->pending_valid = 0;
     return FMU_OK;
 }
 
 FmuStatus fmu_model_exit_initialization(FmuInstance *instance, ModelData *m) {
     memset(m->d.servo.integ, 0, sizeof m->d.servo.integ);
+    m->pending_valid = 0;
     return ctrl_check_arm(instance, m, "fmu_model_exit_initialization");
 }
 
@@ -281,8 +284,11 @@ static FmuStatus ctrl_step(FmuInstance *instance, ModelData *m, CtrlDiscrete *d,
 }
 
 FmuStatus fmu_model_calculate_values(FmuInstance *instance, ModelData *m, double t) {
-    CtrlDiscrete copy = m->d; /* outputs only: doStep commits */
-    return ctrl_step(instance, m, &copy, t, "fmu_model_calculate_values");
+    m->pending = m->d; /* outputs only: doStep commits */
+    const FmuStatus status = ctrl_step(instance, m, &m->pending, t,
+                                       "fmu_model_calculate_values");
+    m->pending_valid = status == FMU_OK;
+    return status;
 }
 
 /* ------------------------------------------------------------------------
@@ -330,6 +336,7 @@ FmuStatus fmu_model_set_float64(FmuInstance *instance, ModelData *m, FmuValueRef
                          fmu_variable_name(vr), (unsigned)vr);
     }
     *slot = value;
+    m->pending_valid = 0;
     return FMU_OK;
 }
 
@@ -395,12 +402,18 @@ FmuStatus fmu_model_do_step(FmuInstance *instance, ModelData *m, double t, doubl
     if (status != FMU_OK) {
         return status;
     }
-    CtrlDiscrete next = m->d;
-    status = ctrl_step(instance, m, &next, t, fn);
-    if (status != FMU_OK) {
-        return status;
+    CtrlDiscrete next;
+    if (m->pending_valid) {
+        next = m->pending; /* the outputs' step, from the same inputs and state */
+    } else {
+        next = m->d;
+        status = ctrl_step(instance, m, &next, t, fn);
+        if (status != FMU_OK) {
+            return status;
+        }
     }
     next.k += 1.0;
     m->d = next;
+    m->pending_valid = 0;
     return FMU_OK;
 }

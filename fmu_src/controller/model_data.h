@@ -37,6 +37,10 @@ typedef struct ModelData {
     double q[NJ], qd[NJ], arm_hash;
     /* discrete state */
     CtrlDiscrete d;
+    /* the step computed for the outputs of the current point, and whether nothing it
+     * depends on was set since: doStep then commits it instead of computing it again */
+    CtrlDiscrete pending;
+    int pending_valid;
     /* outputs of the current communication point */
     double tau[NJ], q_ref[NJ], qd_ref[NJ], e[NJ], status, stop;
     double limit_mask;
