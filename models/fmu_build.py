@@ -413,8 +413,17 @@ def _write_reference(stage: Path) -> None:
             writer.writerow([repr(float(x)) for x in row])
 
 
+def _same_file_text(a: str, b: str) -> bool:
+    """Whether two robot files hold the same bytes (a copy is the same robot, not two)."""
+    try:
+        return Path(a).read_bytes() == Path(b).read_bytes()
+    except OSError:
+        return False
+
+
 def _claim_name(spec: RobotSpec, output: Path) -> None:
-    """Refuse to overwrite an FMU that a different robot file of the same name built.
+    """Refuse to overwrite an FMU that a different robot file of the same name built
+    (a byte-for-byte copy of that file, e.g. in another folder, is the same robot).
 
     ``<fmu>.source`` records the robot file an FMU was built from. Specs built in code
     (no path) claim nothing and are not checked.
@@ -427,7 +436,7 @@ def _claim_name(spec: RobotSpec, output: Path) -> None:
         theirs = record.read_text(encoding="utf-8").strip()
     except OSError:
         theirs = ""
-    if theirs and theirs != mine and Path(theirs).is_file():
+    if theirs and theirs != mine and Path(theirs).is_file() and not _same_file_text(theirs, mine):
         raise RobotFileError(spec.path, [Problem(
             "name", repr(spec.name),
             f"a name no other robot file uses: {output} was built from {theirs}; rename one "

@@ -131,10 +131,13 @@ def test_controller_fmu_exports_only_fmi_functions(built: dict[tuple[str, int], 
     assert [s for s in symbols if not s.startswith(f"fmi{fmi}")] == []
 
 
-def test_plan_refuses_what_the_controller_cannot_represent() -> None:
+def test_plan_refuses_what_the_controller_cannot_represent(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=r"^backend = 'canopen-sim'"):
-        plan_controller(_config("pid", backend="canopen-sim"))
-    data_opts = {"fmi": 3, "h_internal": 1e-3, "fmu": "other.fmu"}
+        plan_controller(_config("pid", backend="canopen-sim", backend_options={}))
+    other = tmp_path / "other.fmu"  # exists (the run file's check), not the package's arm
+    with zipfile.ZipFile(other, "w") as z:
+        z.writestr("modelDescription.xml", "<fmiModelDescription/>")
+    data_opts = {"fmi": 3, "h_internal": 1e-3, "fmu": str(other)}
     with pytest.raises(ConfigError, match=r"^backend_options\.fmu: a loop package cannot"):
         plan_controller(_config("pid", backend_options=data_opts))
     with pytest.raises(ConfigError, match=r"^backend_options\.parameters\.nonsense: "):
@@ -435,7 +438,9 @@ def test_build_loop_refuses_by_key(tmp_path: Path, capsys: pytest.CaptureFixture
 
     text = (CONFIGS / "demo_pid.toml").read_text(encoding="utf-8")
     bad = tmp_path / "bad.toml"
-    bad.write_text(text.replace('backend = "fmu"', 'backend = "canopen-sim"'), encoding="utf-8")
+    # a valid run file (canopen-sim, its own options) that only the loop cannot represent
+    bad.write_text(text.replace('backend = "fmu"', 'backend = "canopen-sim"')
+                   .replace("fmi = 3\nh_internal = 1e-3\n", ""), encoding="utf-8")
     assert main(["build", "--loop", str(bad)]) == 2
     err = capsys.readouterr().err
     assert "backend = 'canopen-sim'" in err and "loop package" in err
