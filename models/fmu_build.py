@@ -40,6 +40,7 @@ from pathlib import Path
 
 from . import codegen
 from .errors import ArmcosimError, CodegenError, Problem, RobotFileError
+from .fmpy_logging import restore_logger_proxy
 from .fmu_docs import render_documentation
 from .fmu_interface import VariableTable
 from .fmu_package import (
@@ -396,6 +397,8 @@ def _write_reference(stage: Path) -> None:
             detail = "; ".join(messages)
             raise FmuBuildError(f"simulating the staged FMU {stage} for its reference result "
                                 f"failed: {err}{': ' + detail if detail else ''}") from err
+        finally:
+            restore_logger_proxy()  # FMPy's FMI 2 proxy would keep our freed logger
     t_end = float(result["time"][-1]) if len(result) else 0.0
     if t_end < REFERENCE_STOP_TIME - 0.5 * REFERENCE_INTERVAL:
         # an FMI 2 run ends quietly at a discarded step: an FMU that cannot simulate its

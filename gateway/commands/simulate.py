@@ -219,6 +219,10 @@ def run(args: argparse.Namespace) -> int:
             print(m, file=sys.stderr)
         print(f"armcosim simulate: {path.name} failed: {err}", file=sys.stderr)
         return EXIT_FAIL
+    finally:
+        from armcosim.models.fmpy_logging import restore_logger_proxy
+
+        restore_logger_proxy()  # FMPy's FMI 2 proxy would keep our freed logger
     for m in messages:
         print(m, file=sys.stderr)
     if args.output is not None:

@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import csv
 import json
+import subprocess
+import sys
+import textwrap
 from dataclasses import replace
 from pathlib import Path
 
@@ -221,3 +224,37 @@ def test_an_fmu_of_another_robot_is_refused_before_the_run(puma_fmus: dict[int, 
     open_backend("fmu", spec=spec, period=1e-3, fmu=puma_fmus[3]).shutdown()
     open_backend("fmu", spec=spec, period=1e-3, fmu=puma_fmus[3],
                  parameters={"m[6]": 2.5}).shutdown()
+
+
+def test_an_fmi2_fmu_opened_after_a_simulation_can_still_log(tmp_path: Path) -> None:
+    # FMPy keeps one process-wide FMI 2 logger proxy: after simulate_fmu(logger=...) it
+    # pointed at a freed callback, and the next FMI 2 FMU crashed the process (SIGSEGV)
+    # at its first message. armcosim simulate and build restore FMPy's default logger.
+    script = tmp_path / "after.py"
+    script.write_text(textwrap.dedent(f"""
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+        from armcosim.gateway.cli import main
+        from armcosim.models.fmu_build import ensure_fmu
+
+        path = str(ensure_fmu("puma560", fmi_version=2))
+        assert main(["simulate", path, "--stop-time", "0.01",
+                     "--output", {str(tmp_path / "r.csv")!r}]) == 0
+        md = read_model_description(path)
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
+                        modelIdentifier=md.coSimulation.modelIdentifier)
+        fmu.instantiate(loggingOn=True)  # FMPy's default callbacks
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        try:
+            fmu.doStep(currentCommunicationPoint=-1.0, communicationStepSize=1e-3)
+        except Exception as err:  # the FMU refuses, and says why through the logger
+            print("refused:", type(err).__name__)
+        print("alive")
+    """))
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         timeout=600)
+    assert out.returncode == 0, (out.returncode, out.stderr[-2000:])
+    assert "refused: FMICallException" in out.stdout and "alive" in out.stdout
+    assert "currentCommunicationPoint = -1, expected 0" in out.stdout
