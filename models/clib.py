@@ -10,7 +10,7 @@ names the function. Nothing else in the package declares a ctypes prototype.
 
 C sources of the functions: the generated ``armcosim_gen.c`` (``acs_<name>`` and CasADi's
 ``_n_in``, ``_n_out``, ``_sparsity_in``, ``_sparsity_out``, ``_work`` helpers),
-``models/csrc/acs_eval.c``, ``ik.c`` and ``servo.c``.
+``models/csrc/acs_eval.c``, ``ik.c``, ``servo.c`` and ``plant.c``.
 """
 
 from __future__ import annotations
@@ -66,6 +66,10 @@ def prototypes(casadi_int: CType) -> dict[str, tuple[CType, list[CType]]]:
         "acs_servo_reset": (None, [_VOID_P]),
         "acs_servo_step": (ctypes.c_int, [_VOID_P] * 8),
         "acs_servo_limits": (ctypes.c_int, [_VOID_P] * 4),
+        # plant (plant.h): int acs_plant_step(const double *k, double *x,
+        #   const double *tau, const double *h, int n, double *qdd)
+        "acs_plant_step": (ctypes.c_int, [_VOID_P, _VOID_P, _VOID_P, _VOID_P, ctypes.c_int,
+                                          _VOID_P]),
     }
 
 

@@ -2,19 +2,24 @@
 
 The reference backend for the contract suite and for controller tests: the same
 arithmetic the FMU's co-simulation step runs (``acs_rk4``), with internal steps of
-``h_internal`` (s) per servo period.
+``h_internal`` (s) per servo period. A period is one C call (``acs_plant_step`` of
+``models/csrc/plant.c``: the inner RK4 steps, then ``acs_accel_sim`` at the new state),
+so Python touches the state once per period; the simulated drives' plant is this
+backend too.
 """
 
 from __future__ import annotations
 
+import ctypes
 from collections.abc import Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from armcosim.models.arm import Arm, arm_from_spec
+from armcosim.models.clib import check
 from armcosim.models.params import param_table
-from armcosim.models.robot import N_JOINTS, RobotSpec
+from armcosim.models.robot import N_JOINTS, RobotSpec, require_dynamics
 
 from ..errors import ConfigError
 from .base import ArmBackend, internal_steps
@@ -56,13 +61,29 @@ class SimBackend(ArmBackend):
         for name, v in (("q0", q_init), ("qd0", qd_init)):
             if v.shape != (N_JOINTS,) or not np.all(np.isfinite(v)):
                 raise ConfigError(f"{name} = {v!r}: expected {N_JOINTS} finite numbers")
-        self._x = np.zeros(2 * N_JOINTS)  # (q, qd), updated in place by acs_rk4
+        # without this M⁻¹ of a singular M gives nan or inf silently
+        require_dynamics(spec, "the sim backend (forward dynamics)")
+        # (q, qd, qdd): acs_plant_step advances x = (q, qd) in place and writes qdd
+        # after it; the state's arrays are views of it, so a period costs one C call
+        # and no copies (the state is the plant's: a value written into it, as a test
+        # poisoning q with NaN does, is where the arm is).
+        self._buf = np.zeros(3 * N_JOINTS)
+        self._x = self._buf[:2 * N_JOINTS]
         self._x[:N_JOINTS] = q_init
         self._x[N_JOINTS:] = qd_init
+        for name, view in (("q", self._buf[:N_JOINTS]), ("qd", self._buf[N_JOINTS:2 * N_JOINTS]),
+                           ("qdd", self._buf[2 * N_JOINTS:])):
+            setattr(self.state, name, view)
         self._h_arr = np.array([self.h])
-        self._fn = self.arm.function("rk4")
-        self._accel = self.arm.function("accel_sim")
         self._p0 = self.arm.p.copy()
+        # Prebuilt pointers, unchecked call (see Library.function): the buffers live as
+        # long as the backend, and arm.k is updated in place by set_params.
+        self._step = self.arm.lib.function("acs_plant_step", checked=False)
+        pointers = tuple(ctypes.c_void_p(a.ctypes.data) for a in
+                         (self.arm.k, self._x, self._tau, self._h_arr))
+        qdd_p = ctypes.c_void_p(self._buf[2 * N_JOINTS:].ctypes.data)
+        self._period_args = (*pointers, ctypes.c_int(self.n_sub), qdd_p)
+        self._qdd_args = (*pointers, ctypes.c_int(0), qdd_p)
         self._update_state()
 
     def reset(self, *, q0: ArrayLike | None = None, qd0: ArrayLike | None = None,
@@ -93,12 +114,8 @@ class SimBackend(ArmBackend):
         self._update_state()
 
     def _update_state(self) -> None:
-        q, qd = self._x[:N_JOINTS], self._x[N_JOINTS:]
+        check(self._step(*self._qdd_args), "acs_plant_step")
         self.state.t = self.t
-        self.state.q[:] = q
-        self.state.qd[:] = qd
-        (qdd,) = self._accel([q.copy(), qd.copy(), self._tau, self.arm.k], 1)
-        self.state.qdd[:] = qdd[0]
         self.state.age = 0
 
     def _read_state_internal(self) -> None:
@@ -108,17 +125,10 @@ class SimBackend(ArmBackend):
         return None
 
     def _advance_internal(self) -> None:
-        q, qd = self._x[:N_JOINTS].copy(), self._x[N_JOINTS:].copy()
-        for _ in range(self.n_sub):
-            q1, qd1 = self._fn([q, qd, self._tau, self._h_arr, self.arm.k], 1)
-            q, qd = q1[0], qd1[0]
-        self._x[:N_JOINTS] = q
-        self._x[N_JOINTS:] = qd
+        rc = self._step(*self._period_args)
+        if rc:
+            check(rc, "acs_plant_step")
         self.state.t = self.t + self.period  # ArmBackend.advance increments k next
-        self.state.q[:] = q
-        self.state.qd[:] = qd
-        (qdd,) = self._accel([q, qd, self._tau, self.arm.k], 1)
-        self.state.qdd[:] = qdd[0]
 
     def _shutdown_internal(self) -> None:
         return None

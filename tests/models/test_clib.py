@@ -49,6 +49,8 @@ def test_every_declared_function_exists_with_the_headers_arity(
     arity["acs_eval_batch"] = m.group(1).count(",") + 1
     declared = lib.declared()
     assert declared, "nothing declared"
+    # the plant step (plant.h): k, x, tau, h, n, qdd
+    assert "acs_plant_step" in declared and arity["acs_plant_step"] == 6
     for name in declared:
         fn = lib.function(name)
         assert name in arity, f"{name} is declared in clib but in no C header"
