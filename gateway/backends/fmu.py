@@ -1,8 +1,18 @@
 """``fmu``: the arm FMU stepped through FMPy's low-level API (FMI 2 or FMI 3 co-simulation).
 
-Value-reference arrays and value buffers are built once; a servo step is three
-calls of FMPy's own ctypes function objects (set ``tau[1..6]``, ``doStep``, get
-``q``, ``qd``, ``qdd``) with no allocation. Status codes above Warning raise
+FMPy loads, instantiates, initialises, resets and frees the FMU. The three calls of a
+servo step (set ``tau[1..6]`` in :meth:`write_torque`, ``doStep`` and get ``q``, ``qd``,
+``qdd`` in :meth:`advance`) take the raw ctypes path: function objects of the FMU's
+library of our own (``dll[name]``: FMPy's, with its declared ``argtypes``, stay as FMPy
+made them), called without ``argtypes`` on arguments built once as ctypes objects of
+the FMI types (instance pointer, ``size_t`` counts, value-reference arrays, the step's
+``fmi3Float64`` time, which is the one value updated per step, and its flags), and the
+values passed where they already live: the torque from the backend's own buffer, the
+outputs into a buffer whose views are ``state.q``, ``qd``, ``qdd``. Why: FMPy's wrapper
+methods convert, check and log each call (``bench/loop.py`` measures the set + doStep +
+get of the three paths side by side); its typed function objects still convert every
+argument through ``argtypes``; this path converts nothing and copies nothing, with the
+prototype fixed by the FMI standard's headers. Status codes above Warning raise
 ``BackendIOError`` naming the FMI function.
 """
 
@@ -29,6 +39,7 @@ log = logging.getLogger("armcosim.backends.fmu")
 
 _OUTPUTS = [f"{c}[{j}]" for c in ("q", "qd", "qdd") for j in range(1, N_JOINTS + 1)]
 _INPUTS = [f"tau[{j}]" for j in range(1, N_JOINTS + 1)]
+_Call = tuple[Any, tuple[Any, ...]]  # a raw FMI function object and its prebuilt arguments
 
 
 def default_fmu_path(spec: RobotSpec, fmi: int) -> Path:
@@ -125,10 +136,11 @@ class FmuBackend(ArmBackend):
         uint = ctypes.c_uint32
         self._vr_in = (uint * N_JOINTS)(*(self.vrs[n] for n in _INPUTS))
         self._vr_out = (uint * len(_OUTPUTS))(*(self.vrs[n] for n in _OUTPUTS))
-        self._buf_in = (ctypes.c_double * N_JOINTS)()
         self._buf_out = (ctypes.c_double * len(_OUTPUTS))()
         self._out = np.ctypeslib.as_array(self._buf_out)
-        self._in = np.ctypeslib.as_array(self._buf_in)
+        # the state's arrays are views of the output buffer: a get is the whole update
+        for i, name in enumerate(("q", "qd", "qdd")):
+            setattr(self.state, name, self._out[i * N_JOINTS:(i + 1) * N_JOINTS])
         names = list(start)
         vr_start = (uint * len(names))(*(self.vrs[n] for n in names))
         val_start = (ctypes.c_double * len(names))(*(start[n] for n in names))
@@ -145,9 +157,8 @@ class FmuBackend(ArmBackend):
                 self._fmu: Any = fmu3
                 self._flags = [fmi3Boolean() for _ in range(3)]
                 self._last = fmi3Float64()
-                self._set = fmu3._functions["fmi3SetFloat64"]
+                # FMPy's typed function object: for the read-back of `commanded` only
                 self._get = fmu3._functions["fmi3GetFloat64"]
-                self._step = fmu3._functions["fmi3DoStep"]
             else:
                 from fmpy.fmi2 import FMU2Slave
 
@@ -159,12 +170,42 @@ class FmuBackend(ArmBackend):
                 fmu2.fmi2SetReal(fmu2.component, vr_start, len(names), val_start)
                 fmu2.exitInitializationMode()
                 self._fmu = fmu2
-                self._set = fmu2._functions["fmi2SetReal"]
                 self._get = fmu2._functions["fmi2GetReal"]
-                self._step = fmu2._functions["fmi2DoStep"]
         except Exception as err:
             raise BackendInitError(f"opening the FMU failed: {err}") from err
         self._c = self._fmu.component
+        self._raw_calls()
+
+    def _raw_calls(self) -> None:
+        """The per-step calls: raw function objects and their prebuilt arguments."""
+        dll = self._fmu.dll
+        prefix = "fmi3" if self.fmi == 3 else "fmi2"
+        names = ("SetFloat64", "DoStep", "GetFloat64") if self.fmi == 3 else \
+            ("SetReal", "DoStep", "GetReal")
+        try:
+            # dll[...] is a new function object each time (getattr would be FMPy's)
+            raw_set, raw_step, raw_get = (dll[prefix + n] for n in names)
+        except AttributeError as err:
+            raise BackendInitError(f"{self._path}: {err}") from err
+        inst = ctypes.c_void_p(self._c)
+        n_in, n_out = ctypes.c_size_t(N_JOINTS), ctypes.c_size_t(len(_OUTPUTS))
+        tau_p = ctypes.c_void_p(self._tau.ctypes.data)  # ArmBackend's checked torque
+        self._t_c = ctypes.c_double(self.t0)  # fmi3Float64 / fmi2Real, set per step
+        h = ctypes.c_double(self.period)
+        self._set_call: _Call
+        self._get_call: _Call
+        self._step_call: _Call
+        if self.fmi == 3:
+            self._set_call = (raw_set, (inst, self._vr_in, n_in, tau_p, n_in))
+            self._get_call = (raw_get, (inst, self._vr_out, n_out, self._buf_out, n_out))
+            flags = [ctypes.pointer(f) for f in self._flags]
+            self._step_call = (raw_step, (inst, self._t_c, h, ctypes.c_bool(True), *flags,
+                                          ctypes.pointer(self._last)))
+        else:
+            self._set_call = (raw_set, (inst, self._vr_in, n_in, tau_p))
+            self._get_call = (raw_get, (inst, self._vr_out, n_out, self._buf_out))
+            self._step_call = (raw_step, (inst, self._t_c, h, ctypes.c_int(1)))
+        self._names = tuple(prefix + n for n in names)
 
     def reset(self, *, q0: ArrayLike | None = None, qd0: ArrayLike | None = None,
               parameters: Mapping[str, float] | None = None) -> None:
@@ -215,16 +256,11 @@ class FmuBackend(ArmBackend):
             raise BackendIOError(f"{what} returned status {status} at t = {self.t!r} s")
 
     def _read_outputs(self) -> None:
-        n = len(_OUTPUTS)
-        if self.fmi == 3:
-            self._check(self._get(self._c, self._vr_out, n, self._buf_out, n), "fmi3GetFloat64")
-        else:
-            self._check(self._get(self._c, self._vr_out, n, self._buf_out), "fmi2GetReal")
-        s = self.state
-        s.q[:] = self._out[:N_JOINTS]
-        s.qd[:] = self._out[N_JOINTS:2 * N_JOINTS]
-        s.qdd[:] = self._out[2 * N_JOINTS:]
-        s.age = 0
+        fn, args = self._get_call
+        status = fn(*args)
+        if status > 1:
+            self._check(status, self._names[2])
+        self.state.age = 0
 
     def _read_state_internal(self) -> None:
         self.state.t = self.t
@@ -241,23 +277,23 @@ class FmuBackend(ArmBackend):
         return np.array(buf)
 
     def _write_torque_internal(self, tau: NDArray[np.float64]) -> None:
-        self._in[:] = tau
-        if self.fmi == 3:
-            self._check(self._set(self._c, self._vr_in, N_JOINTS, self._buf_in, N_JOINTS),
-                        "fmi3SetFloat64")
-        else:
-            self._check(self._set(self._c, self._vr_in, N_JOINTS, self._buf_in), "fmi2SetReal")
+        # tau is ArmBackend's own buffer, which the prebuilt call points at
+        fn, args = self._set_call
+        status = fn(*args)
+        if status > 1:
+            self._check(status, self._names[0])
 
     def _advance_internal(self) -> None:
-        t = self.t
-        if self.fmi == 3:
-            f = self._flags
-            status = self._step(self._c, t, self.period, True, ctypes.byref(f[0]),
-                                ctypes.byref(f[1]), ctypes.byref(f[2]), ctypes.byref(self._last))
-            self._check(status, "fmi3DoStep")
-        else:
-            self._check(self._step(self._c, t, self.period, 1), "fmi2DoStep")
-        self._read_outputs()
+        self._t_c.value = self.t
+        fn, args = self._step_call
+        status = fn(*args)
+        if status > 1:
+            self._check(status, self._names[1])
+        fn, args = self._get_call
+        status = fn(*args)
+        if status > 1:
+            self._check(status, self._names[2])
+        self.state.age = 0
 
     def _shutdown_internal(self) -> None:
         try:
