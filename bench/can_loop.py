@@ -1,24 +1,35 @@
-"""The control loop over CAN in real time: gateway and simulated drives in one process.
+"""The control loop over CAN in real time, in two layouts, against the machine's floor.
 
 Run from the repository root (not part of CI)::
 
-    python -m bench.can_loop                 # 60 s at 500 Hz, then 20 s at 1 kHz
+    python -m bench.can_loop                 # both layouts: 60 s at 500 Hz, 20 s at 1 kHz
     python -m bench.can_loop --json          # exactly one JSON object on stdout
-    python -m bench.can_loop --duration 10 --fast-duration 5 --spin 0
+    python -m bench.can_loop --layout process --duration 10 --fast-duration 5
     python -m bench.can_loop --sched fifo --cpu 1   # real-time policy, one CPU (root)
 
 Six CiA 402 axes (:class:`~armcosim.gateway.drives.sim_drive.SimulatedDrive`, one
-node per joint, 4 inner steps per SYNC) and the ``canopen`` backend share one
-python-can ``virtual`` channel. The backend paces SYNC on absolute wall-clock
-deadlines (sleep, then ``--spin`` s of busy wait) and waits up to 0.6 periods for
-the six TPDOs; computed torque tracks a back-and-forth path for the whole run.
+node per joint, 4 inner steps per SYNC) and the ``canopen`` backend, either
 
-Reported per rate: missed cycles (a SYNC sent more than 0.1 period late, or a
-cycle in which some axis's feedback did not arrive within the timeout), the
-cycle-period jitter ``|T_n − T|`` of the SYNC send instants (p50, p99, max, ms),
-the SYNC → all-feedback latency, and how the run ended. ``missed_cycles`` and
-``jitter_p99_ms`` at the top of the JSON object are the 500 Hz run's; the 1 kHz
-run is under ``"fast"``. Target at 500 Hz: 0 missed cycles, p99 ≤ 0.2 ms.
+* ``in-process``: in the gateway's process, on one python-can ``virtual`` channel
+  (the ``canopen-sim`` backend), or
+* ``process``: ``armcosim drive-sim`` in a process of its own, over python-can's
+  ``udp_multicast`` on loopback (the group is joined on 127.0.0.1 in both processes,
+  so no frame leaves the machine; the gateway ignores its own echoed frames).
+
+The backend paces SYNC on absolute wall-clock deadlines (sleep, then ``--spin`` s of
+busy wait) and waits up to 0.6 periods for the six TPDOs; computed torque tracks a
+back-and-forth path for the whole run.
+
+Reported per layout and rate: missed cycles as the drives see them (a SYNC interval
+longer than 1.5 periods, or a cycle in which some axis's feedback did not arrive
+within the timeout: the backend's ``cycle_timing()``), the SYNCs sent more than 0.1
+period late, the cycle-period jitter ``|T_n − T|`` of the SYNC send instants (p50,
+p99, max, ms), the SYNC → all-feedback latency, and how the run ended. In the same
+run, the floor: a bare loop paced the same way with no work (``floor.late_cycles``,
+``floor.intervals_over_1.5T``, ``floor.duration_s``). Acceptance: at 500 Hz missed
+≤ 2 × the floor's rate + 2 and p99 ≤ 0.1 ms; at 1 kHz p99 ≤ 0.2 ms and missed ≤ 3 ×
+the floor's rate + 5 (``holds`` per run). ``missed_cycles`` and ``jitter_p99_ms`` at
+the top of the JSON object are the first layout's 500 Hz run.
 
 While it cycles the backend shortens the GIL switch interval (``--switch-interval``)
 and holds off full garbage collections (set-up objects frozen); see
@@ -36,14 +47,20 @@ import argparse
 import logging
 import math
 import os
+import socket
+import struct
+import subprocess
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
+import can
 import numpy as np
 
 from armcosim.gateway import jsonio
 from armcosim.gateway.backends import open_backend
+from armcosim.gateway.backends.canopen import CanopenBackend
 from armcosim.gateway.can.realtime import POLICIES, set_scheduling
 from armcosim.gateway.control import Gains, Servo, ServoConfig
 from armcosim.gateway.loop import ControlLoop
@@ -56,8 +73,71 @@ A = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
 B = np.array([0.4, -0.3, 0.3, 0.5, -0.4, 0.6])
 
 
+LAYOUTS = ("in-process", "process")
+GROUP = "239.74.163.20"  # an administratively scoped IPv4 group, joined on loopback only
+REPO = Path(__file__).resolve().parents[1]
+# `armcosim drive-sim` itself, in its own interpreter; only the bus it opens is pinned
+# to loopback (python-can joins a group on the default-route interface).
+_DRIVE_SIM = """
+import sys
+sys.path.insert(0, sys.argv[1])
+import can.cli
+from bench.can_loop import pin_to_loopback
+_open = can.cli.create_bus_from_namespace
+can.cli.create_bus_from_namespace = lambda ns: pin_to_loopback(_open(ns), ns.channel)
+from armcosim.gateway.cli import main
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+def pin_to_loopback(bus: Any, group: str) -> Any:
+    """Move an IPv4 ``udp_multicast`` bus's group membership and sends to 127.0.0.1.
+
+    python-can has no option for it: this sets IP_MULTICAST_IF and the membership on
+    its (private) socket. Every participant must be pinned the same way.
+    """
+    from can.interfaces.udp_multicast import UdpMulticastBus
+
+    if not isinstance(bus, UdpMulticastBus):
+        return bus
+    sock = bus._multicast._socket
+    membership = socket.inet_aton(group)
+    any_if = struct.pack("@I", socket.INADDR_ANY)
+    lo = socket.inet_aton("127.0.0.1")
+    sock.setsockopt(socket.IPPROTO_IP, socket.IP_DROP_MEMBERSHIP, membership + any_if)
+    sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, membership + lo)
+    sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, lo)
+    return bus
+
+
+class _LoopbackCanopen(CanopenBackend):
+    """The canopen backend with its udp_multicast bus pinned to loopback (bench only)."""
+
+    def _open_bus(self, interface: str | None, channel: Any, *args: Any,
+                  **kwargs: Any) -> can.BusABC:
+        bus = super()._open_bus(interface, channel, *args, **kwargs)
+        return pin_to_loopback(bus, str(channel))  # type: ignore[no-any-return]
+
+
+def start_drive_sim(period: float, port: int, seconds: float) -> subprocess.Popen[str]:
+    """``armcosim drive-sim`` on the loopback group; returns once its nodes are up."""
+    argv = ["drive-sim", "puma560", "-i", "udp_multicast", "-c", GROUP, "--bus-kwargs",
+            f"port={port}", "--period", repr(period), "--q0", ",".join(map(str, A)),
+            "--duration", repr(seconds)]
+    proc = subprocess.Popen([sys.executable, "-c", _DRIVE_SIM, str(REPO), *argv],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stderr is not None
+    line = proc.stderr.readline()  # "drive-sim: ... Ctrl-C stops" once the drive runs
+    if "Ctrl-C stops" not in line:
+        proc.kill()
+        _, err = proc.communicate(timeout=10)
+        raise SystemExit(f"armcosim drive-sim did not start: {line}{err}")
+    return proc
+
+
 def run_rate(rate: float, duration: float, spin: float, channel: str,
-             switch_interval: float = 1e-4) -> dict[str, Any]:
+             switch_interval: float = 1e-4, layout: str = "in-process",
+             port: int = 43120) -> dict[str, Any]:
     """One paced run at ``rate`` Hz for ``duration`` s; the figures as a dict."""
     spec = load_robot_spec("puma560")
     period = 1.0 / rate
@@ -65,22 +145,55 @@ def run_rate(rate: float, duration: float, spin: float, channel: str,
     points = np.array([A if i % 2 == 0 else B for i in range(n_seg + 1)])
     path = MultiSegmentPath(points, durations=[duration / n_seg] * n_seg, degree=5).sample(100.0)
     n_cycles = math.ceil(duration / period) + 10
-    be = open_backend("canopen-sim", spec=spec, period=period, q0=A,
-                      channel=channel, pace=True, spin=spin,
-                      timing_capacity=n_cycles + 1000, switch_interval=switch_interval)
+    proc: subprocess.Popen[str] | None = None
+    if layout == "in-process":
+        be = open_backend("canopen-sim", spec=spec, period=period, q0=A,
+                          channel=channel, pace=True, spin=spin,
+                          timing_capacity=n_cycles + 1000, switch_interval=switch_interval)
+    else:
+        proc = start_drive_sim(period, port, duration + 60.0)
+        try:
+            be = _LoopbackCanopen(spec, period=period, q0=A, interface="udp_multicast",
+                                  channel=GROUP, bus_options={"port": port}, pace=True,
+                                  spin=spin, timing_capacity=n_cycles + 1000,
+                                  switch_interval=switch_interval)
+        except BaseException:
+            proc.kill()
+            proc.wait(timeout=10)
+            raise
+    try:
+        return _closed_loop(be, spec, period, path, duration, spin, switch_interval, layout,
+                            proc)
+    finally:
+        if proc is not None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=10)
+
+
+def _closed_loop(be: Any, spec: Any, period: float, path: Any, duration: float, spin: float,
+                 switch_interval: float, layout: str,
+                 proc: subprocess.Popen[str] | None) -> dict[str, Any]:
     limits = Limits.from_robot(spec)
     gains = Gains(kp=(400.0,) * 6, ki=(0.0,) * 6, kd=(40.0,) * 6)
     servo = Servo(arm_from_spec(spec), ServoConfig(law="computed_torque", gains=gains,
                                                    dt=period, tau_max=limits.tau_max))
     loop = ControlLoop(be, servo, path, Supervisor(limits), duration=duration)
-    drive = be.drive  # type: ignore[attr-defined]
+    drive = be.drive if proc is None else None  # in-process: the drives' own counts
     r = loop.run()
-    timing = be.timing()  # type: ignore[attr-defined]
-    stats = dict(be.stats)  # type: ignore[attr-defined]
-    missed = stats["missed_deadlines"] + stats["cycles_incomplete"]
+    timing = be.timing()
+    seen = be.cycle_timing()  # the SYNC intervals as the drives saw them
+    stats = dict(be.stats)
+    missed = int(seen["missed_cycles"])
+    drive_stats = dict(drive.stats) if drive is not None else {}
     return {
-        "rate_hz": rate, "duration_s": duration, "cycles": int(timing["cycles"]),
-        "missed_cycles": missed, "missed_deadlines": stats["missed_deadlines"],
+        "layout": layout, "rate_hz": 1.0 / period, "duration_s": duration,
+        "cycles": int(timing["cycles"]),
+        "missed_cycles": missed, "intervals_over_1.5T": int(seen["intervals_over_1.5T"]),
+        "missed_deadlines": stats["missed_deadlines"],
         "cycles_incomplete": stats["cycles_incomplete"],
         "jitter_p50_ms": timing.get("jitter_p50_ms", math.nan),
         "jitter_p99_ms": timing.get("jitter_p99_ms", math.nan),
@@ -90,11 +203,24 @@ def run_rate(rate: float, duration: float, spin: float, channel: str,
         "latency_max_ms": timing.get("latency_max_ms", math.nan),
         "status": r.status, "reason": r.reason,
         "rms_error_rad": [float(x) for x in r.rms_error],
-        "drive_syncs": drive.stats["syncs"], "drive_sync_lost": drive.stats["sync_lost"],
+        "drive_syncs": drive_stats.get("syncs"), "drive_sync_lost": drive_stats.get("sync_lost"),
+        "echoed": stats.get("echoed", 0), "unknown": stats.get("unknown", 0),
         "spin_s": spin, "switch_interval_s": switch_interval,
         "load_average": list(os.getloadavg()),
-        "holds": missed == 0 and r.status == "completed",
     }
+
+
+def judge(run: dict[str, Any], floor: dict[str, Any], fast: bool) -> None:
+    """Add the issue's acceptance to a run, against the floor measured in the same run."""
+    if not floor:
+        return
+    rate = floor["late_cycles"] / floor["duration_s"]  # per second
+    k, c, p99 = (3.0, 5.0, 0.2) if fast else (2.0, 2.0, 0.1)
+    allowed = k * rate * run["duration_s"] + c
+    run["missed_allowed"] = allowed
+    run["jitter_p99_allowed_ms"] = p99
+    run["holds"] = bool(run["missed_cycles"] <= allowed and run["jitter_p99_ms"] <= p99
+                        and run["status"] == "completed")
 
 
 def pacing_floor(rate: float, duration: float, spin: float) -> dict[str, Any]:
@@ -108,6 +234,7 @@ def pacing_floor(rate: float, duration: float, spin: float) -> dict[str, Any]:
     h = 1.0 / rate
     n = max(1, round(duration * rate))
     lateness = np.empty(n)
+    woke = np.empty(n)
     t0 = time.perf_counter() + h
     for k in range(n):
         deadline = t0 + k * h
@@ -117,9 +244,12 @@ def pacing_floor(rate: float, duration: float, spin: float) -> dict[str, Any]:
         while (now := time.perf_counter()) < deadline:
             pass
         lateness[k] = now - deadline
+        woke[k] = now
     ms = lateness * 1e3
+    gaps = np.diff(woke)
     return {"rate_hz": rate, "duration_s": duration, "cycles": n,
             "late_cycles": int(np.sum(lateness > 0.1 * h)),
+            "intervals_over_1.5T": int(np.sum(gaps > 1.5 * h)),
             "lateness_p50_ms": float(np.percentile(ms, 50)),
             "lateness_p99_ms": float(np.percentile(ms, 99)),
             "lateness_max_ms": float(ms.max())}
@@ -163,6 +293,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--floor", type=float, default=30.0,
                    help="also pace a bare loop (no CAN) this long at --rate, s (30; 0: off): "
                         "the deadlines this machine misses with nothing to do")
+    p.add_argument("--layout", choices=(*LAYOUTS, "both"), default="both",
+                   help="drives in the gateway's process (virtual bus), `armcosim drive-sim` "
+                        "in its own process (udp_multicast on loopback), or both (default)")
+    p.add_argument("--port", type=int, default=43120, help="udp_multicast port (43120)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.ERROR)
@@ -170,37 +304,58 @@ def main(argv: list[str] | None = None) -> int:
     affinity = pin_cpu(args.cpu)
     sched = set_scheduling(args.sched, args.priority)
     t = time.strftime("%H%M%S")
-    main_run = run_rate(args.rate, args.duration, args.spin, f"bench-{t}-a",
-                        args.switch_interval)
-    fast = run_rate(args.fast_rate, args.fast_duration, args.fast_spin, f"bench-{t}-b",
-                    args.switch_interval) if args.fast_duration > 0 else {}
+    layouts = LAYOUTS if args.layout == "both" else (args.layout,)
+    # the floor first and between nothing else: the machine as the runs find it
     floor = pacing_floor(args.rate, args.floor, args.spin) if args.floor > 0 else {}
-    out = {"missed_cycles": main_run["missed_cycles"],
-           "jitter_p99_ms": main_run["jitter_p99_ms"], "sched_policy": sched.describe(),
-           "cpu_affinity": affinity, **main_run, "fast": fast, "floor": floor}
+    runs: dict[str, dict[str, Any]] = {}
+    for n, layout in enumerate(layouts):
+        main_run = run_rate(args.rate, args.duration, args.spin, f"bench-{t}-{n}a",
+                            args.switch_interval, layout, args.port)
+        judge(main_run, floor, fast=False)
+        fast: dict[str, Any] = {}
+        if args.fast_duration > 0:
+            fast = run_rate(args.fast_rate, args.fast_duration, args.fast_spin,
+                            f"bench-{t}-{n}b", args.switch_interval, layout, args.port)
+            judge(fast, floor, fast=True)
+        runs[layout] = {**main_run, "fast": fast}
+    first = runs[layouts[0]]
+    out = {"missed_cycles": first["missed_cycles"], "jitter_p99_ms": first["jitter_p99_ms"],
+           "sched_policy": sched.describe(), "cpu_affinity": affinity,
+           "layouts": runs, "floor": floor, "load_average": list(os.getloadavg()),
+           "cpus": os.cpu_count()}
     if args.json:
         print(jsonio.dumps(out))
         return 0
     print(f"scheduling: {sched.describe()}; CPUs {affinity}; GIL switch interval "
           f"{args.switch_interval:g} s while cycling; full GC collections held off",
           file=sys.stdout)
-    for run in (main_run, fast):
-        if not run:
-            continue
-        print(f"{run['rate_hz']:.0f} Hz for {run['duration_s']:g} s: {run['cycles']} cycles, "
-              f"missed {run['missed_cycles']} (late SYNC {run['missed_deadlines']}, "
-              f"incomplete feedback {run['cycles_incomplete']}), jitter p50/p99/max "
-              f"{run['jitter_p50_ms']:.3f}/{run['jitter_p99_ms']:.3f}/"
-              f"{run['jitter_max_ms']:.3f} ms, SYNC->feedback p50/p99/max "
-              f"{run['latency_p50_ms']:.3f}/{run['latency_p99_ms']:.3f}/"
-              f"{run['latency_max_ms']:.3f} ms, {run['status']}"
-              f"{': ' + run['reason'] if run['reason'] else ''}", file=sys.stdout)
     if floor:
         print(f"floor: a bare loop paced the same way, no CAN, {floor['rate_hz']:.0f} Hz for "
               f"{floor['duration_s']:g} s: {floor['late_cycles']} of {floor['cycles']} cycles "
-              f"late by > 0.1 period; lateness p50/p99/max {floor['lateness_p50_ms']:.3f}/"
+              f"late by > 0.1 period, {floor['intervals_over_1.5T']} intervals > 1.5 T; "
+              f"lateness p50/p99/max {floor['lateness_p50_ms']:.3f}/"
               f"{floor['lateness_p99_ms']:.3f}/{floor['lateness_max_ms']:.3f} ms",
               file=sys.stdout)
+    print(f"{'layout':11s} {'Hz':>5s} {'s':>4s} {'cycles':>7s} {'missed':>7s} {'allowed':>8s} "
+          f"{'lateSYNC':>8s} {'incompl':>7s} {'p50 ms':>7s} {'p99 ms':>7s} {'max ms':>7s} "
+          f"{'lat p99':>7s}  holds  status", file=sys.stdout)
+    for layout, main_run in runs.items():
+        for run in (main_run, main_run["fast"]):
+            if not run:
+                continue
+            print(f"{layout:11s} {run['rate_hz']:5.0f} {run['duration_s']:4.0f} "
+                  f"{run['cycles']:7d} {run['missed_cycles']:7d} "
+                  f"{run.get('missed_allowed', math.nan):8.1f} {run['missed_deadlines']:8d} "
+                  f"{run['cycles_incomplete']:7d} {run['jitter_p50_ms']:7.3f} "
+                  f"{run['jitter_p99_ms']:7.3f} {run['jitter_max_ms']:7.3f} "
+                  f"{run['latency_p99_ms']:7.3f}  {run.get('holds', '-')!s:5s}  "
+                  f"{run['status']}{': ' + run['reason'] if run['reason'] else ''}",
+                  file=sys.stdout)
+    load = os.getloadavg()
+    print(f"missed: as the drives see it (SYNC interval > 1.5 T, or a cycle without all "
+          f"feedback); allowed: the issue's bound from the floor's rate; load average "
+          f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} CPUs",
+          file=sys.stdout)
     return 0
 
 
