@@ -13,22 +13,14 @@ from numpy.typing import NDArray
 
 from armcosim.models.errors import RobotFileError
 from armcosim.models.robot import N_JOINTS, RobotSpec, load_robot_spec
+from armcosim.models.values import as_number
 
 from ..errors import GatewayError
+from ..events import Event
 from ..record import CHANNELS, RunDirectoryError, read_run, read_run_json
 
-
-@dataclass(frozen=True)
-class RunEvent:
-    """One supervisor event as read from ``events.json`` (``joint`` 0: not joint-specific)."""
-
-    t: float  # s
-    k: int
-    kind: str
-    joint: int
-    value: float
-    limit: float
-    message: str
+RunEvent = Event
+"""One event as read back from ``events.json``: the same type the run wrote."""
 
 
 @dataclass
@@ -90,16 +82,12 @@ class RunSummary:
 
 def _num(x: Any) -> float | None:
     """A JSON number, or a numeric string such as ``"inf"``/``"nan"``; else None."""
-    if isinstance(x, bool):
-        return None
-    if isinstance(x, int | float):
-        return float(x)
     if isinstance(x, str):
         try:
             return float(x)
         except ValueError:
             return None
-    return None
+    return as_number(x)
 
 
 
