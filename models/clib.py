@@ -146,13 +146,7 @@ class Library:
         ModelEvalError
             If the library lacks it, or it is not declared in this module.
         """
-        if name in self._table:
-            restype, argtypes = self._table[name]
-        else:
-            m = _HELPER.match(name)
-            if m is None:
-                raise ModelEvalError(f"{name} is not a function of the generated libraries")
-            restype, argtypes = generated_prototype(m.group(2), self.casadi_int)
+        restype, argtypes = self._prototype(name)
         fn = self._raw(name)
         fn.restype = restype
         if checked:
@@ -161,12 +155,17 @@ class Library:
 
     def arity(self, name: str) -> int:
         """The number of arguments declared for ``name``."""
+        return len(self._prototype(name)[1])
+
+    def _prototype(self, name: str) -> tuple[CType, list[CType]]:
+        """``(restype, argtypes)`` declared for ``name``: a hand-written entry point of
+        :func:`prototypes`, or a generated function or one of its CasADi helpers."""
         if name in self._table:
-            return len(self._table[name][1])
+            return self._table[name]
         m = _HELPER.match(name)
         if m is None:
             raise ModelEvalError(f"{name} is not a function of the generated libraries")
-        return len(generated_prototype(m.group(2), self.casadi_int)[1])
+        return generated_prototype(m.group(2), self.casadi_int)
 
 
 def check(rc: int, name: str, detail: str = "") -> None:

@@ -161,15 +161,23 @@ static const char *arm_p_unit(int index) {
 #define ARM_RIGID_TOLERANCE 1e-9
 #define ARM_RIGID_TYPED_TOLERANCE 1e-2
 
-static double arm_rigid_defect(double R[3][3]) { /* not const: ISO C99 */
+/* G = R^T R. */
+static void arm_gram(double R[3][3], double G[3][3]) { /* not const: ISO C99 */
+    for (int a = 0; a < 3; a++) {
+        for (int b = 0; b < 3; b++) {
+            G[a][b] = R[0][a] * R[0][b] + R[1][a] * R[1][b] + R[2][a] * R[2][b];
+        }
+    }
+}
+
+/* max |R^T R - I| */
+static double arm_rigid_defect(double R[3][3]) {
+    double G[3][3];
+    arm_gram(R, G);
     double worst = 0.0;
     for (int a = 0; a < 3; a++) {
         for (int b = 0; b < 3; b++) {
-            double dot = 0.0;
-            for (int r = 0; r < 3; r++) {
-                dot += R[r][a] * R[r][b];
-            }
-            worst = fmax(worst, fabs(dot - (a == b ? 1.0 : 0.0)));
+            worst = fmax(worst, fabs(G[a][b] - (a == b ? 1.0 : 0.0)));
         }
     }
     return worst;
@@ -180,13 +188,10 @@ static double arm_rigid_defect(double R[3][3]) { /* not const: ISO C99 */
  * the loader's SVD gives), when max |R^T R - I| is well below 1. */
 static void arm_bjorck_step(double R[3][3]) {
     double S[3][3];
+    arm_gram(R, S);
     for (int a = 0; a < 3; a++) {
         for (int b = 0; b < 3; b++) {
-            double dot = 0.0;
-            for (int r = 0; r < 3; r++) {
-                dot += R[r][a] * R[r][b];
-            }
-            S[a][b] = 0.5 * ((a == b ? 3.0 : 0.0) - dot);
+            S[a][b] = 0.5 * ((a == b ? 3.0 : 0.0) - S[a][b]);
         }
     }
     double X[3][3];
