@@ -70,7 +70,9 @@ def test_200_runs_on_two_workers_equal_the_serial_runs(client: Any, tmp_path: Pa
     assert dist.lost_workers == [] and dist.retried_runs == 0 and dist.n_workers == 2
     assert len(dist.workers) == 2 and serial.workers == ["local"]
     per_worker = [sum(r["worker"] == w for r in dist.rows) for w in dist.workers]
-    assert min(per_worker) >= 40  # both workers did a share
+    # Both workers took part. How the 29 tasks split between them is up to Dask's
+    # scheduler and the machine's load (28/172 was seen in CI), so no share is asserted.
+    assert min(per_worker) >= 1, per_worker
     assert sum(r["reused"] for r in dist.rows) >= 190  # one backend per worker, reset
     columns = reproducible_columns()
     for a, b in zip(dist.rows, serial.rows, strict=True):

@@ -5,7 +5,6 @@ from __future__ import annotations
 import ctypes
 import shutil
 import subprocess
-import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -28,12 +27,15 @@ def test_generation_is_byte_identical(tmp_path: Path) -> None:
         assert first == (codegen.ensure_generated("RPR").gen_dir / name).read_bytes()
 
 
-def test_cached_build_is_not_redone() -> None:
+def test_cached_build_is_not_redone(monkeypatch: pytest.MonkeyPatch) -> None:
     info = codegen.ensure_library("PRR")
     before = info.library.stat().st_mtime_ns
-    t0 = time.perf_counter()
-    codegen.ensure_library("PRR")
-    assert time.perf_counter() - t0 < 2.0
+
+    def no_compiler(*args: object, **kwargs: object) -> None:
+        raise AssertionError(f"the cached library was rebuilt: {args}")
+
+    monkeypatch.setattr(codegen, "run", no_compiler)
+    assert codegen.ensure_library("PRR").library == info.library
     assert info.library.stat().st_mtime_ns == before
 
 
