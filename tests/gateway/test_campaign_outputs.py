@@ -22,6 +22,7 @@ from armcosim.gateway.backends.sim import SimBackend
 from armcosim.gateway.campaign import CampaignSummary, metric_columns, run_campaign
 from armcosim.gateway.cli import main
 from armcosim.gateway.errors import BackendInitError
+from tests.gateway.cliutil import toml_text
 from tests.gateway.test_campaign_config import make, short_sweep
 
 SCHEMA = Path(__file__).resolve().parent.parent / "data" / "junit.xsd"
@@ -168,19 +169,11 @@ def test_changed_criteria_give_new_verdicts_without_rerunning(mixed: CampaignSum
 def _sweep_file(tmp_path: Path, *, reports: bool = True, **changes: Any) -> Path:
     data = short_sweep(**changes)
     data["output"] = {"dir": str(tmp_path / "out"), "html": reports, "junit": reports}
-    text = "\n".join(f"{k} = {_toml(v)}" for k, v in data.items())
+    text = toml_text(data)
     path = tmp_path / "SWEEP.toml"
     path.write_text(text)
     assert tomllib.loads(text)["sampling"] == data["sampling"]
     return path
-
-
-def _toml(v: Any) -> str:
-    if isinstance(v, dict):
-        return "{ " + ", ".join(f'"{k}" = {_toml(x)}' for k, x in v.items()) + " }"
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml(x) for x in v) + "]"
-    return json.dumps(v)
 
 
 def test_sweep_command_json_and_exit_codes(tmp_path: Path,

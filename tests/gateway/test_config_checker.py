@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import copy
 import inspect
-import subprocess
-import sys
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -21,6 +19,8 @@ from armcosim.gateway.backends import BACKEND_OPTIONS, BACKENDS, CANOPEN_OPTIONS
 from armcosim.gateway.checks import MAX_CONFIG_BYTES, ConfigFileError
 from armcosim.gateway.config import load_run_config, parse_run_config
 from armcosim.gateway.errors import ConfigError
+from tests.gateway.cliutil import assert_refused, cli
+from tests.gateway.cliutil import write_toml as _write
 
 
 def _demo() -> dict[str, Any]:
@@ -36,42 +36,6 @@ def _sim(**top: Any) -> dict[str, Any]:
     data["settle"] = 0.0
     data.update(top)
     return data
-
-
-def _toml(value: Any) -> str:
-    if isinstance(value, str):
-        return f'"{value}"'
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, list):
-        return "[" + ", ".join(_toml(v) for v in value) + "]"
-    if isinstance(value, float) and value != value:
-        return "nan"
-    if value == float("inf"):
-        return "inf"
-    return repr(value)
-
-
-def _write(path: Path, data: dict[str, Any]) -> Path:
-    lines = [f"{k} = {_toml(v)}" for k, v in data.items() if not isinstance(v, dict)]
-    for k, v in data.items():
-        if isinstance(v, dict):
-            lines.append(f"[{k}]")
-            lines += [f"{kk} = {_toml(vv)}" for kk, vv in v.items()]
-    path.write_text("\n".join(lines) + "\n")
-    return path
-
-
-def cli(*args: str, timeout: float = 180) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "armcosim.gateway", *args],
-                          capture_output=True, text=True, timeout=timeout, check=False)
-
-
-def assert_refused(res: subprocess.CompletedProcess[str], *fragments: str) -> None:
-    assert res.returncode == 2, (res.returncode, res.stderr)
-    assert "Traceback" not in res.stderr, res.stderr
-    for f in fragments:
-        assert f in res.stderr, (f, res.stderr)
 
 
 @pytest.mark.parametrize("key", ["duration", "settle"])

@@ -21,6 +21,8 @@ from typing import Any
 import pytest
 
 from armcosim.gateway.cli import COMMANDS, main
+from tests.gateway.cliutil import assert_refused, cli
+from tests.gateway.cliutil import write_toml as _write
 
 NOT_A_DIR = "/proc/armcosim-x"  # nothing, not even root, creates a directory there
 
@@ -53,6 +55,10 @@ INPUT_ERRORS: dict[str, list[str]] = {
                    "--duration", "-1"],
     "menu": ["menu", "--robot", "nosuchbot"],
 }
+
+
+def _refused_once(res: subprocess.CompletedProcess[str], *fragments: str) -> None:
+    assert_refused(res, *fragments, one_line=True)
 
 
 def test_every_subcommand_is_walked() -> None:
@@ -88,47 +94,16 @@ def _demo_run(**changes: Any) -> dict[str, Any]:
     return data
 
 
-def _write(path: Path, data: dict[str, Any]) -> Path:
-    def val(v: Any) -> str:
-        if isinstance(v, str):
-            return f'"{v}"'
-        if isinstance(v, bool):
-            return str(v).lower()
-        if isinstance(v, list):
-            return "[" + ", ".join(val(x) for x in v) + "]"
-        if isinstance(v, dict):
-            return "{" + ", ".join(f"{k} = {val(x)}" for k, x in v.items()) + "}"
-        return repr(v)
-    path.write_text("".join(f"{k} = {val(v)}\n" for k, v in data.items()
-                            if not isinstance(v, dict)) +
-                    "".join(f"[{k}]\n" + "".join(f"{kk} = {val(vv)}\n" for kk, vv in v.items())
-                            for k, v in data.items() if isinstance(v, dict)))
-    return path
-
-
-def cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "armcosim.gateway", *args],
-                          capture_output=True, text=True, timeout=timeout, check=False)
-
-
-def _refused(res: subprocess.CompletedProcess[str], *fragments: str) -> None:
-    assert res.returncode == 2, (res.returncode, res.stderr)
-    assert "Traceback" not in res.stderr, res.stderr
-    assert len(res.stderr.strip().splitlines()) == 1, res.stderr
-    for f in fragments:
-        assert f in res.stderr, (f, res.stderr)
-
-
 # ---------------------------------------------------------------- FMUs
 
 
 def test_a_missing_or_unreadable_fmu_exits_2_in_run_and_simulate(tmp_path: Path) -> None:
-    _refused(cli("simulate", str(tmp_path / "none.fmu")), "none.fmu")
+    _refused_once(cli("simulate", str(tmp_path / "none.fmu")), "none.fmu")
     bad = tmp_path / "bad.fmu"
     bad.write_bytes(b"PK\x03\x04 but not a zip archive")
-    _refused(cli("simulate", str(bad)), "bad.fmu")
+    _refused_once(cli("simulate", str(bad)), "bad.fmu")
     data = _demo_run(backend="fmu", backend_options={"fmu": str(bad)})
-    _refused(cli("run", "--config", str(_write(tmp_path / "run.toml", data))), "bad.fmu")
+    _refused_once(cli("run", "--config", str(_write(tmp_path / "run.toml", data))), "bad.fmu")
 
 
 # ---------------------------------------------------------------- outputs
@@ -141,14 +116,14 @@ def test_unwritable_outputs_are_refused_before_any_work(tmp_path: Path, where: s
     bad = str(blocker / "out") if where == "file" else NOT_A_DIR
     run_toml = _write(tmp_path / "run.toml", _demo_run(duration=600.0))  # 10 min if it ran
     t0 = time.monotonic()
-    _refused(cli("run", "--config", str(run_toml), "--out", bad), bad)
+    _refused_once(cli("run", "--config", str(run_toml), "--out", bad), bad)
     data = _demo_run(output={"dir": bad})
-    _refused(cli("run", "--config", str(_write(tmp_path / "run2.toml", data))),
+    _refused_once(cli("run", "--config", str(_write(tmp_path / "run2.toml", data))),
              "output directory", bad)
-    _refused(cli("demo", "--backend", "sim", "--out", bad), "--out", bad)
-    _refused(cli("simulate", "puma560", "--stop-time", "1000", "--output", f"{bad}/r.csv"),
+    _refused_once(cli("demo", "--backend", "sim", "--out", bad), "--out", bad)
+    _refused_once(cli("simulate", "puma560", "--stop-time", "1000", "--output", f"{bad}/r.csv"),
              "--output", bad)
-    _refused(cli("report", str(tmp_path), "--output", f"{bad}/r.html"), "--output", bad)
+    _refused_once(cli("report", str(tmp_path), "--output", f"{bad}/r.html"), "--output", bad)
     assert time.monotonic() - t0 < 120  # nothing ran
 
 
@@ -157,7 +132,7 @@ def test_a_sweep_with_an_unwritable_output_is_refused_before_any_run(tmp_path: P
     sweep.write_text('name = "s"\nbase = "demo_pid"\nunset = ["backend_options"]\n'
                      '[override]\nbackend = "sim"\n[sampling]\nmethod = "grid"\n'
                      '[parameters]\n"controller.kp" = {values = [100.0, 200.0]}\n')
-    _refused(cli("sweep", "--config", str(sweep), "--serial", "--out", NOT_A_DIR), NOT_A_DIR)
+    _refused_once(cli("sweep", "--config", str(sweep), "--serial", "--out", NOT_A_DIR), NOT_A_DIR)
 
 
 def test_a_failed_run_exits_1(tmp_path: Path) -> None:

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 from armcosim.gateway.backends.fmu import FmuBackend, default_fmu_path
 from armcosim.gateway.errors import BackendIOError
 from armcosim.models.robot import RobotSpec, load_robot_spec
+from tests.gateway.backend_runs import record
 
 PERIOD = 2e-3
 N = 60
@@ -30,17 +31,7 @@ def _torques() -> NDArray[np.float64]:
 
 
 def _backend(spec: RobotSpec, fmi: int, tau: NDArray[np.float64]) -> NDArray[np.float64]:
-    be = FmuBackend(spec, period=PERIOD, fmi=fmi, h_internal=1e-3)
-    be.enable()
-    out = np.zeros((N, 3, 6))
-    for i in range(N):
-        be.write_torque(tau[i])
-        assert np.array_equal(be.commanded, tau[i])  # read back from the FMU's inputs
-        be.advance()
-        st = be.read_state()
-        out[i] = st.q, st.qd, st.qdd
-    be.shutdown()
-    return out
+    return record(FmuBackend(spec, period=PERIOD, fmi=fmi, h_internal=1e-3), tau)
 
 
 def _fmpy(spec: RobotSpec, fmi: int, tau: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -61,33 +52,29 @@ def _fmpy(spec: RobotSpec, fmi: int, tau: NDArray[np.float64]) -> NDArray[np.flo
     ident = md.coSimulation.modelIdentifier
     out = np.zeros((N, 3, 6))
     try:
+        # FMPy names the two versions' calls differently; the sequence is the same
+        slave: FMU2Slave | FMU3Slave
         if fmi == 3:
-            f3 = FMU3Slave(guid=md.instantiationToken, unzipDirectory=unzip,
-                           modelIdentifier=ident, instanceName="ref")
-            f3.instantiate()
-            f3.enterInitializationMode(startTime=0.0)
-            f3.setFloat64([vr[n] for n in start], list(start.values()))
-            f3.exitInitializationMode()
-            for i in range(N):
-                f3.setFloat64(vr_in, list(tau[i]))
-                f3.doStep(currentCommunicationPoint=i * PERIOD, communicationStepSize=PERIOD)
-                out[i] = np.reshape(f3.getFloat64(vr_out), (3, 6))
-            f3.terminate()
-            f3.freeInstance()
+            slave = FMU3Slave(guid=md.instantiationToken, unzipDirectory=unzip,
+                              modelIdentifier=ident, instanceName="ref")
+            slave.instantiate()
+            slave.enterInitializationMode(startTime=0.0)
+            set_real, get_real = slave.setFloat64, slave.getFloat64
         else:
-            f2 = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=ident,
-                           instanceName="ref")
-            f2.instantiate()
-            f2.setupExperiment(startTime=0.0)
-            f2.enterInitializationMode()
-            f2.setReal([vr[n] for n in start], list(start.values()))
-            f2.exitInitializationMode()
-            for i in range(N):
-                f2.setReal(vr_in, list(tau[i]))
-                f2.doStep(currentCommunicationPoint=i * PERIOD, communicationStepSize=PERIOD)
-                out[i] = np.reshape(f2.getReal(vr_out), (3, 6))
-            f2.terminate()
-            f2.freeInstance()
+            slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=ident,
+                              instanceName="ref")
+            slave.instantiate()
+            slave.setupExperiment(startTime=0.0)
+            slave.enterInitializationMode()
+            set_real, get_real = slave.setReal, slave.getReal
+        set_real([vr[n] for n in start], list(start.values()))
+        slave.exitInitializationMode()
+        for i in range(N):
+            set_real(vr_in, list(tau[i]))
+            slave.doStep(currentCommunicationPoint=i * PERIOD, communicationStepSize=PERIOD)
+            out[i] = np.reshape(get_real(vr_out), (3, 6))
+        slave.terminate()
+        slave.freeInstance()
     finally:
         shutil.rmtree(unzip, ignore_errors=True)
     return out

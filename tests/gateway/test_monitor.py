@@ -43,6 +43,7 @@ from armcosim.gateway.record import Recorder, read_run
 from armcosim.gateway.report import arm_points
 from armcosim.gateway.supervisor import Supervisor
 from armcosim.models.robot import load_robot_spec
+from tests.gateway.cliutil import toml_text
 
 REPO = Path(__file__).resolve().parents[2]
 POINTS = [[0.0] * 6, [0.4, -0.3, 0.3, 0.5, -0.4, 0.6], [0.0] * 6]
@@ -713,21 +714,8 @@ def test_cli_refuses_a_priority_without_a_policy(capsys: pytest.CaptureFixture[s
 def _run_toml(tmp_path: Path, data: dict[str, Any]) -> Path:
     """``data`` written as ``tmp_path/RUN.toml`` (its path)."""
     cfg = tmp_path / "RUN.toml"
-    cfg.write_text(_toml(data))
+    cfg.write_text(toml_text(data))
     return cfg
-
-
-def _toml(data: dict[str, Any]) -> str:
-    """A tiny TOML writer for the test configs (tables of scalars and lists)."""
-    def val(v: Any) -> str:
-        return json.dumps(v)
-
-    lines = [f"{k} = {val(v)}" for k, v in data.items() if not isinstance(v, dict)]
-    for k, v in data.items():
-        if isinstance(v, dict):
-            lines.append(f"[{k}]")
-            lines += [f"{kk} = {val(vv)}" for kk, vv in v.items()]
-    return "\n".join(lines) + "\n"
 
 
 def test_cli_prints_the_url_serves_and_stops_under_control_on_ctrl_c(tmp_path: Path) -> None:

@@ -16,6 +16,7 @@ from armcosim.models.clib import check
 from armcosim.models.errors import ModelEvalError
 from armcosim.models.params import param_table
 from armcosim.models.robot import RobotSpec, load_robot_spec
+from tests.gateway.backend_runs import record
 
 PERIOD, H = 4e-3, 1e-3
 N_PERIODS = 150
@@ -46,16 +47,7 @@ def _start(spec: RobotSpec) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
 
 def _backend_run(spec: RobotSpec, tau: NDArray[np.float64]) -> NDArray[np.float64]:
     q0, qd0 = _start(spec)
-    be = SimBackend(spec, period=PERIOD, h_internal=H, q0=q0, qd0=qd0)
-    be.enable()
-    out = np.zeros((N_PERIODS, 3, 6))
-    for i in range(N_PERIODS):
-        be.write_torque(tau[i])
-        be.advance()
-        st = be.read_state()
-        out[i] = st.q, st.qd, st.qdd
-    be.shutdown()
-    return out
+    return record(SimBackend(spec, period=PERIOD, h_internal=H, q0=q0, qd0=qd0), tau)
 
 
 def _python_loop(arm: Arm, spec: RobotSpec, tau: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -5,20 +5,14 @@ from __future__ import annotations
 import json
 import re
 import shlex
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 from armcosim.gateway.cli import main
 from armcosim.models.arm import load_robot
+from tests.gateway.cliutil import cli
 from tests.reference import numpy_ref
-
-
-def cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "armcosim.gateway", *args], capture_output=True,
-                          text=True, timeout=300, check=False)
 
 
 def test_fk_json_matches_reference() -> None:
