@@ -55,10 +55,11 @@ class Limits:
         for name in ("qd_max", "tau_max", "stop_deceleration"):
             for i, v in enumerate(getattr(self, name)):
                 if not v > 0:
-                    raise ConfigError(f"limits.{name}[{i}] = {v!r}: expected a limit > 0")
+                    raise ConfigError(f"limits.{name}[{i + 1}] = {v!r}: expected a limit > 0")
         for i, (lo, hi) in enumerate(zip(self.q_lo, self.q_hi, strict=True)):
             if not lo < hi:
-                raise ConfigError(f"limits.q[{i}] = [{lo!r}, {hi!r}]: expected lower < upper")
+                raise ConfigError(f"limits.q[{i + 1}] = [{lo!r}, {hi!r}]: expected lower "
+                                  "< upper")
         if not self.tracking_error_max > 0:
             raise ConfigError(
                 f"limits.tracking_error_max = {self.tracking_error_max!r}: expected > 0"

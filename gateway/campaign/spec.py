@@ -52,11 +52,12 @@ Varied keys (``[parameters]``):
     joints count from 1). The nominal value is the robot file's, or the base's
     ``backend_options.parameters``.
 ``<RUN.toml key>``
-    Any input of the run configuration as a dotted path, arrays indexed from 0 as
-    in the configuration's own messages: ``controller.kp`` (all joints),
-    ``controller.kd[2]`` (joint 3), ``trajectory.durations[0]``,
-    ``trajectory.points[1][4]``, ``trajectory.points`` (whole paths as values),
-    ``limits.tau_max[1]``, ``robot``, ``settle``, ``duration``.
+    Any input of the run configuration as a dotted path, arrays indexed from 1 as
+    joints are and as the configuration's own messages count: ``controller.kp`` (all
+    joints), ``controller.kd[3]`` (joint 3), ``trajectory.durations[1]`` (the first
+    segment), ``trajectory.points[2][4]`` (joint 4 of the second point),
+    ``trajectory.points`` (whole paths as values), ``limits.tau_max[2]``, ``robot``,
+    ``settle``, ``duration``.
 
 Sensitivity analysis (``[analysis]``, see ``sensitivity.py``)::
 
@@ -86,11 +87,12 @@ import hashlib
 import json
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -99,7 +101,7 @@ from armcosim.models.params import param_table, robot_params
 from armcosim.models.robot import N_JOINTS, load_robot_spec
 
 from .. import config as run_config
-from ..checks import Checker, parse_toml, read_config_text
+from ..checks import Checker, ConfigFileError, parse_toml, read_config_text
 from ..errors import ConfigError
 from .metrics import DEFAULT_SETTLING_BAND, Criterion, parse_criteria
 from .sampling import METHODS, OPTIMIZATIONS, Design, Parameter, design, parse_parameter
@@ -140,6 +142,7 @@ _RUN_DOMAIN = {"controller.kp": ">=0", "controller.ki": ">=0", "controller.kd": 
 _SEGMENT = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
 _SCHEDULER = re.compile(r"^(tcp|tls)://[^\s/]+:\d+$")
 _NAME = re.compile(r"^[A-Za-z0-9_-]+$")
+_T = TypeVar("_T")
 CONFIGS_DIR = Path(__file__).resolve().parent.parent / "configs"
 
 
@@ -273,19 +276,101 @@ def load_campaign(path: Path, *, output_dir: Path | None = None,
                           directory=path.parent, output_dir=output_dir, timeseries=timeseries)
 
 
+class _Problems:
+    """Every problem of a campaign file: the sections are checked independently and
+    each one's first problem is kept, so one pass reports them all."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+        self.messages: list[str] = []
+
+    def check(self, fn: Callable[..., _T], *args: Any) -> _T | None:
+        """``fn(*args)``, or ``None`` after noting the :class:`ConfigError` it raised."""
+        try:
+            return fn(*args)
+        except ConfigError as err:
+            if isinstance(err, ConfigFileError) and len(err.problems) > 1:
+                self.messages.extend(str(p) for p in err.problems)
+            else:
+                self.messages.append(str(err))
+            return None
+
+    def done(self) -> None:
+        """Raise one :class:`ConfigError` listing every problem, if there is any."""
+        if len(self.messages) == 1:
+            raise ConfigError(self.messages[0])
+        if self.messages:
+            lines = "\n".join(f"  {m}" for m in self.messages)
+            raise ConfigError(f"{self.source or 'campaign'}: {len(self.messages)} "
+                              f"problems\n{lines}")
+
+
 def parse_campaign(data: dict[str, Any], *, default_name: str = "sweep", source: str = "",
                    directory: Path = Path(), output_dir: Path | None = None,
                    timeseries: bool | None = None) -> Campaign:
-    """Validate a parsed campaign (see the module docstring) and expand its runs."""
-    _known("", data, SWEEP_KEYS)
+    """Validate a parsed campaign (see the module docstring) and expand its runs.
+
+    Every section is checked before any is used, so a file with several mistakes gets
+    them all in one message; the runs are expanded only from a file without one.
+    """
+    problems = _Problems(source)
+    problems.check(_known, "", data, SWEEP_KEYS)
     name = data.get("name", default_name)
     if not isinstance(name, str) or not _NAME.match(name):
-        raise ConfigError(f"name = {name!r}: expected letters, digits, '_' or '-'")
-    base = _base(data, directory)
+        problems.messages.append(f"name = {name!r}: expected letters, digits, '_' or '-'")
+        name = default_name
+    base = problems.check(_base, data, directory)
     model = data.get("controller_model", "nominal")
     if model not in CONTROLLER_MODELS:
-        raise ConfigError(f"controller_model = {model!r}: expected 'nominal' or 'plant'")
+        problems.messages.append(
+            f"controller_model = {model!r}: expected 'nominal' or 'plant'")
+    sampling = problems.check(_sampling, data)
+    analysis = None
+    if sampling is not None:
+        analysis = problems.check(_analysis, problems.check(_table, data, "analysis") or {},
+                                  sampling.method)
+    params = tuple(p for k, v in _flatten(problems.check(_table, data, "parameters") or {})
+                   if (p := problems.check(_parameter, k, v)) is not None)
+    problems.check(_check_overlaps, params)
+    criteria = problems.check(parse_criteria, data.get("criteria"))
+    band = problems.check(_metrics, data)
+    execution = problems.check(_execution, data)
+    out = problems.check(_output, data, name, timeseries)
+    if analysis is not None:
+        problems.check(_analysis_inputs, analysis, params)
+    problems.done()
+    # done() raised unless every section gave its value
+    assert base is not None and sampling is not None and criteria is not None
+    assert band is not None and execution is not None and out is not None
+    workers, scheduler, run_timeout, chunk = execution
+    flags, out_dir = out
+    method, n, seed = sampling.method, sampling.n, sampling.seed
+    plan = design(method, params, n=n, seed=seed, optimization=sampling.optimization,
+                  levels=sampling.levels)
+    runs = _expand(name, base, params, plan, 0 if method == "grid" else len(plan.values),
+                   model, band, flags["timeseries"], run_timeout)
+    return Campaign(
+        name=name, source=source, base=base, parameters=params, method=method, n=len(runs),
+        seed=seed, criteria=criteria, settling_band=band, controller_model=model,
+        workers=workers, scheduler=scheduler, chunk=chunk,
+        output_dir=output_dir if output_dir is not None else Path(out_dir),
+        timeseries=flags["timeseries"], junit=flags["junit"], html=flags["html"],
+        runs=tuple(runs), design=plan, optimization=sampling.optimization,
+        levels=sampling.levels, analysis=analysis, run_timeout=run_timeout, size=n,
+    )
 
+
+@dataclass(frozen=True)
+class _Sampling:
+    method: str
+    n: int
+    seed: int
+    optimization: str | None
+    levels: int
+
+
+def _sampling(data: dict[str, Any]) -> _Sampling:
+    """Validate ``[sampling]``."""
     sampling = _table(data, "sampling")
     _known("sampling", sampling, SAMPLING_KEYS)
     method = sampling.get("method", "grid")
@@ -326,19 +411,28 @@ def parse_campaign(data: dict[str, Any], *, default_name: str = "sweep", source:
             or levels % 2:
         raise ConfigError(f"sampling.levels = {levels!r}: expected an even integer 2..100 "
                           "(Morris grid levels)")
-    analysis = _analysis(_table(data, "analysis"), method)
+    return _Sampling(method, n, seed, optimization, levels)
 
-    params = tuple(parse_parameter(k, v) for k, v in _flatten(_table(data, "parameters")))
-    for p in params:
-        _check_key(p)
-    _check_overlaps(params)
-    criteria = parse_criteria(data.get("criteria"))
+
+def _parameter(key: str, raw: Any) -> Parameter:
+    """One validated ``[parameters]`` entry whose key names a run input."""
+    p = parse_parameter(key, raw)
+    _check_key(p)
+    return p
+
+
+def _metrics(data: dict[str, Any]) -> float:
+    """Validate ``[metrics]``; returns the settling band (rad or m)."""
     metrics = _table(data, "metrics")
     _known("metrics", metrics, METRICS_KEYS)
     band = metrics.get("settling_band", DEFAULT_SETTLING_BAND)
     if isinstance(band, bool) or not isinstance(band, int | float) or not 0 < band < math.inf:
         raise ConfigError(f"metrics.settling_band = {band!r}: expected a band > 0 (rad or m)")
+    return float(band)
 
+
+def _execution(data: dict[str, Any]) -> tuple[int | None, str | None, float | None, int | None]:
+    """Validate ``[execution]``: workers, scheduler, run timeout (s), chunk (None: auto)."""
     execution = _table(data, "execution")
     _known("execution", execution, EXECUTION_KEYS)
     workers = execution.get("workers")
@@ -354,11 +448,16 @@ def parse_campaign(data: dict[str, Any], *, default_name: str = "sweep", source:
                                   not 0 < run_timeout < math.inf):
         raise ConfigError(f"execution.run_timeout = {run_timeout!r}: expected 'auto' or a "
                           "wall-clock time > 0 per run, s")
-    run_timeout = None if run_timeout == "auto" else float(run_timeout)
     chunk = execution.get("chunk", "auto")
     if chunk != "auto" and (isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1):
         raise ConfigError(f"execution.chunk = {chunk!r}: expected 'auto' or an integer >= 1")
+    return (workers, scheduler, None if run_timeout == "auto" else float(run_timeout),
+            None if chunk == "auto" else int(chunk))
 
+
+def _output(data: dict[str, Any], name: str,
+            timeseries: bool | None) -> tuple[dict[str, bool], str]:
+    """Validate ``[output]``: the flags and the output folder."""
     out = _table(data, "output")
     _known("output", out, OUTPUT_KEYS)
     flags = {}
@@ -372,27 +471,18 @@ def parse_campaign(data: dict[str, Any], *, default_name: str = "sweep", source:
     out_dir = out.get("dir", f"build/sweeps/{name}")
     if not isinstance(out_dir, str) or not out_dir:
         raise ConfigError(f"output.dir = {out_dir!r}: expected a path")
+    return flags, out_dir
 
-    if analysis is not None:
-        if not params:
-            raise ConfigError(f"analysis.sensitivity = {analysis.method!r}: the campaign "
-                              "varies no parameter")
-        for p in params:
-            if p.dist == "values" and not all(_is_number(v) for v in p.values):
-                raise ConfigError(f"analysis.sensitivity = {analysis.method!r}: {p.where} "
-                                  "takes values that are not numbers")
-    plan = design(method, params, n=n, seed=seed, optimization=optimization, levels=levels)
-    runs = _expand(name, base, params, plan, 0 if method == "grid" else len(plan.values),
-                   model, float(band), flags["timeseries"], run_timeout)
-    return Campaign(
-        name=name, source=source, base=base, parameters=params, method=method, n=len(runs),
-        seed=seed, criteria=criteria, settling_band=float(band), controller_model=model,
-        workers=workers, scheduler=scheduler, chunk=None if chunk == "auto" else int(chunk),
-        output_dir=output_dir if output_dir is not None else Path(out_dir),
-        timeseries=flags["timeseries"], junit=flags["junit"], html=flags["html"],
-        runs=tuple(runs), design=plan, optimization=optimization, levels=levels,
-        analysis=analysis, run_timeout=run_timeout, size=n,
-    )
+
+def _analysis_inputs(analysis: Analysis, params: tuple[Parameter, ...]) -> None:
+    """An analysis needs varied parameters, and numbers to vary."""
+    if not params:
+        raise ConfigError(f"analysis.sensitivity = {analysis.method!r}: the campaign "
+                          "varies no parameter")
+    for p in params:
+        if p.dist == "values" and not all(_is_number(v) for v in p.values):
+            raise ConfigError(f"analysis.sensitivity = {analysis.method!r}: {p.where} "
+                              "takes values that are not numbers")
 
 
 def _analysis(table: dict[str, Any], method: str) -> Analysis | None:
@@ -485,14 +575,23 @@ def _merge(target: dict[str, Any], key: str, value: Any) -> None:
 
 
 def _tokens(where: str, key: str) -> list[str | int]:
-    """``"trajectory.points[1][4]"`` -> ``["trajectory", "points", 1, 4]``."""
+    """``"trajectory.points[2][4]"`` -> ``["trajectory", "points", 1, 3]``.
+
+    Indices in a key count from 1, as joints, the robot's parameter names
+    (``plant.m[6]``) and the run configuration's own messages do; the tokens are the
+    0-based positions in the parsed TOML arrays.
+    """
     out: list[str | int] = []
     for seg in key.split("."):
         m = _SEGMENT.match(seg)
         if m is None:
             raise ConfigError(f"{where}: {key!r} is not a dotted key (like controller.kp[2])")
         out.append(m.group(1))
-        out.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
+        for i in re.findall(r"\[(\d+)\]", m.group(2)):
+            if int(i) == 0:
+                raise ConfigError(f"{where}: index [0] in {key!r}: indices count from 1 "
+                                  "(joint 1 is [1]), as in the run configuration's messages")
+            out.append(int(i) - 1)
     return out
 
 
@@ -540,7 +639,8 @@ def _get_path(data: dict[str, Any], tokens: list[str | int], where: str) -> Any:
             if _is_number(node):
                 node = [node] * N_JOINTS
             if not isinstance(node, list) or tok >= len(node):
-                raise ConfigError(f"{where}: index [{tok}] is outside the base value {node!r}")
+                raise ConfigError(f"{where}: index [{tok + 1}] is outside the base value "
+                                  f"{node!r} (indices count from 1)")
             node = node[tok]
         else:
             if not isinstance(node, dict) or tok not in node:
@@ -555,7 +655,8 @@ def _set_path(node: Any, tokens: list[str | int], value: Any, where: str) -> Non
     tok, rest = tokens[0], tokens[1:]
     if isinstance(tok, int):
         if not isinstance(node, list) or tok >= len(node):
-            raise ConfigError(f"{where}: index [{tok}] is outside the base value {node!r}")
+            raise ConfigError(f"{where}: index [{tok + 1}] is outside the base value "
+                              f"{node!r} (indices count from 1)")
         if not rest:
             node[tok] = value
             return

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +16,7 @@ from armcosim.gateway.campaign.sampling import parse_parameter, unit_points
 from armcosim.gateway.errors import ConfigError
 from armcosim.models.params import joint_index, robot_params
 from armcosim.models.robot import load_robot_spec
+from tests.gateway.cliutil import assert_refused, cli, toml_text
 
 ZERO = [0.0] * 6
 TARGET = [0.05, -0.05, 0.05, 0.1, -0.1, 0.1]
@@ -142,14 +144,52 @@ def test_grid_refuses_a_distribution() -> None:
         make(data)
 
 
-def test_every_run_is_validated_before_anything_runs() -> None:
-    # kd can only be >= 0, but a whole path that leaves the joint range is caught per run
-    data = short_sweep(sampling={"method": "grid"}, parameters={
-        "trajectory.points[1][1]": {"values": [-0.5, -3.0]}})
+def test_every_problem_of_a_sweep_file_is_reported_at_once(tmp_path: Path) -> None:
+    data = short_sweep(name="bad name", controller_model="exact",
+                       sampling={"method": "monte_carlo", "n": 0, "seed": 11},
+                       metrics={"settling_band": -1.0},
+                       execution={"workers": 0, "chunk": "big"},
+                       output={"html": "yes"})
+    data["parameters"]["controller.kpp"] = {"low": 0.0, "high": 1.0}
+    data["parameters"]["plant.m[9]"] = {"low": 0.0, "high": 1.0}
+    expected = ["name = 'bad name'", "controller_model = 'exact'", "sampling.n = 0",
+                'parameters."controller.kpp"', 'parameters."plant.m[9]"',
+                "metrics.settling_band = -1.0", "execution.workers = 0",
+                "output.html = 'yes'"]
     with pytest.raises(ConfigError) as info:
         make(data)
     text = str(info.value)
-    assert "run short-0001" in text and "trajectory.points[1][1] = -3.0" in text
+    assert f"{len(expected)} problems" in text, text
+    lines = text.splitlines()[1:]
+    assert len(lines) == len(expected), text
+    for fragment, line in zip(expected, lines, strict=True):
+        assert fragment in line, (fragment, line)
+    # the same through the command: exit 2, one block, no traceback
+    path = tmp_path / "SWEEP.toml"
+    path.write_text(toml_text(data))
+    res = cli("sweep", "--config", str(path), "--serial")
+    assert_refused(res, f"{len(expected)} problems", *expected)
+
+
+@pytest.mark.parametrize(("key", "fragment"), [
+    ("controller.kd[0]", "index [0] in 'controller.kd[0]': indices count from 1"),
+    ("controller.kd[7]", "index [7] is outside the base value"),
+    ("trajectory.points[3][1]", "index [3] is outside the base value"),
+])
+def test_sweep_keys_count_from_1_like_joints(key: str, fragment: str) -> None:
+    data = short_sweep(sampling={"method": "grid"}, parameters={key: {"values": [1.0]}})
+    with pytest.raises(ConfigError, match=re.escape(fragment)):
+        make(data)
+
+
+def test_every_run_is_validated_before_anything_runs() -> None:
+    # kd can only be >= 0, but a whole path that leaves the joint range is caught per run
+    data = short_sweep(sampling={"method": "grid"}, parameters={
+        "trajectory.points[2][2]": {"values": [-0.5, -3.0]}})
+    with pytest.raises(ConfigError) as info:
+        make(data)
+    text = str(info.value)
+    assert "run short-0001" in text and "trajectory.points[2][2] = -3.0" in text
     assert "expected within joint 2's limits" in text
 
 
@@ -354,7 +394,7 @@ def test_apply_add_and_scale_use_the_nominal_value() -> None:
     data = short_sweep(sampling={"method": "grid"}, parameters={
         "plant.a[2]": {"values": [1e-4], "apply": "add"},
         "plant.B[1]": {"values": [2.0], "apply": "scale"},
-        "controller.kd[2]": {"values": [0.5], "apply": "scale"},
+        "controller.kd[3]": {"values": [0.5], "apply": "scale"},
     })
     (run,) = make(data).runs
     assert run.plant["a[2]"] == p0[joint_index(2, "a")] + 1e-4
