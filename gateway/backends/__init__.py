@@ -78,6 +78,18 @@ BACKEND_OPTIONS: dict[str, dict[str, str]] = {
         "drive": "a table of the simulated drives' options",
     },
 }
+#: The keys of canopen-sim's ``drive`` table: the simulated drives' own options where
+#: they differ from the gateway's (the bus, node ids, period and plant come from the
+#: backend's options). ``plant_options`` takes the plant backend's options above.
+SIM_DRIVE_OPTIONS: dict[str, str] = {
+    "q0": "6 initial joint positions of the simulated arm (rad or m)",
+    "qd0": _QD0,
+    "axes": "6 tables of the drives' per-axis units (counts, gear ratio, rated torque)",
+    "eds": "the simulated drives' own EDS file",
+    "bandwidth": "the drives' position loop bandwidth, Hz (> 0)",
+    "trace": "an .asc or .blf file logging every frame the drives see",
+    "sync_watchdog": "SYNC periods without a SYNC before an axis faults, 0..100000 (0: off)",
+}
 #: backend -> "module:function(spec, period, options) -> None" checking option values,
 #: raising ConfigError (imported only when such a run is parsed)
 OPTION_CHECKS: dict[str, str] = {
@@ -85,7 +97,8 @@ OPTION_CHECKS: dict[str, str] = {
     "canopen-sim": "armcosim.gateway.backends.canopen_sim:check_options",
 }
 
-__all__ = ["BACKENDS", "BACKEND_OPTIONS", "OPTION_CHECKS", "ArmBackend", "JointState",
+__all__ = ["BACKENDS", "BACKEND_OPTIONS", "OPTION_CHECKS", "SIM_DRIVE_OPTIONS", "ArmBackend",
+           "JointState",
            "backend_class", "open_backend"]
 
 

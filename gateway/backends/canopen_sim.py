@@ -12,12 +12,15 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Mapping
+from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 from numpy.typing import ArrayLike
 
 from armcosim.models.robot import RobotSpec
 
+from ..can.units import axis_scalings
 from ..drives.sim_drive import SimulatedDrive
 from ..errors import BackendIOError, ConfigError
 from .canopen import CanopenBackend
@@ -56,6 +59,7 @@ class CanopenSimBackend(CanopenBackend):
                  plant_options: Mapping[str, Any] | None = None, inner_steps: int = 4,
                  drive: Mapping[str, Any] | None = None, **options: Any) -> None:
         _check_interface(options.pop("interface", "virtual"))
+        _check_drive_tables(spec, plant, drive or {}, plant_options or {})
         if channel is None:
             channel = f"armcosim-sim-{next(_CHANNELS)}"
         options.setdefault("pace", False)
@@ -118,6 +122,51 @@ def check_options(spec: RobotSpec, period: float, options: Mapping[str, Any]) ->
     for key in ("plant_options", "drive"):
         if not isinstance(options.get(key, {}), dict):
             raise ConfigError(f"{KEY}.{key} = {options[key]!r}: expected a table")
+    _check_drive_tables(spec, plant, options.get("drive", {}), options.get("plant_options", {}))
     gateway.setdefault("pace", False)
     CanopenConfig.from_options(spec, period, gateway | {"interface": "virtual",
                                                         "channel": "armcosim-check"})
+
+
+def _check_drive_tables(spec: RobotSpec, plant: str, drive: Mapping[str, Any],
+                        plant_options: Mapping[str, Any]) -> None:
+    """The ``drive`` and ``plant_options`` tables against what they declare
+    (``SIM_DRIVE_OPTIONS``; the plant backend's ``BACKEND_OPTIONS``), every problem at once
+    and named by its path, so that no constructor's signature reaches a message."""
+    from ..checks import Checker
+    from ..config import check_backend_options
+    from . import BACKEND_OPTIONS, SIM_DRIVE_OPTIONS
+
+    c = Checker()
+    where = f"{KEY}.drive"
+    c.known(where, drive, SIM_DRIVE_OPTIONS)
+    for key in ("q0", "qd0"):
+        if key in drive:
+            c.six(f"{where}.{key}", drive[key])
+    if "bandwidth" in drive:
+        c.number(f"{where}.bandwidth", drive["bandwidth"], positive=True, unit="Hz")
+    if "sync_watchdog" in drive:
+        c.integer(f"{where}.sync_watchdog", drive["sync_watchdog"], 0, 100_000)
+    if "trace" in drive:
+        trace = c.string(f"{where}.trace", drive["trace"], "an .asc or .blf file name")
+        if trace is not None and not trace.endswith((".asc", ".blf")):
+            c.add(f"{where}.trace", trace, "an .asc or .blf file name")
+    if "eds" in drive:
+        eds = c.string(f"{where}.eds", drive["eds"], "the path of an EDS or DCF file")
+        if eds is not None and not Path(eds).is_file():
+            c.add(f"{where}.eds", eds, "an existing EDS or DCF file")
+    if "axes" in drive:
+        try:
+            axis_scalings(spec, drive["axes"], key=f"{where}.axes")
+        except ConfigError as err:
+            c.merge(err, f"{where}.axes")
+    # the plant's period, step and start state are the drives' (qd0 above)
+    declared = {k for k in BACKEND_OPTIONS[plant] if k != "qd0"}
+    c.known(f"{KEY}.plant_options", plant_options, declared)
+    sub = Checker()
+    check_backend_options(sub, plant, {k: v for k, v in plant_options.items() if k in declared},
+                          spec, None)
+    for p in sub.problems:
+        c.problems.append(replace(p, path=p.path.replace(f"{KEY}.", f"{KEY}.plant_options.",
+                                                         1)))
+    c.done()

@@ -97,6 +97,19 @@ def test_a_misspelt_backend_option_is_named_with_its_nearest_option(tmp_path: Pa
     ("canopen-sim", {"mdoe": "cst"}, "(did you mean 'mode'?)"),
     ("canopen-sim", {"mode": "csx"}, "backend_options.mode = 'csx': expected one of cst"),
     ("canopen-sim", {"inner_steps": 0}, "backend_options.inner_steps = 0"),
+    ("canopen-sim", {"drive": {"bandwidht": 20.0}},
+     "backend_options.drive.bandwidht = (unknown key): expected one of axes, bandwidth"),
+    ("canopen-sim", {"drive": {"sync_watchdog": -1}},
+     "backend_options.drive.sync_watchdog = -1: expected an integer in 0..100000"),
+    ("canopen-sim", {"drive": {"qd0": [0, 0, 0, 0, 0, "fast"]}}, "backend_options.drive.qd0[6]"),
+    ("canopen-sim", {"drive": {"trace": "drives.txt"}},
+     "backend_options.drive.trace = 'drives.txt': expected an .asc or .blf file name"),
+    ("canopen-sim", {"plant": "fmu", "plant_options": {"fmii": 3}},
+     "backend_options.plant_options.fmii = (unknown key)"),
+    ("canopen-sim", {"plant": "fmu", "plant_options": {"fmi": 4}},
+     "backend_options.plant_options.fmi = 4: expected one of 2, 3"),
+    ("canopen-sim", {"plant_options": {"qd0": [0.0] * 6}},
+     "backend_options.plant_options.qd0 = (unknown key): expected one of h_internal"),
 ])
 def test_backend_options_are_checked_at_parse_time(backend: str, options: dict[str, Any],
                                                    fragment: str) -> None:
@@ -104,6 +117,15 @@ def test_backend_options_are_checked_at_parse_time(backend: str, options: dict[s
     with pytest.raises(ConfigError) as info:
         parse_run_config(data)
     assert fragment in str(info.value)
+    assert "__init__" not in str(info.value) and "argument" not in str(info.value)
+
+
+def test_the_simulated_drives_declare_their_options() -> None:
+    from armcosim.gateway.backends import SIM_DRIVE_OPTIONS
+    from armcosim.gateway.drives.sim_drive import SimulatedDrive
+
+    accepted = set(inspect.signature(SimulatedDrive.__init__).parameters)
+    assert set(SIM_DRIVE_OPTIONS) <= accepted  # every declared key is taken
 
 
 def test_every_registered_backend_declares_its_options() -> None:
