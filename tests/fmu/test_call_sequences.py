@@ -151,7 +151,10 @@ def harness() -> Path:
     """``call_sequence.c`` built with the sanitizers (cached)."""
     headers = fmi_headers_dir()
     flags = ["-std=c99", "-Wall", "-Wextra", "-Werror", *SANITIZE, "-I", str(headers)]
-    key = _digest([HARNESS.read_bytes(), " ".join(flags).encode(), _compiler_version()])
+    # the harness and the header it includes (fmi_functions.h)
+    sources = [HARNESS, *sorted(HARNESS.parent.glob("*.h"))]
+    key = _digest([*(p.read_bytes() for p in sources), " ".join(flags).encode(),
+                   _compiler_version()])
     exe = codegen.build_dir() / "call_sequence" / f"harness-{key}"
     if not exe.exists():
         exe.parent.mkdir(parents=True, exist_ok=True)

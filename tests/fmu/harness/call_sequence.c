@@ -49,7 +49,18 @@
  * "mismatch ...", the first 40 legal calls that returned Error as "refused ..." and their
  * number per function and state as "refused_legal NAME STATE N"; exit 0 if there was no
  * mismatch, 1 otherwise, 2 on bad usage, 3 if the FMU cannot be loaded. A legal call may
- * fail (Error is a valid answer), so a refused legal call is reported, not a mismatch. */
+ * fail (Error is a valid answer), so a refused legal call is reported, not a mismatch.
+ *
+ * How the code is made: every FMI function has a runner, r2_NAME or r3_NAME, that picks
+ * the arguments of one call, classifies it, makes it and moves the model. Most FMI 2 and
+ * FMI 3 functions differ only in their names and types, so a macro per shape of runner
+ * (NO_ARGUMENTS, SCALARS, ARRAY_GETTER, ...) makes both versions' runners from one body,
+ * each calling its own version's function through its own type (f2.NAME or f3.NAME,
+ * see fmi_functions.h); ARRAY2/ARRAY3 absorb FMI 3's extra array lengths. The arguments
+ * are picked by helpers shared by both versions; what one version alone has is written
+ * out. The tables fns2 and fns3 give each function's allowed states, as the standards'
+ * tables do; their order is part of the random sequences (a function is drawn by its
+ * index), so it must not change for runs to be reproduced. */
 #include <dlfcn.h>
 #include <math.h>
 #include <stdarg.h>
@@ -58,8 +69,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmi2Functions.h"
-#include "fmi3Functions.h"
+#include "fmi_functions.h"
 
 /* ------------------------------------------------------------------------
  * Oracle states and call kinds
@@ -211,20 +221,47 @@ static void logger3(fmi3InstanceEnvironment env, fmi3Status status, fmi3String c
 }
 
 /* ------------------------------------------------------------------------
- * Loading
+ * Loading: the functions of each version, as f2.NAME and f3.NAME (fmi_functions.h)
  * ------------------------------------------------------------------------ */
 
-static void *lib;
-static void *sym(const char *name) {
-    void *f = dlsym(lib, name);
-    if (f == NULL) {
-        fprintf(stderr, "no symbol %s\n", name);
-        exit(3);
-    }
-    return f;
-}
-#define F2(name) ((name##TYPE *)sym(#name))
-#define F3(name) ((name##TYPE *)sym(#name))
+#define FMI2_FUNCTIONS(X)                                                                  \
+    X(Instantiate) X(FreeInstance) X(SetDebugLogging) X(SetupExperiment)                   \
+    X(EnterInitializationMode) X(ExitInitializationMode) X(Terminate) X(Reset)             \
+    X(GetReal) X(GetInteger) X(GetBoolean) X(GetString) X(SetReal) X(SetInteger)           \
+    X(SetBoolean) X(SetString) X(GetFMUstate) X(SetFMUstate) X(FreeFMUstate)               \
+    X(SerializedFMUstateSize) X(SerializeFMUstate) X(DeSerializeFMUstate)                  \
+    X(GetDirectionalDerivative) X(EnterEventMode) X(NewDiscreteStates)                     \
+    X(EnterContinuousTimeMode) X(CompletedIntegratorStep) X(SetTime)                       \
+    X(SetContinuousStates) X(GetDerivatives) X(GetEventIndicators)                         \
+    X(GetContinuousStates) X(GetNominalsOfContinuousStates) X(SetRealInputDerivatives)     \
+    X(GetRealOutputDerivatives) X(DoStep) X(CancelStep) X(GetStatus) X(GetRealStatus)      \
+    X(GetIntegerStatus) X(GetBooleanStatus) X(GetStringStatus)
+
+#define FMI3_FUNCTIONS(X)                                                                  \
+    X(InstantiateModelExchange) X(InstantiateCoSimulation) X(FreeInstance)                 \
+    X(SetDebugLogging) X(EnterInitializationMode) X(ExitInitializationMode)                \
+    X(EnterEventMode) X(Terminate) X(Reset) X(GetFloat64) X(SetFloat64)                    \
+    X(GetFloat32) X(SetFloat32) X(GetInt8) X(SetInt8) X(GetUInt8) X(SetUInt8)              \
+    X(GetInt16) X(SetInt16) X(GetUInt16) X(SetUInt16) X(GetInt32) X(SetInt32)              \
+    X(GetUInt32) X(SetUInt32) X(GetInt64) X(SetInt64) X(GetUInt64) X(SetUInt64)            \
+    X(GetBoolean) X(SetBoolean) X(GetString) X(SetString) X(GetBinary) X(SetBinary)        \
+    X(GetClock) X(SetClock) X(GetNumberOfVariableDependencies)                             \
+    X(GetVariableDependencies) X(GetFMUState) X(SetFMUState) X(FreeFMUState)               \
+    X(SerializedFMUStateSize) X(SerializeFMUState) X(DeserializeFMUState)                  \
+    X(GetDirectionalDerivative) X(GetAdjointDerivative) X(EnterConfigurationMode)          \
+    X(ExitConfigurationMode) X(GetIntervalDecimal) X(GetIntervalFraction)                  \
+    X(GetShiftDecimal) X(GetShiftFraction) X(SetIntervalDecimal) X(SetIntervalFraction)    \
+    X(SetShiftDecimal) X(SetShiftFraction) X(EvaluateDiscreteStates)                       \
+    X(UpdateDiscreteStates) X(EnterContinuousTimeMode) X(CompletedIntegratorStep)          \
+    X(SetTime) X(SetContinuousStates) X(GetContinuousStateDerivatives)                     \
+    X(GetEventIndicators) X(GetContinuousStates) X(GetNominalsOfContinuousStates)          \
+    X(GetNumberOfEventIndicators) X(GetNumberOfContinuousStates) X(EnterStepMode)          \
+    X(GetOutputDerivatives) X(DoStep) X(ActivateModelPartition)
+
+FMI_FUNCTIONS(2, FMI2_FUNCTIONS)
+FMI_FUNCTIONS(3, FMI3_FUNCTIONS)
+
+static const fmi2CallbackFunctions callbacks2 = {logger2, calloc, free, NULL, NULL};
 
 /* ------------------------------------------------------------------------
  * Variables: the standards' rules per state
@@ -380,73 +417,27 @@ static void restart_model(Ctx *x) {
 }
 
 /* ------------------------------------------------------------------------
- * FMI 2 runners
+ * Runners: r2_NAME and r3_NAME make one call of fmi2NAME or fmi3NAME (see "How the
+ * code is made" at the top): the helpers that pick arguments for both versions, the
+ * macros that make both versions' runners, MACRO(V, ...) expanding to rV_NAME with
+ * fmiV types, then the runners of one version alone
  * ------------------------------------------------------------------------ */
 
-static struct {
-    fmi2InstantiateTYPE *Instantiate;
-    fmi2FreeInstanceTYPE *FreeInstance;
-    fmi2SetDebugLoggingTYPE *SetDebugLogging;
-    fmi2SetupExperimentTYPE *SetupExperiment;
-    fmi2EnterInitializationModeTYPE *EnterInitializationMode;
-    fmi2ExitInitializationModeTYPE *ExitInitializationMode;
-    fmi2TerminateTYPE *Terminate;
-    fmi2ResetTYPE *Reset;
-    fmi2GetRealTYPE *GetReal;
-    fmi2GetIntegerTYPE *GetInteger;
-    fmi2GetBooleanTYPE *GetBoolean;
-    fmi2GetStringTYPE *GetString;
-    fmi2SetRealTYPE *SetReal;
-    fmi2SetIntegerTYPE *SetInteger;
-    fmi2SetBooleanTYPE *SetBoolean;
-    fmi2SetStringTYPE *SetString;
-    fmi2GetFMUstateTYPE *GetFMUstate;
-    fmi2SetFMUstateTYPE *SetFMUstate;
-    fmi2FreeFMUstateTYPE *FreeFMUstate;
-    fmi2SerializedFMUstateSizeTYPE *SerializedFMUstateSize;
-    fmi2SerializeFMUstateTYPE *SerializeFMUstate;
-    fmi2DeSerializeFMUstateTYPE *DeSerializeFMUstate;
-    fmi2GetDirectionalDerivativeTYPE *GetDirectionalDerivative;
-    fmi2EnterEventModeTYPE *EnterEventMode;
-    fmi2NewDiscreteStatesTYPE *NewDiscreteStates;
-    fmi2EnterContinuousTimeModeTYPE *EnterContinuousTimeMode;
-    fmi2CompletedIntegratorStepTYPE *CompletedIntegratorStep;
-    fmi2SetTimeTYPE *SetTime;
-    fmi2SetContinuousStatesTYPE *SetContinuousStates;
-    fmi2GetDerivativesTYPE *GetDerivatives;
-    fmi2GetEventIndicatorsTYPE *GetEventIndicators;
-    fmi2GetContinuousStatesTYPE *GetContinuousStates;
-    fmi2GetNominalsOfContinuousStatesTYPE *GetNominalsOfContinuousStates;
-    fmi2SetRealInputDerivativesTYPE *SetRealInputDerivatives;
-    fmi2GetRealOutputDerivativesTYPE *GetRealOutputDerivatives;
-    fmi2DoStepTYPE *DoStep;
-    fmi2CancelStepTYPE *CancelStep;
-    fmi2GetStatusTYPE *GetStatus;
-    fmi2GetRealStatusTYPE *GetRealStatus;
-    fmi2GetIntegerStatusTYPE *GetIntegerStatus;
-    fmi2GetBooleanStatusTYPE *GetBooleanStatus;
-    fmi2GetStringStatusTYPE *GetStringStatus;
-} f2;
+/* FMI 3 passes an array's length after it where FMI 2 passes none: ARRAY##V(a, n) is
+ * the argument list of one array (FMI 2 drops n, so that one body serves both). */
+#define ARRAY2(a, n) ((void)(n), (a))
+#define ARRAY3(a, n) (a), (n)
 
-static const fmi2CallbackFunctions callbacks2 = {logger2, calloc, free, NULL, NULL};
-
-static void load2(void) {
-#define L(n) f2.n = F2(fmi2##n)
-    L(Instantiate); L(FreeInstance); L(SetDebugLogging); L(SetupExperiment);
-    L(EnterInitializationMode); L(ExitInitializationMode); L(Terminate); L(Reset);
-    L(GetReal); L(GetInteger); L(GetBoolean); L(GetString); L(SetReal); L(SetInteger);
-    L(SetBoolean); L(SetString); L(GetFMUstate); L(SetFMUstate); L(FreeFMUstate);
-    L(SerializedFMUstateSize); L(SerializeFMUstate); L(DeSerializeFMUstate);
-    L(GetDirectionalDerivative); L(EnterEventMode); L(NewDiscreteStates);
-    L(EnterContinuousTimeMode); L(CompletedIntegratorStep); L(SetTime);
-    L(SetContinuousStates); L(GetDerivatives); L(GetEventIndicators);
-    L(GetContinuousStates); L(GetNominalsOfContinuousStates); L(SetRealInputDerivatives);
-    L(GetRealOutputDerivatives); L(DoStep); L(CancelStep); L(GetStatus); L(GetRealStatus);
-    L(GetIntegerStatus); L(GetBooleanStatus); L(GetStringStatus);
-#undef L
+/* With the chance given (see bad_chance), a pointer argument goes NULL: a wrong one. */
+static int null_arg(Call *call, int percent, const char *note) {
+    if (bad_chance(percent)) {
+        escalate(call, K_BADARG, note);
+        return 1;
+    }
+    return 0;
 }
 
-/* shared by both versions: arguments of fmi*SetDebugLogging */
+/* the arguments of fmi*SetDebugLogging */
 static size_t debug_logging_args(Call *call, int *on, const char *categories[2],
                                  const char *const **list) {
     const int r = rnd(wild ? 6 : 3);
@@ -472,104 +463,55 @@ static size_t debug_logging_args(Call *call, int *on, const char *categories[2],
     }
 }
 
-static int r2_SetDebugLogging(Ctx *x, Call *call) {
-    int on;
-    const char *categories[2];
-    const char *const *list;
-    const size_t n = debug_logging_args(call, &on, categories, &list);
-    return f2.SetDebugLogging(x->c, on, n, list);
-}
-
-static int r2_SetupExperiment(Ctx *x, Call *call) {
-    double start = chance(50) ? 0.0 : 0.5;
-    const int stop_defined = chance(30);
-    double stop = start + (chance(50) ? 0.02 : 1.0);
+/* the experiment of fmi2SetupExperiment and of fmi3EnterInitializationMode */
+typedef struct {
+    int tolerance_defined, stop_defined;
+    double start, stop;
+} Experiment;
+static Experiment experiment_args(Call *call) {
+    Experiment e;
+    e.start = chance(50) ? 0.0 : 0.5;
+    e.stop_defined = chance(30);
+    e.stop = e.start + (chance(50) ? 0.02 : 1.0);
     if (bad_chance(5)) {
-        stop = start - 1.0;
+        e.stop = e.start - 1.0;
         escalate(call, K_LOOSE, "stopTime < startTime");
     }
     if (bad_chance(3)) {
-        start = NAN;
+        e.start = NAN;
         escalate(call, K_LOOSE, "startTime NaN");
     }
-    const int s = f2.SetupExperiment(x->c, chance(50), 1e-6, start, stop_defined, stop);
-    if (accepted(s)) {
-        x->m.setup_done = 1;
-        x->m.t = start;
-        x->m.stop_defined = stop_defined;
-        x->m.stop = stop;
-    }
-    return s;
+    e.tolerance_defined = chance(50); /* last: the order of the draws makes the sequence */
+    return e;
 }
 
-static int r2_EnterInitializationMode(Ctx *x, Call *call) {
-    if (!x->m.setup_done) {
-        escalate(call, K_SEQ, "fmi2SetupExperiment not called before (importer rule)");
+/* Get or Set of Float64 (FMI 2: Real): pick_values, then either (FMI 3 only) nValues
+ * wrong or the array a wrong call gives as NULL (values of a Get, references of a Set). */
+typedef struct {
+    size_t n, n_values;
+    int null_array;
+} Scalars;
+static Scalars scalar_args(Ctx *x, Call *call, int set, unsigned vr[2], double value[2],
+                           const char *null_note) {
+    Scalars a = {pick_values(x, call, set, vr, value), 0, 0};
+    a.n_values = a.n;
+    if (opt.fmi == 3 && bad_chance(4)) {
+        a.n_values = a.n + 1;
+        escalate(call, K_BADARG, "nValues != nValueReferences (scalars)");
+    } else if (a.n > 0) {
+        a.null_array = null_arg(call, 3, null_note);
     }
-    const int s = f2.EnterInitializationMode(x->c);
-    if (accepted(s)) {
-        x->m.state = S_INIT;
-        x->m.t_known = x->m.setup_done;
-    }
-    return s;
+    return a;
 }
 
-static int r2_ExitInitializationMode(Ctx *x, Call *call) {
-    (void)call;
-    const int s = f2.ExitInitializationMode(x->c);
-    if (accepted(s)) {
-        x->m.state = opt.cs ? S_STEP : S_EVENT;
-    }
-    return s;
-}
-
-static int r2_Terminate(Ctx *x, Call *call) {
-    (void)call;
-    const int s = f2.Terminate(x->c);
-    if (accepted(s)) {
-        x->m.state = S_TERM;
-    }
-    return s;
-}
-
-static int r2_Reset(Ctx *x, Call *call) {
-    (void)call;
-    const int s = f2.Reset(x->c);
-    if (accepted(s)) {
-        restart_model(x);
-    }
-    return s;
-}
-
-static int r2_GetReal(Ctx *x, Call *call) {
-    unsigned vr[2];
-    double value[2] = {0, 0};
-    const size_t n = pick_values(x, call, 0, vr, value);
-    if (n > 0 && bad_chance(3)) {
-        escalate(call, K_BADARG, "value[] NULL");
-        return f2.GetReal(x->c, vr, n, NULL);
-    }
-    return f2.GetReal(x->c, vr, n, value);
-}
-
-static int r2_SetReal(Ctx *x, Call *call) {
-    unsigned vr[2];
-    double value[2] = {0, 0};
-    const size_t n = pick_values(x, call, 1, vr, value);
-    if (n > 0 && bad_chance(3)) {
-        escalate(call, K_BADARG, "vr[] NULL");
-        return f2.SetReal(x->c, NULL, n, value);
-    }
-    const int s = f2.SetReal(x->c, vr, n, value);
-    if (accepted(s) && n > 0 && x->m.state == S_STEP) {
-        x->set_since_step = 1;
-    }
-    return s;
-}
-
-/* Integer, Boolean, String: the FMU has none, so nvr > 0 is an unknown reference. */
-static size_t other_refs(Call *call, unsigned vr[1]) {
+/* Get or Set of the other variable types: the FMU has Float64 (FMI 2: Real) variables
+ * only, so nvr > 0 is an unknown reference. (FMI 2's tables forbid these sets in
+ * Continuous-Time Mode whatever nvr is.) */
+static size_t other_refs(Ctx *x, Call *call, int set, unsigned vr[1]) {
     if (chance(15)) {
+        if (opt.fmi == 3 && set && x->m.state == S_CT) {
+            escalate(call, K_UNSPEC, "FMI 3 set of no variable of a type in CT mode");
+        }
         return 0;
     }
     vr[0] = pick_var()->vr;
@@ -577,144 +519,336 @@ static size_t other_refs(Call *call, unsigned vr[1]) {
     return 1;
 }
 
-static int r2_GetInteger(Ctx *x, Call *call) {
-    unsigned vr[1];
-    fmi2Integer v[1];
-    return f2.GetInteger(x->c, vr, other_refs(call, vr), v);
-}
-static int r2_GetBoolean(Ctx *x, Call *call) {
-    unsigned vr[1];
-    fmi2Boolean v[1];
-    return f2.GetBoolean(x->c, vr, other_refs(call, vr), v);
-}
-static int r2_GetString(Ctx *x, Call *call) {
-    unsigned vr[1];
-    fmi2String v[1];
-    return f2.GetString(x->c, vr, other_refs(call, vr), v);
-}
-static int r2_SetInteger(Ctx *x, Call *call) {
-    unsigned vr[1];
-    const fmi2Integer v[1] = {1};
-    return f2.SetInteger(x->c, vr, other_refs(call, vr), v);
-}
-static int r2_SetBoolean(Ctx *x, Call *call) {
-    unsigned vr[1];
-    const fmi2Boolean v[1] = {fmi2True};
-    return f2.SetBoolean(x->c, vr, other_refs(call, vr), v);
-}
-static int r2_SetString(Ctx *x, Call *call) {
-    unsigned vr[1];
-    const fmi2String v[1] = {"x"};
-    return f2.SetString(x->c, vr, other_refs(call, vr), v);
+/* Directional derivative of der(x) by x: n unknowns and knowns (1, or 0), nSeed (FMI 3
+ * only), and whether the seed goes NULL (returned). r in a wild sequence: 0-4 nothing
+ * asked, 5-9 an unknown reference, FMI 3 10-13 nSeed wrong, then 3 in 100 seed NULL. */
+static int derivative_args(Call *call, unsigned unknown[1], size_t *n, size_t *n_seed) {
+    const int wrong_seed = opt.fmi == 3 ? 4 : 0; /* FMI 2 has no nSeed to get wrong */
+    const int r = rnd(wild ? 100 : 400);
+    *n = *n_seed = 1;
+    if (r < 5) {
+        *n = *n_seed = 0;
+    } else if (r < 10) {
+        unknown[0] = opt.vars[opt.n_vars - 1].vr; /* the last is the unknown reference */
+        escalate(call, K_BADARG, "unknown value reference");
+    } else if (r < 10 + wrong_seed) {
+        *n_seed = 2;
+        escalate(call, K_BADARG, "nSeed != nKnowns");
+    } else if (r < 13 + wrong_seed) {
+        escalate(call, K_BADARG, opt.fmi == 2 ? "dvKnown NULL" : "seed NULL");
+        return 1;
+    }
+    return 0;
 }
 
-static struct {
-    fmi3InstantiateModelExchangeTYPE *InstantiateModelExchange;
-    fmi3InstantiateCoSimulationTYPE *InstantiateCoSimulation;
-    fmi3FreeInstanceTYPE *FreeInstance;
-    fmi3SetDebugLoggingTYPE *SetDebugLogging;
-    fmi3EnterInitializationModeTYPE *EnterInitializationMode;
-    fmi3ExitInitializationModeTYPE *ExitInitializationMode;
-    fmi3EnterEventModeTYPE *EnterEventMode;
-    fmi3TerminateTYPE *Terminate;
-    fmi3ResetTYPE *Reset;
-    fmi3GetFloat64TYPE *GetFloat64;
-    fmi3SetFloat64TYPE *SetFloat64;
-    fmi3GetFloat32TYPE *GetFloat32;
-    fmi3SetFloat32TYPE *SetFloat32;
-    fmi3GetInt8TYPE *GetInt8;
-    fmi3SetInt8TYPE *SetInt8;
-    fmi3GetUInt8TYPE *GetUInt8;
-    fmi3SetUInt8TYPE *SetUInt8;
-    fmi3GetInt16TYPE *GetInt16;
-    fmi3SetInt16TYPE *SetInt16;
-    fmi3GetUInt16TYPE *GetUInt16;
-    fmi3SetUInt16TYPE *SetUInt16;
-    fmi3GetInt32TYPE *GetInt32;
-    fmi3SetInt32TYPE *SetInt32;
-    fmi3GetUInt32TYPE *GetUInt32;
-    fmi3SetUInt32TYPE *SetUInt32;
-    fmi3GetInt64TYPE *GetInt64;
-    fmi3SetInt64TYPE *SetInt64;
-    fmi3GetUInt64TYPE *GetUInt64;
-    fmi3SetUInt64TYPE *SetUInt64;
-    fmi3GetBooleanTYPE *GetBoolean;
-    fmi3SetBooleanTYPE *SetBoolean;
-    fmi3GetStringTYPE *GetString;
-    fmi3SetStringTYPE *SetString;
-    fmi3GetBinaryTYPE *GetBinary;
-    fmi3SetBinaryTYPE *SetBinary;
-    fmi3GetClockTYPE *GetClock;
-    fmi3SetClockTYPE *SetClock;
-    fmi3GetNumberOfVariableDependenciesTYPE *GetNumberOfVariableDependencies;
-    fmi3GetVariableDependenciesTYPE *GetVariableDependencies;
-    fmi3GetFMUStateTYPE *GetFMUState;
-    fmi3SetFMUStateTYPE *SetFMUState;
-    fmi3FreeFMUStateTYPE *FreeFMUState;
-    fmi3SerializedFMUStateSizeTYPE *SerializedFMUStateSize;
-    fmi3SerializeFMUStateTYPE *SerializeFMUState;
-    fmi3DeserializeFMUStateTYPE *DeserializeFMUState;
-    fmi3GetDirectionalDerivativeTYPE *GetDirectionalDerivative;
-    fmi3GetAdjointDerivativeTYPE *GetAdjointDerivative;
-    fmi3EnterConfigurationModeTYPE *EnterConfigurationMode;
-    fmi3ExitConfigurationModeTYPE *ExitConfigurationMode;
-    fmi3GetIntervalDecimalTYPE *GetIntervalDecimal;
-    fmi3GetIntervalFractionTYPE *GetIntervalFraction;
-    fmi3GetShiftDecimalTYPE *GetShiftDecimal;
-    fmi3GetShiftFractionTYPE *GetShiftFraction;
-    fmi3SetIntervalDecimalTYPE *SetIntervalDecimal;
-    fmi3SetIntervalFractionTYPE *SetIntervalFraction;
-    fmi3SetShiftDecimalTYPE *SetShiftDecimal;
-    fmi3SetShiftFractionTYPE *SetShiftFraction;
-    fmi3EvaluateDiscreteStatesTYPE *EvaluateDiscreteStates;
-    fmi3UpdateDiscreteStatesTYPE *UpdateDiscreteStates;
-    fmi3EnterContinuousTimeModeTYPE *EnterContinuousTimeMode;
-    fmi3CompletedIntegratorStepTYPE *CompletedIntegratorStep;
-    fmi3SetTimeTYPE *SetTime;
-    fmi3SetContinuousStatesTYPE *SetContinuousStates;
-    fmi3GetContinuousStateDerivativesTYPE *GetContinuousStateDerivatives;
-    fmi3GetEventIndicatorsTYPE *GetEventIndicators;
-    fmi3GetContinuousStatesTYPE *GetContinuousStates;
-    fmi3GetNominalsOfContinuousStatesTYPE *GetNominalsOfContinuousStates;
-    fmi3GetNumberOfEventIndicatorsTYPE *GetNumberOfEventIndicators;
-    fmi3GetNumberOfContinuousStatesTYPE *GetNumberOfContinuousStates;
-    fmi3EnterStepModeTYPE *EnterStepMode;
-    fmi3GetOutputDerivativesTYPE *GetOutputDerivatives;
-    fmi3DoStepTYPE *DoStep;
-    fmi3ActivateModelPartitionTYPE *ActivateModelPartition;
-} f3;
+static double next_time(Ctx *x, Call *call) {
+    double t = (x->m.t_known ? x->m.t : 0.0) + 1e-3 * (1 + rnd(5));
+    if (bad_chance(4)) {
+        t = NAN;
+        escalate(call, K_LOOSE, "time NaN");
+    } else if (bad_chance(4)) {
+        t = -10.0;
+        escalate(call, K_LOOSE, "time before startTime");
+    }
+    return t;
+}
 
+/* nx-sized arrays: the right size, one short, or NULL */
+static size_t array_args(Call *call, size_t n, int *null_it) {
+    const int r = rnd(wild ? 100 : 400);
+    *null_it = 0;
+    if (r < 5) {
+        escalate(call, K_BADARG, "array size one more than the FMU has");
+        return n + 1;
+    }
+    if (r < 8 && n > 0) {
+        escalate(call, K_BADARG, "array size one short");
+        return n - 1;
+    }
+    if (r < 11 && n > 0) {
+        *null_it = 1;
+        escalate(call, K_BADARG, "array NULL");
+    }
+    return n;
+}
+
+/* Communication point and step: valid ones continue at the FMU's time. */
+static void step_args(Ctx *x, Call *call, double *cp, double *h) {
+    static const double steps[] = {1e-3, 2.5e-3, 1e-2};
+    *h = steps[rnd(3)];
+    *cp = x->m.t;
+    if (!x->m.t_known) {
+        escalate(call, K_LOOSE, "the FMU's time is not known to the importer");
+    }
+    const int r = rnd(wild ? 100 : 400);
+    if (r < 4) {
+        *cp = x->m.t + 0.5;
+        escalate(call, K_LOOSE, "currentCommunicationPoint is not the FMU's time");
+    } else if (r < 7) {
+        *h = r == 4 ? 0.0 : r == 5 ? -1e-3 : NAN;
+        escalate(call, K_LOOSE, "communicationStepSize not > 0");
+    }
+    if (x->m.stop_defined && *cp + *h > x->m.stop + 1e-12) {
+        /* FMI 3 (section 2.3.2): "the FMU has to return fmi3Error" past stopTime */
+        escalate(call, opt.fmi == 3 ? K_BADARG : K_LOOSE, "step past stopTime");
+    }
+}
+
+/* After fmi*DoStep: the Sets before it are taken; accepted, the FMU is at cp + h. */
+static void after_step(Ctx *x, int status, double cp, double h) {
+    x->set_since_step = 0;
+    if (accepted(status)) {
+        x->m.t = cp + h;
+    }
+}
+
+/* --- runners of both versions, one macro per shape ------------------------- */
+
+/* A call without arguments; `effect` is how the model moves if it is accepted. */
+#define NO_ARGUMENTS(V, name, effect)                                                      \
+    static int r##V##_##name(Ctx *x, Call *call) {                                         \
+        (void)call;                                                                        \
+        const int s = f##V.name(x->c);                                                     \
+        if (accepted(s)) {                                                                 \
+            effect;                                                                        \
+        }                                                                                  \
+        return s;                                                                          \
+    }
+/* The same for both versions: M(2, ...) and M(3, ...). */
+#define BOTH(M, ...) M(2, __VA_ARGS__) M(3, __VA_ARGS__)
+
+/* FMI 3: eventModeUsed = false, so Co-Simulation goes on in Step Mode */
+BOTH(NO_ARGUMENTS, ExitInitializationMode, x->m.state = opt.cs ? S_STEP : S_EVENT)
+BOTH(NO_ARGUMENTS, Terminate, x->m.state = S_TERM)
+BOTH(NO_ARGUMENTS, Reset, restart_model(x))
+BOTH(NO_ARGUMENTS, EnterEventMode, x->m.state = S_EVENT)
+BOTH(NO_ARGUMENTS, EnterContinuousTimeMode, x->m.state = S_CT)
+NO_ARGUMENTS(3, EnterStepMode, x->m.state = S_STEP)
+/* calls the tables never allow here (see there): the model has no move for them */
+NO_ARGUMENTS(2, CancelStep, )
+NO_ARGUMENTS(3, EnterConfigurationMode, )
+NO_ARGUMENTS(3, ExitConfigurationMode, )
+NO_ARGUMENTS(3, EvaluateDiscreteStates, )
+
+/* fmi2SetupExperiment, fmi3EnterInitializationMode: accepted, the FMU's time is the
+ * start time, and `effect` */
+#define EXPERIMENT(V, name, effect)                                                        \
+    static int r##V##_##name(Ctx *x, Call *call) {                                         \
+        const Experiment e = experiment_args(call);                                        \
+        const int s =                                                                      \
+            f##V.name(x->c, e.tolerance_defined, 1e-6, e.start, e.stop_defined, e.stop);  \
+        if (accepted(s)) {                                                                 \
+            x->m.t = e.start;                                                              \
+            x->m.stop_defined = e.stop_defined;                                            \
+            x->m.stop = e.stop;                                                            \
+            effect;                                                                        \
+        }                                                                                  \
+        return s;                                                                          \
+    }
+EXPERIMENT(2, SetupExperiment, x->m.setup_done = 1)
+EXPERIMENT(3, EnterInitializationMode, x->m.state = S_INIT; x->m.t_known = 1)
+
+#define SET_DEBUG_LOGGING(V)                                                               \
+    static int r##V##_SetDebugLogging(Ctx *x, Call *call) {                                \
+        int on;                                                                            \
+        const char *categories[2];                                                         \
+        const char *const *list;                                                           \
+        const size_t n = debug_logging_args(call, &on, categories, &list);                 \
+        return f##V.SetDebugLogging(x->c, on, n, list);                                    \
+    }
+SET_DEBUG_LOGGING(2)
+SET_DEBUG_LOGGING(3)
+
+/* Float64 (FMI 2: Real); a Set in Step Mode must be followed by a doStep before a Get */
+#define SCALARS(V, T, vr_null, values_null)                                                \
+    static int r##V##_Get##T(Ctx *x, Call *call) {                                         \
+        unsigned vr[2];                                                                    \
+        double value[3] = {0, 0, 0}; /* FMI 3: nValues may be one more */                  \
+        const Scalars a = scalar_args(x, call, 0, vr, value, values_null);                 \
+        return f##V.Get##T(x->c, vr, a.n, ARRAY##V(a.null_array ? NULL : value, a.n_values)); \
+    }                                                                                      \
+    static int r##V##_Set##T(Ctx *x, Call *call) {                                         \
+        unsigned vr[2];                                                                    \
+        double value[3] = {0, 0, 0};                                                       \
+        const Scalars a = scalar_args(x, call, 1, vr, value, vr_null);                     \
+        const int s =                                                                      \
+            f##V.Set##T(x->c, a.null_array ? NULL : vr, a.n, ARRAY##V(value, a.n_values)); \
+        if (accepted(s) && !a.null_array && a.n > 0 && x->m.state == S_STEP) {             \
+            x->set_since_step = 1;                                                         \
+        }                                                                                  \
+        return s;                                                                          \
+    }
+SCALARS(2, Real, "vr[] NULL", "value[] NULL")
+SCALARS(3, Float64, "valueReferences[] NULL", "values[] NULL")
+
+/* the types the FMU has no variable of: `one` is the value a Set gives */
+#define OTHER(V, T, ctype, one)                                                            \
+    static int r##V##_Get##T(Ctx *x, Call *call) {                                         \
+        unsigned vr[1];                                                                    \
+        ctype v[1];                                                                        \
+        const size_t n = other_refs(x, call, 0, vr);                                       \
+        return f##V.Get##T(x->c, vr, n, ARRAY##V(v, n));                                   \
+    }                                                                                      \
+    static int r##V##_Set##T(Ctx *x, Call *call) {                                         \
+        unsigned vr[1];                                                                    \
+        const ctype v[1] = {one};                                                          \
+        const size_t n = other_refs(x, call, 1, vr);                                       \
+        return f##V.Set##T(x->c, vr, n, ARRAY##V(v, n));                                   \
+    }
+OTHER(2, Integer, fmi2Integer, 1)
+OTHER(2, Boolean, fmi2Boolean, fmi2True)
+OTHER(2, String, fmi2String, "x")
+OTHER(3, Float32, fmi3Float32, 1.0f)
+OTHER(3, Int8, fmi3Int8, 1)
+OTHER(3, UInt8, fmi3UInt8, 1)
+OTHER(3, Int16, fmi3Int16, 1)
+OTHER(3, UInt16, fmi3UInt16, 1)
+OTHER(3, Int32, fmi3Int32, 1)
+OTHER(3, UInt32, fmi3UInt32, 1)
+OTHER(3, Int64, fmi3Int64, 1)
+OTHER(3, UInt64, fmi3UInt64, 1)
+OTHER(3, Boolean, fmi3Boolean, fmi3True)
+OTHER(3, String, fmi3String, "x")
+
+#define GET_DIRECTIONAL_DERIVATIVE(V)                                                      \
+    static int r##V##_GetDirectionalDerivative(Ctx *x, Call *call) {                       \
+        unsigned unknown[1] = {opt.der};                                                   \
+        const unsigned known[1] = {opt.state};                                             \
+        const double seed[1] = {1.0};                                                      \
+        double sensitivity[2];                                                             \
+        size_t n, n_seed;                                                                  \
+        const int null_seed = derivative_args(call, unknown, &n, &n_seed);                 \
+        return f##V.GetDirectionalDerivative(x->c, unknown, n, known, n,                   \
+                                             ARRAY##V(null_seed ? NULL : seed, n_seed),    \
+                                             ARRAY##V(sensitivity, n));                    \
+    }
+GET_DIRECTIONAL_DERIVATIVE(2)
+GET_DIRECTIONAL_DERIVATIVE(3)
+
+/* Input and output derivatives: the FMU declares canInterpolateInputs = false and
+ * maxOutputDerivativeOrder = 0, so asking for one (nvr = 1) is a wrong argument. */
+#define IO_DERIVATIVES(V, name, order_type, vr0, capability)                               \
+    static int r##V##_##name(Ctx *x, Call *call) {                                         \
+        const unsigned vr[1] = {vr0};                                                      \
+        const order_type order[1] = {1};                                                   \
+        double v[1] = {0.0};                                                               \
+        const size_t n = bad_chance(60) ? 1 : 0;                                           \
+        if (n > 0) {                                                                       \
+            escalate(call, K_BADARG, capability);                                          \
+        }                                                                                  \
+        return f##V.name(x->c, vr, n, order, ARRAY##V(v, n));                              \
+    }
+IO_DERIVATIVES(2, SetRealInputDerivatives, fmi2Integer, opt.vars[0].vr,
+               "canInterpolateInputs = false")
+IO_DERIVATIVES(2, GetRealOutputDerivatives, fmi2Integer, opt.state,
+               "maxOutputDerivativeOrder = 0")
+IO_DERIVATIVES(3, GetOutputDerivatives, fmi3Int32, opt.state, "maxOutputDerivativeOrder = 0")
+
+/* One of the two results goes NULL now and then: FMI 2 tests the first
+ * (enterEventMode), FMI 3 the second (terminateSimulation). */
+#define COMPLETED_INTEGRATOR_STEP(V, null_at)                                              \
+    static int r##V##_CompletedIntegratorStep(Ctx *x, Call *call) {                        \
+        static const char *const notes[2] = {"enterEventMode NULL",                        \
+                                             "terminateSimulation NULL"};                  \
+        fmi##V##Boolean results[2];                                                        \
+        fmi##V##Boolean *out[2] = {&results[0], &results[1]};                              \
+        if (null_arg(call, 4, notes[null_at])) {                                           \
+            out[null_at] = NULL;                                                           \
+        }                                                                                  \
+        return f##V.CompletedIntegratorStep(x->c, fmi##V##True, out[0], out[1]);           \
+    }
+COMPLETED_INTEGRATOR_STEP(2, 0)
+COMPLETED_INTEGRATOR_STEP(3, 1)
+
+#define SET_TIME(V)                                                                        \
+    static int r##V##_SetTime(Ctx *x, Call *call) {                                        \
+        const double t = next_time(x, call);                                               \
+        const int s = f##V.SetTime(x->c, t);                                               \
+        if (accepted(s)) {                                                                 \
+            x->m.t = t;                                                                    \
+        }                                                                                  \
+        return s;                                                                          \
+    }
+SET_TIME(2)
+SET_TIME(3)
+
+/* An array result of `size` elements (see array_args). */
+#define ARRAY_GETTER(V, name, size)                                                        \
+    static int r##V##_##name(Ctx *x, Call *call) {                                         \
+        int null_it;                                                                       \
+        const size_t n = array_args(call, (size_t)(size), &null_it);                       \
+        double v[65];                                                                      \
+        return f##V.name(x->c, null_it ? NULL : v, n);                                     \
+    }
+ARRAY_GETTER(2, GetDerivatives, opt.nx)
+ARRAY_GETTER(3, GetContinuousStateDerivatives, opt.nx)
+BOTH(ARRAY_GETTER, GetEventIndicators, opt.nz)
+BOTH(ARRAY_GETTER, GetNominalsOfContinuousStates, opt.nx)
+
+/* The continuous states: a Get keeps them, a Set gives them back (NaN now and then). */
+#define CONTINUOUS_STATES(V)                                                               \
+    static int r##V##_SetContinuousStates(Ctx *x, Call *call) {                            \
+        int null_it;                                                                       \
+        const size_t n = array_args(call, (size_t)opt.nx, &null_it);                       \
+        double v[65];                                                                      \
+        memcpy(v, x->x, sizeof x->x);                                                      \
+        if (bad_chance(4) && n > 0) {                                                      \
+            v[0] = NAN;                                                                    \
+            escalate(call, K_LOOSE, "state NaN");                                          \
+        }                                                                                  \
+        return f##V.SetContinuousStates(x->c, null_it ? NULL : v, n);                      \
+    }                                                                                      \
+    static int r##V##_GetContinuousStates(Ctx *x, Call *call) {                            \
+        int null_it;                                                                       \
+        const size_t n = array_args(call, (size_t)opt.nx, &null_it);                       \
+        double v[65];                                                                      \
+        const int s = f##V.GetContinuousStates(x->c, null_it ? NULL : v, n);               \
+        if (accepted(s) && !null_it && n == (size_t)opt.nx) {                              \
+            memcpy(x->x, v, sizeof(double) * n);                                           \
+        }                                                                                  \
+        return s;                                                                          \
+    }
+CONTINUOUS_STATES(2)
+CONTINUOUS_STATES(3)
+
+/* --- the FMU state functions: the same arguments in both versions ---------- */
+
+/* One runner each serves both tables: the call goes to the version loaded. */
+#define BY_VERSION(call2, call3) (opt.fmi == 2 ? (int)(call2) : (int)(call3))
 static int fmu_get_state(void *c, void **s) {
-    return opt.fmi == 2 ? (int)f2.GetFMUstate(c, s) : (int)f3.GetFMUState(c, s);
+    return BY_VERSION(f2.GetFMUstate(c, s), f3.GetFMUState(c, s));
 }
 static int fmu_set_state(void *c, void *s) {
-    return opt.fmi == 2 ? (int)f2.SetFMUstate(c, s) : (int)f3.SetFMUState(c, s);
+    return BY_VERSION(f2.SetFMUstate(c, s), f3.SetFMUState(c, s));
 }
 static int fmu_free_state(void *c, void **s) {
-    return opt.fmi == 2 ? (int)f2.FreeFMUstate(c, s) : (int)f3.FreeFMUState(c, s);
+    return BY_VERSION(f2.FreeFMUstate(c, s), f3.FreeFMUState(c, s));
 }
 static int fmu_state_size(void *c, void *s, size_t *size) {
-    return opt.fmi == 2 ? (int)f2.SerializedFMUstateSize(c, s, size)
-                        : (int)f3.SerializedFMUStateSize(c, s, size);
+    return BY_VERSION(f2.SerializedFMUstateSize(c, s, size),
+                      f3.SerializedFMUStateSize(c, s, size));
 }
 static int fmu_serialize(void *c, void *s, unsigned char *buffer, size_t size) {
-    return opt.fmi == 2 ? (int)f2.SerializeFMUstate(c, s, (fmi2Byte *)buffer, size)
-                        : (int)f3.SerializeFMUState(c, s, buffer, size);
+    return BY_VERSION(f2.SerializeFMUstate(c, s, (fmi2Byte *)buffer, size),
+                      f3.SerializeFMUState(c, s, buffer, size));
 }
 static int fmu_deserialize(void *c, const unsigned char *buffer, size_t size, void **s) {
-    return opt.fmi == 2 ? (int)f2.DeSerializeFMUstate(c, (const fmi2Byte *)buffer, size, s)
-                        : (int)f3.DeserializeFMUState(c, buffer, size, s);
+    return BY_VERSION(f2.DeSerializeFMUstate(c, (const fmi2Byte *)buffer, size, s),
+                      f3.DeserializeFMUState(c, buffer, size, s));
+}
+
+/* Get and Free take the address of a slot: a random one, or (a wrong call) NULL. */
+static void **slot_address(Ctx *x, Call *call, int *k) {
+    *k = rnd(N_SLOTS);
+    return null_arg(call, 3, "FMUstate NULL") ? NULL : &x->slot[*k];
 }
 
 static int r_GetFMUState(Ctx *x, Call *call) {
-    const int k = rnd(N_SLOTS);
-    if (bad_chance(3)) {
-        escalate(call, K_BADARG, "FMUstate NULL");
-        return fmu_get_state(x->c, NULL);
-    }
+    int k;
     /* *FMUstate != NULL: a state given back for reuse (allowed by both standards) */
-    const int s = fmu_get_state(x->c, &x->slot[k]);
-    if (accepted(s)) {
+    void **slot = slot_address(x, call, &k);
+    const int s = fmu_get_state(x->c, slot);
+    if (accepted(s) && slot != NULL) {
         x->slot_model[k] = x->m;
     }
     return s;
@@ -743,14 +877,11 @@ static int r_SetFMUState(Ctx *x, Call *call) {
 }
 
 static int r_FreeFMUState(Ctx *x, Call *call) {
-    const int k = rnd(N_SLOTS);
-    if (bad_chance(3)) {
-        escalate(call, K_BADARG, "FMUstate NULL");
-        return fmu_free_state(x->c, NULL);
-    }
+    int k;
     /* *FMUstate == NULL: the call is ignored (both standards) */
-    const int s = fmu_free_state(x->c, &x->slot[k]);
-    if (accepted(s) && x->slot[k] != NULL) {
+    void **slot = slot_address(x, call, &k);
+    const int s = fmu_free_state(x->c, slot);
+    if (accepted(s) && slot != NULL && *slot != NULL) {
         printf("mismatch %ld %ld FreeFMUState returned %d but left the state\n",
                current_sequence, current_call, s);
         n_mismatches++;
@@ -826,210 +957,39 @@ static int r_DeserializeFMUState(Ctx *x, Call *call) {
     return s;
 }
 
-static int r2_GetDirectionalDerivative(Ctx *x, Call *call) {
-    unsigned unknown[1] = {opt.der}, known[1] = {opt.state};
-    const double dv_known[1] = {1.0};
-    double dv_unknown[1];
-    size_t n = 1;
-    const int r = rnd(wild ? 100 : 400);
-    if (r < 5) {
-        n = 0;
-    } else if (r < 10) {
-        unknown[0] = opt.vars[opt.n_vars - 1].vr; /* the last is the unknown reference */
-        escalate(call, K_BADARG, "unknown value reference");
-    } else if (r < 13) {
-        escalate(call, K_BADARG, "dvKnown NULL");
-        return f2.GetDirectionalDerivative(x->c, unknown, n, known, n, NULL, dv_unknown);
-    }
-    return f2.GetDirectionalDerivative(x->c, unknown, n, known, n, dv_known, dv_unknown);
-}
+/* --- FMI 2 alone ------------------------------------------------------------- */
 
-static int r2_EnterEventMode(Ctx *x, Call *call) {
-    (void)call;
-    const int s = f2.EnterEventMode(x->c);
+static int r2_EnterInitializationMode(Ctx *x, Call *call) {
+    if (!x->m.setup_done) {
+        escalate(call, K_SEQ, "fmi2SetupExperiment not called before (importer rule)");
+    }
+    const int s = f2.EnterInitializationMode(x->c);
     if (accepted(s)) {
-        x->m.state = S_EVENT;
+        x->m.state = S_INIT;
+        x->m.t_known = x->m.setup_done;
     }
     return s;
 }
 
 static int r2_NewDiscreteStates(Ctx *x, Call *call) {
     fmi2EventInfo info;
-    if (bad_chance(4)) {
-        escalate(call, K_BADARG, "eventInfo NULL");
-        return f2.NewDiscreteStates(x->c, NULL);
-    }
-    return f2.NewDiscreteStates(x->c, &info);
-}
-
-static int r2_EnterContinuousTimeMode(Ctx *x, Call *call) {
-    (void)call;
-    const int s = f2.EnterContinuousTimeMode(x->c);
-    if (accepted(s)) {
-        x->m.state = S_CT;
-    }
-    return s;
-}
-
-static int r2_CompletedIntegratorStep(Ctx *x, Call *call) {
-    fmi2Boolean event, terminate;
-    if (bad_chance(4)) {
-        escalate(call, K_BADARG, "enterEventMode NULL");
-        return f2.CompletedIntegratorStep(x->c, fmi2True, NULL, &terminate);
-    }
-    return f2.CompletedIntegratorStep(x->c, fmi2True, &event, &terminate);
-}
-
-static double next_time(Ctx *x, Call *call) {
-    double t = (x->m.t_known ? x->m.t : 0.0) + 1e-3 * (1 + rnd(5));
-    if (bad_chance(4)) {
-        t = NAN;
-        escalate(call, K_LOOSE, "time NaN");
-    } else if (bad_chance(4)) {
-        t = -10.0;
-        escalate(call, K_LOOSE, "time before startTime");
-    }
-    return t;
-}
-
-static int r2_SetTime(Ctx *x, Call *call) {
-    const double t = next_time(x, call);
-    const int s = f2.SetTime(x->c, t);
-    if (accepted(s)) {
-        x->m.t = t;
-    }
-    return s;
-}
-
-/* nx-sized arrays: the right size, one short, or NULL */
-static size_t array_args(Call *call, size_t n, int *null_it) {
-    const int r = rnd(wild ? 100 : 400);
-    *null_it = 0;
-    if (r < 5) {
-        escalate(call, K_BADARG, "array size one more than the FMU has");
-        return n + 1;
-    }
-    if (r < 8 && n > 0) {
-        escalate(call, K_BADARG, "array size one short");
-        return n - 1;
-    }
-    if (r < 11 && n > 0) {
-        *null_it = 1;
-        escalate(call, K_BADARG, "array NULL");
-    }
-    return n;
-}
-
-static int r2_SetContinuousStates(Ctx *x, Call *call) {
-    int null_it;
-    const size_t n = array_args(call, (size_t)opt.nx, &null_it);
-    double v[65];
-    memcpy(v, x->x, sizeof x->x);
-    if (bad_chance(4) && n > 0) {
-        v[0] = NAN;
-        escalate(call, K_LOOSE, "state NaN");
-    }
-    return f2.SetContinuousStates(x->c, null_it ? NULL : v, n);
-}
-
-static int r2_GetContinuousStates(Ctx *x, Call *call) {
-    int null_it;
-    const size_t n = array_args(call, (size_t)opt.nx, &null_it);
-    double v[65];
-    const int s = f2.GetContinuousStates(x->c, null_it ? NULL : v, n);
-    if (accepted(s) && !null_it && n == (size_t)opt.nx) {
-        memcpy(x->x, v, sizeof(double) * n);
-    }
-    return s;
-}
-
-static int r2_GetDerivatives(Ctx *x, Call *call) {
-    int null_it;
-    const size_t n = array_args(call, (size_t)opt.nx, &null_it);
-    double v[65];
-    return f2.GetDerivatives(x->c, null_it ? NULL : v, n);
-}
-
-static int r2_GetEventIndicators(Ctx *x, Call *call) {
-    int null_it;
-    const size_t n = array_args(call, (size_t)opt.nz, &null_it);
-    double v[65];
-    return f2.GetEventIndicators(x->c, null_it ? NULL : v, n);
-}
-
-static int r2_GetNominalsOfContinuousStates(Ctx *x, Call *call) {
-    int null_it;
-    const size_t n = array_args(call, (size_t)opt.nx, &null_it);
-    double v[65];
-    return f2.GetNominalsOfContinuousStates(x->c, null_it ? NULL : v, n);
-}
-
-static int r2_SetRealInputDerivatives(Ctx *x, Call *call) {
-    const unsigned vr[1] = {opt.vars[0].vr};
-    const fmi2Integer order[1] = {1};
-    const double v[1] = {0.0};
-    const size_t n = bad_chance(60) ? 1 : 0;
-    if (n > 0) {
-        escalate(call, K_BADARG, "canInterpolateInputs = false");
-    }
-    return f2.SetRealInputDerivatives(x->c, vr, n, order, v);
-}
-
-static int r2_GetRealOutputDerivatives(Ctx *x, Call *call) {
-    const unsigned vr[1] = {opt.state};
-    const fmi2Integer order[1] = {1};
-    double v[1];
-    const size_t n = bad_chance(60) ? 1 : 0;
-    if (n > 0) {
-        escalate(call, K_BADARG, "maxOutputDerivativeOrder = 0");
-    }
-    return f2.GetRealOutputDerivatives(x->c, vr, n, order, v);
-}
-
-/* Communication point and step: valid ones continue at the FMU's time. */
-static void step_args(Ctx *x, Call *call, double *cp, double *h) {
-    static const double steps[] = {1e-3, 2.5e-3, 1e-2};
-    *h = steps[rnd(3)];
-    *cp = x->m.t;
-    if (!x->m.t_known) {
-        escalate(call, K_LOOSE, "the FMU's time is not known to the importer");
-    }
-    const int r = rnd(wild ? 100 : 400);
-    if (r < 4) {
-        *cp = x->m.t + 0.5;
-        escalate(call, K_LOOSE, "currentCommunicationPoint is not the FMU's time");
-    } else if (r < 7) {
-        *h = r == 4 ? 0.0 : r == 5 ? -1e-3 : NAN;
-        escalate(call, K_LOOSE, "communicationStepSize not > 0");
-    }
-    if (x->m.stop_defined && *cp + *h > x->m.stop + 1e-12) {
-        /* FMI 3 (section 2.3.2): "the FMU has to return fmi3Error" past stopTime */
-        escalate(call, opt.fmi == 3 ? K_BADARG : K_LOOSE, "step past stopTime");
-    }
+    return f2.NewDiscreteStates(x->c, null_arg(call, 4, "eventInfo NULL") ? NULL : &info);
 }
 
 static int r2_DoStep(Ctx *x, Call *call) {
     double cp, h;
     step_args(x, call, &cp, &h);
     const int s = f2.DoStep(x->c, cp, h, chance(50));
-    x->set_since_step = 0;
-    if (accepted(s)) {
-        x->m.t = cp + h;
-    } else if (s == ST_DISCARD) {
+    after_step(x, s, cp, h);
+    if (s == ST_DISCARD) {
         x->m.state = S_FAIL; /* FMI 2.0.5 section 4.2.4: stepFailed */
         x->m.t_known = 0;
     }
     return s;
 }
 
-static int r2_CancelStep(Ctx *x, Call *call) {
-    (void)call;
-    return f2.CancelStep(x->c);
-}
-
 /* FMI 2 defines no status for a NULL result of a status the FMU does not provide
  * (section 4.2.3: Discard "if a status is required which cannot be retrieved") */
-#define STATUS_NULL "value NULL (FMI 2: Discard or Error)"
 static fmi2StatusKind status_kind(Call *call) {
     if (bad_chance(5)) {
         escalate(call, K_LOOSE, "no such fmi2StatusKind");
@@ -1037,52 +997,154 @@ static fmi2StatusKind status_kind(Call *call) {
     }
     return (fmi2StatusKind)rnd(4);
 }
+/* fmi2GetStatus (T empty), fmi2GetRealStatus, ...: the result of type ctype */
+#define GET_STATUS(T, ctype)                                                               \
+    static int r2_Get##T##Status(Ctx *x, Call *call) {                                     \
+        ctype v;                                                                           \
+        const fmi2StatusKind k = status_kind(call);                                        \
+        const int null_it = bad_chance(3);                                                 \
+        if (null_it) {                                                                     \
+            escalate(call, K_LOOSE, "value NULL (FMI 2: Discard or Error)");               \
+        }                                                                                  \
+        return f2.Get##T##Status(x->c, k, null_it ? NULL : &v);                            \
+    }
+GET_STATUS(, fmi2Status)
+GET_STATUS(Real, fmi2Real)
+GET_STATUS(Integer, fmi2Integer)
+GET_STATUS(Boolean, fmi2Boolean)
+GET_STATUS(String, fmi2String)
 
-static int r2_GetStatus(Ctx *x, Call *call) {
-    fmi2Status v;
-    const fmi2StatusKind k = status_kind(call);
-    if (bad_chance(3)) {
-        escalate(call, K_LOOSE, STATUS_NULL);
-        return f2.GetStatus(x->c, k, NULL);
-    }
-    return f2.GetStatus(x->c, k, &v);
+/* --- FMI 3 alone ------------------------------------------------------------- */
+
+static int r3_GetBinary(Ctx *x, Call *call) {
+    unsigned vr[1];
+    size_t sizes[1];
+    fmi3Binary v[1];
+    const size_t n = other_refs(x, call, 0, vr);
+    return f3.GetBinary(x->c, vr, n, sizes, v, n);
 }
-static int r2_GetRealStatus(Ctx *x, Call *call) {
-    fmi2Real v;
-    const fmi2StatusKind k = status_kind(call);
-    if (bad_chance(3)) {
-        escalate(call, K_LOOSE, STATUS_NULL);
-        return f2.GetRealStatus(x->c, k, NULL);
-    }
-    return f2.GetRealStatus(x->c, k, &v);
+static int r3_SetBinary(Ctx *x, Call *call) {
+    unsigned vr[1];
+    static const fmi3Byte bytes[1] = {1};
+    const size_t sizes[1] = {1};
+    const fmi3Binary v[1] = {bytes};
+    const size_t n = other_refs(x, call, 1, vr);
+    return f3.SetBinary(x->c, vr, n, sizes, v, n);
 }
-static int r2_GetIntegerStatus(Ctx *x, Call *call) {
-    fmi2Integer v;
-    const fmi2StatusKind k = status_kind(call);
-    if (bad_chance(3)) {
-        escalate(call, K_LOOSE, STATUS_NULL);
-        return f2.GetIntegerStatus(x->c, k, NULL);
-    }
-    return f2.GetIntegerStatus(x->c, k, &v);
+
+/* Clocks: the FMU has none, so every value reference is wrong. */
+static const unsigned *clock_ref(Call *call) {
+    static unsigned vr[1];
+    vr[0] = pick_var()->vr;
+    escalate(call, K_BADARG, "not a Clock");
+    return vr;
 }
-static int r2_GetBooleanStatus(Ctx *x, Call *call) {
-    fmi2Boolean v;
-    const fmi2StatusKind k = status_kind(call);
-    if (bad_chance(3)) {
-        escalate(call, K_LOOSE, STATUS_NULL);
-        return f2.GetBooleanStatus(x->c, k, NULL);
+/* what the Set functions give and the Get functions are given */
+static const struct {
+    fmi3Clock clock[1];
+    double decimal[1];
+    fmi3UInt64 counter[1], resolution[1];
+} clock_in = {{fmi3ClockActive}, {0.1}, {1}, {10}};
+static struct {
+    fmi3Clock clock[1];
+    double decimal[1];
+    fmi3UInt64 counter[1], resolution[1];
+    fmi3IntervalQualifier qualifier[1];
+} clock_out;
+/* fmi3NAME(instance, valueReferences, 1, the arrays) */
+#define CLOCK_CALL(name, ...)                                                              \
+    static int r3_##name(Ctx *x, Call *call) {                                             \
+        return f3.name(x->c, clock_ref(call), 1, __VA_ARGS__);                             \
     }
-    return f2.GetBooleanStatus(x->c, k, &v);
+CLOCK_CALL(GetClock, clock_out.clock)
+CLOCK_CALL(SetClock, clock_in.clock)
+CLOCK_CALL(GetIntervalDecimal, clock_out.decimal, clock_out.qualifier)
+CLOCK_CALL(GetIntervalFraction, clock_out.counter, clock_out.resolution, clock_out.qualifier)
+CLOCK_CALL(GetShiftDecimal, clock_out.decimal)
+CLOCK_CALL(GetShiftFraction, clock_out.counter, clock_out.resolution)
+CLOCK_CALL(SetIntervalDecimal, clock_in.decimal)
+CLOCK_CALL(SetIntervalFraction, clock_in.counter, clock_in.resolution)
+CLOCK_CALL(SetShiftDecimal, clock_in.decimal)
+CLOCK_CALL(SetShiftFraction, clock_in.counter, clock_in.resolution)
+static int r3_ActivateModelPartition(Ctx *x, Call *call) {
+    return f3.ActivateModelPartition(x->c, clock_ref(call)[0], x->m.t);
 }
-static int r2_GetStringStatus(Ctx *x, Call *call) {
-    fmi2String v;
-    const fmi2StatusKind k = status_kind(call);
-    if (bad_chance(3)) {
-        escalate(call, K_LOOSE, STATUS_NULL);
-        return f2.GetStringStatus(x->c, k, NULL);
+
+static int r3_GetNumberOfVariableDependencies(Ctx *x, Call *call) {
+    size_t n;
+    (void)call;
+    return f3.GetNumberOfVariableDependencies(x->c, opt.state, &n);
+}
+static int r3_GetVariableDependencies(Ctx *x, Call *call) {
+    size_t e[1], ei[1];
+    fmi3ValueReference ind[1];
+    fmi3DependencyKind k[1];
+    (void)call;
+    return f3.GetVariableDependencies(x->c, opt.der, e, ind, ei, k, 1);
+}
+
+static int r3_GetAdjointDerivative(Ctx *x, Call *call) {
+    const unsigned unknown[1] = {opt.der}, known[1] = {opt.state};
+    const double seed[1] = {1.0};
+    double sensitivity[1];
+    (void)call;
+    return f3.GetAdjointDerivative(x->c, unknown, 1, known, 1, seed, 1, sensitivity, 1);
+}
+
+static int r3_UpdateDiscreteStates(Ctx *x, Call *call) {
+    fmi3Boolean a, b, c, d, e;
+    double t;
+    const int null_it = null_arg(call, 4, "nextEventTime NULL");
+    return f3.UpdateDiscreteStates(x->c, &a, &b, &c, &d, &e, null_it ? NULL : &t);
+}
+
+static void check_count(const char *what, int status, size_t n, int expected) {
+    if (accepted(status) && n != (size_t)expected) {
+        printf("mismatch %ld %ld %s = %zu, modelDescription.xml says %d\n", current_sequence,
+               current_call, what, n, expected);
+        n_mismatches++;
     }
-    return f2.GetStringStatus(x->c, k, &v);
 }
+/* fmi3GetNumberOfWHAT: the count must be what modelDescription.xml says */
+#define GET_NUMBER_OF(what, expected)                                                      \
+    static int r3_GetNumberOf##what(Ctx *x, Call *call) {                                  \
+        size_t n = 0;                                                                      \
+        if (null_arg(call, 4, "n" #what " NULL")) {                                        \
+            return f3.GetNumberOf##what(x->c, NULL);                                       \
+        }                                                                                  \
+        const int s = f3.GetNumberOf##what(x->c, &n);                                      \
+        check_count("n" #what, s, n, expected);                                            \
+        return s;                                                                          \
+    }
+GET_NUMBER_OF(EventIndicators, opt.nz)
+GET_NUMBER_OF(ContinuousStates, opt.nx)
+
+static int r3_DoStep(Ctx *x, Call *call) {
+    double cp, h, last = NAN;
+    fmi3Boolean event = fmi3False, terminate = fmi3False, early = fmi3False;
+    step_args(x, call, &cp, &h);
+    const int null_last = null_arg(call, 3, "lastSuccessfulTime NULL");
+    const int s = f3.DoStep(x->c, cp, h, chance(50), &event, &terminate, &early,
+                            null_last ? NULL : &last);
+    if (null_last) {
+        return s; /* a wrong call: the model does not move */
+    }
+    after_step(x, s, cp, h);
+    if (accepted(s) && (event || early)) {
+        printf("mismatch %ld %ld fmi3DoStep: eventHandlingNeeded %d earlyReturn %d with "
+               "eventModeUsed = earlyReturnAllowed = false\n",
+               current_sequence, current_call, (int)event, (int)early);
+        n_mismatches++;
+    } else if (s == ST_DISCARD) {
+        /* FMI 3.0.2 section 2.2.4: Discard leaves the state as it was; the time the
+         * FMU reached is lastSuccessfulTime */
+        x->m.t = last;
+        x->m.t_known = isfinite(last);
+    }
+    return s;
+}
+
+/* --- the tables -------------------------------------------------------------- */
 
 /* FMI 2.0.5 tables 4.2.4 (CS) and 3.2.3 (ME), columns as in the standard */
 #define CS2_LIVE (B(S_INST) | B(S_INIT) | B(S_STEP) | B(S_FAIL) | B(S_TERM) | B(S_ERR))
@@ -1139,455 +1201,6 @@ static Fn fns2[] = {
     {"fmi2GetBooleanStatus", 0, B(S_STEP) | B(S_FAIL) | B(S_TERM), r2_GetBooleanStatus},
     {"fmi2GetStringStatus", 0, B(S_STEP) | B(S_FAIL) | B(S_TERM), r2_GetStringStatus},
 };
-
-/* ------------------------------------------------------------------------
- * FMI 3 runners
- * ------------------------------------------------------------------------ */
-
-static void load3(void) {
-#define L(n) f3.n = F3(fmi3##n)
-    L(InstantiateModelExchange); L(InstantiateCoSimulation); L(FreeInstance);
-    L(SetDebugLogging); L(EnterInitializationMode); L(ExitInitializationMode);
-    L(EnterEventMode); L(Terminate); L(Reset); L(GetFloat64); L(SetFloat64);
-    L(GetFloat32); L(SetFloat32); L(GetInt8); L(SetInt8); L(GetUInt8); L(SetUInt8);
-    L(GetInt16); L(SetInt16); L(GetUInt16); L(SetUInt16); L(GetInt32); L(SetInt32);
-    L(GetUInt32); L(SetUInt32); L(GetInt64); L(SetInt64); L(GetUInt64); L(SetUInt64);
-    L(GetBoolean); L(SetBoolean); L(GetString); L(SetString); L(GetBinary); L(SetBinary);
-    L(GetClock); L(SetClock); L(GetNumberOfVariableDependencies);
-    L(GetVariableDependencies); L(GetFMUState); L(SetFMUState); L(FreeFMUState);
-    L(SerializedFMUStateSize); L(SerializeFMUState); L(DeserializeFMUState);
-    L(GetDirectionalDerivative); L(GetAdjointDerivative); L(EnterConfigurationMode);
-    L(ExitConfigurationMode); L(GetIntervalDecimal); L(GetIntervalFraction);
-    L(GetShiftDecimal); L(GetShiftFraction); L(SetIntervalDecimal); L(SetIntervalFraction);
-    L(SetShiftDecimal); L(SetShiftFraction); L(EvaluateDiscreteStates);
-    L(UpdateDiscreteStates); L(EnterContinuousTimeMode); L(CompletedIntegratorStep);
-    L(SetTime); L(SetContinuousStates); L(GetContinuousStateDerivatives);
-    L(GetEventIndicators); L(GetContinuousStates); L(GetNominalsOfContinuousStates);
-    L(GetNumberOfEventIndicators); L(GetNumberOfContinuousStates); L(EnterStepMode);
-    L(GetOutputDerivatives); L(DoStep); L(ActivateModelPartition);
-#undef L
-}
-
-static int r3_SetDebugLogging(Ctx *x, Call *call) {
-    int on;
-    const char *categories[2];
-    const char *const *list;
-    const size_t n = debug_logging_args(call, &on, categories, &list);
-    return f3.SetDebugLogging(x->c, on, n, list);
-}
-
-static int r3_EnterInitializationMode(Ctx *x, Call *call) {
-    double start = chance(50) ? 0.0 : 0.5;
-    const int stop_defined = chance(30);
-    double stop = start + (chance(50) ? 0.02 : 1.0);
-    if (bad_chance(5)) {
-        stop = start - 1.0;
-        escalate(call, K_LOOSE, "stopTime < startTime");
-    }
-    if (bad_chance(3)) {
-        start = NAN;
-        escalate(call, K_LOOSE, "startTime NaN");
-    }
-    const int s = f3.EnterInitializationMode(x->c, chance(50), 1e-6, start, stop_defined, stop);
-    if (accepted(s)) {
-        x->m.state = S_INIT;
-        x->m.t = start;
-        x->m.t_known = 1;
-        x->m.stop_defined = stop_defined;
-        x->m.stop = stop;
-    }
-    return s;
-}
-
-static int r3_ExitInitializationMode(Ctx *x, Call *call) {
-    (void)call;
-    const int s = f3.ExitInitializationMode(x->c);
-    if (accepted(s)) {
-        x->m.state = opt.cs ? S_STEP : S_EVENT; /* eventModeUsed = false */
-    }
-    return s;
-}
-
-static int r3_EnterEventMode(Ctx *x, Call *call) {
-    (void)call;
-    const int s = f3.EnterEventMode(x->c);
-    if (accepted(s)) {
-        x->m.state = S_EVENT;
-    }
-    return s;
-}
-
-static int r3_Terminate(Ctx *x, Call *call) {
-    (void)call;
-    const int s = f3.Terminate(x->c);
-    if (accepted(s)) {
-        x->m.state = S_TERM;
-    }
-    return s;
-}
-
-static int r3_Reset(Ctx *x, Call *call) {
-    (void)call;
-    const int s = f3.Reset(x->c);
-    if (accepted(s)) {
-        restart_model(x);
-    }
-    return s;
-}
-
-static int r3_GetFloat64(Ctx *x, Call *call) {
-    unsigned vr[2];
-    double value[3] = {0, 0, 0};
-    const size_t n = pick_values(x, call, 0, vr, value);
-    size_t n_values = n;
-    if (bad_chance(4)) {
-        n_values = n + 1;
-        escalate(call, K_BADARG, "nValues != nValueReferences (scalars)");
-    } else if (n > 0 && bad_chance(3)) {
-        escalate(call, K_BADARG, "values[] NULL");
-        return f3.GetFloat64(x->c, vr, n, NULL, n);
-    }
-    return f3.GetFloat64(x->c, vr, n, value, n_values);
-}
-
-static int r3_SetFloat64(Ctx *x, Call *call) {
-    unsigned vr[2];
-    double value[3] = {0, 0, 0};
-    const size_t n = pick_values(x, call, 1, vr, value);
-    size_t n_values = n;
-    if (bad_chance(4)) {
-        n_values = n + 1;
-        escalate(call, K_BADARG, "nValues != nValueReferences (scalars)");
-    } else if (n > 0 && bad_chance(3)) {
-        escalate(call, K_BADARG, "valueReferences[] NULL");
-        return f3.SetFloat64(x->c, NULL, n, value, n);
-    }
-    const int s = f3.SetFloat64(x->c, vr, n, value, n_values);
-    if (accepted(s) && n > 0 && x->m.state == S_STEP) {
-        x->set_since_step = 1;
-    }
-    return s;
-}
-
-/* The other variable types: the FMU has Float64 variables only. */
-static size_t other_refs3(Ctx *x, Call *call, int set, unsigned vr[1]) {
-    if (chance(15)) {
-        if (set && x->m.state == S_CT) {
-            escalate(call, K_UNSPEC, "FMI 3 set of no variable of a type in CT mode");
-        }
-        return 0;
-    }
-    vr[0] = pick_var()->vr;
-    escalate(call, K_BADARG, "no variable of this type has this value reference");
-    return 1;
-}
-
-#define OTHER3(T, ctype, one)                                                              \
-    static int r3_Get##T(Ctx *x, Call *call) {                                             \
-        unsigned vr[1];                                                                    \
-        ctype v[1];                                                                        \
-        const size_t n = other_refs3(x, call, 0, vr);                                      \
-        return f3.Get##T(x->c, vr, n, v, n);                                               \
-    }                                                                                      \
-    static int r3_Set##T(Ctx *x, Call *call) {                                             \
-        unsigned vr[1];                                                                    \
-        const ctype v[1] = {one};                                                          \
-        const size_t n = other_refs3(x, call, 1, vr);                                      \
-        return f3.Set##T(x->c, vr, n, v, n);                                               \
-    }
-OTHER3(Float32, fmi3Float32, 1.0f)
-OTHER3(Int8, fmi3Int8, 1)
-OTHER3(UInt8, fmi3UInt8, 1)
-OTHER3(Int16, fmi3Int16, 1)
-OTHER3(UInt16, fmi3UInt16, 1)
-OTHER3(Int32, fmi3Int32, 1)
-OTHER3(UInt32, fmi3UInt32, 1)
-OTHER3(Int64, fmi3Int64, 1)
-OTHER3(UInt64, fmi3UInt64, 1)
-OTHER3(Boolean, fmi3Boolean, fmi3True)
-OTHER3(String, fmi3String, "x")
-
-static int r3_GetBinary(Ctx *x, Call *call) {
-    unsigned vr[1];
-    size_t sizes[1];
-    fmi3Binary v[1];
-    const size_t n = other_refs3(x, call, 0, vr);
-    return f3.GetBinary(x->c, vr, n, sizes, v, n);
-}
-static int r3_SetBinary(Ctx *x, Call *call) {
-    unsigned vr[1];
-    static const fmi3Byte bytes[1] = {1};
-    const size_t sizes[1] = {1};
-    const fmi3Binary v[1] = {bytes};
-    const size_t n = other_refs3(x, call, 1, vr);
-    return f3.SetBinary(x->c, vr, n, sizes, v, n);
-}
-
-/* Clocks: the FMU has none, so every value reference is wrong. */
-static const unsigned *clock_ref(Call *call) {
-    static unsigned vr[1];
-    vr[0] = pick_var()->vr;
-    escalate(call, K_BADARG, "not a Clock");
-    return vr;
-}
-static int r3_GetClock(Ctx *x, Call *call) {
-    fmi3Clock v[1];
-    return f3.GetClock(x->c, clock_ref(call), 1, v);
-}
-static int r3_SetClock(Ctx *x, Call *call) {
-    const fmi3Clock v[1] = {fmi3ClockActive};
-    return f3.SetClock(x->c, clock_ref(call), 1, v);
-}
-static int r3_GetIntervalDecimal(Ctx *x, Call *call) {
-    double v[1];
-    fmi3IntervalQualifier q[1];
-    return f3.GetIntervalDecimal(x->c, clock_ref(call), 1, v, q);
-}
-static int r3_GetIntervalFraction(Ctx *x, Call *call) {
-    fmi3UInt64 c[1], r[1];
-    fmi3IntervalQualifier q[1];
-    return f3.GetIntervalFraction(x->c, clock_ref(call), 1, c, r, q);
-}
-static int r3_GetShiftDecimal(Ctx *x, Call *call) {
-    double v[1];
-    return f3.GetShiftDecimal(x->c, clock_ref(call), 1, v);
-}
-static int r3_GetShiftFraction(Ctx *x, Call *call) {
-    fmi3UInt64 c[1], r[1];
-    return f3.GetShiftFraction(x->c, clock_ref(call), 1, c, r);
-}
-static int r3_SetIntervalDecimal(Ctx *x, Call *call) {
-    const double v[1] = {0.1};
-    return f3.SetIntervalDecimal(x->c, clock_ref(call), 1, v);
-}
-static int r3_SetIntervalFraction(Ctx *x, Call *call) {
-    const fmi3UInt64 c[1] = {1}, r[1] = {10};
-    return f3.SetIntervalFraction(x->c, clock_ref(call), 1, c, r);
-}
-static int r3_SetShiftDecimal(Ctx *x, Call *call) {
-    const double v[1] = {0.1};
-    return f3.SetShiftDecimal(x->c, clock_ref(call), 1, v);
-}
-static int r3_SetShiftFraction(Ctx *x, Call *call) {
-    const fmi3UInt64 c[1] = {1}, r[1] = {10};
-    return f3.SetShiftFraction(x->c, clock_ref(call), 1, c, r);
-}
-static int r3_ActivateModelPartition(Ctx *x, Call *call) {
-    return f3.ActivateModelPartition(x->c, clock_ref(call)[0], x->m.t);
-}
-
-static int r3_GetNumberOfVariableDependencies(Ctx *x, Call *call) {
-    size_t n;
-    (void)call;
-    return f3.GetNumberOfVariableDependencies(x->c, opt.state, &n);
-}
-static int r3_GetVariableDependencies(Ctx *x, Call *call) {
-    size_t e[1], ei[1];
-    fmi3ValueReference ind[1];
-    fmi3DependencyKind k[1];
-    (void)call;
-    return f3.GetVariableDependencies(x->c, opt.der, e, ind, ei, k, 1);
-}
-
-static int r3_GetDirectionalDerivative(Ctx *x, Call *call) {
-    unsigned unknown[1] = {opt.der}, known[1] = {opt.state};
-    const double seed[1] = {1.0};
-    double sensitivity[2];
-    size_t n = 1, n_seed = 1;
-    const int r = rnd(wild ? 100 : 400);
-    if (r < 5) {
-        n = n_seed = 0;
-    } else if (r < 10) {
-        unknown[0] = opt.vars[opt.n_vars - 1].vr;
-        escalate(call, K_BADARG, "unknown value reference");
-    } else if (r < 14) {
-        n_seed = 2;
-        escalate(call, K_BADARG, "nSeed != nKnowns");
-    } else if (r < 17) {
-        escalate(call, K_BADARG, "seed NULL");
-        return f3.GetDirectionalDerivative(x->c, unknown, n, known, n, NULL, n, sensitivity, n);
-    }
-    return f3.GetDirectionalDerivative(x->c, unknown, n, known, n, seed, n_seed, sensitivity,
-                                       n);
-}
-static int r3_GetAdjointDerivative(Ctx *x, Call *call) {
-    const unsigned unknown[1] = {opt.der}, known[1] = {opt.state};
-    const double seed[1] = {1.0};
-    double sensitivity[1];
-    (void)call;
-    return f3.GetAdjointDerivative(x->c, unknown, 1, known, 1, seed, 1, sensitivity, 1);
-}
-
-static int r3_EnterConfigurationMode(Ctx *x, Call *call) {
-    (void)call;
-    return f3.EnterConfigurationMode(x->c);
-}
-static int r3_ExitConfigurationMode(Ctx *x, Call *call) {
-    (void)call;
-    return f3.ExitConfigurationMode(x->c);
-}
-static int r3_EvaluateDiscreteStates(Ctx *x, Call *call) {
-    (void)call;
-    return f3.EvaluateDiscreteStates(x->c);
-}
-
-static int r3_UpdateDiscreteStates(Ctx *x, Call *call) {
-    fmi3Boolean a, b, c, d, e;
-    double t;
-    if (bad_chance(4)) {
-        escalate(call, K_BADARG, "nextEventTime NULL");
-        return f3.UpdateDiscreteStates(x->c, &a, &b, &c, &d, &e, NULL);
-    }
-    return f3.UpdateDiscreteStates(x->c, &a, &b, &c, &d, &e, &t);
-}
-
-static int r3_EnterContinuousTimeMode(Ctx *x, Call *call) {
-    (void)call;
-    const int s = f3.EnterContinuousTimeMode(x->c);
-    if (accepted(s)) {
-        x->m.state = S_CT;
-    }
-    return s;
-}
-
-static int r3_CompletedIntegratorStep(Ctx *x, Call *call) {
-    fmi3Boolean event, terminate;
-    if (bad_chance(4)) {
-        escalate(call, K_BADARG, "terminateSimulation NULL");
-        return f3.CompletedIntegratorStep(x->c, fmi3True, &event, NULL);
-    }
-    return f3.CompletedIntegratorStep(x->c, fmi3True, &event, &terminate);
-}
-
-static int r3_SetTime(Ctx *x, Call *call) {
-    const double t = next_time(x, call);
-    const int s = f3.SetTime(x->c, t);
-    if (accepted(s)) {
-        x->m.t = t;
-    }
-    return s;
-}
-
-static int r3_SetContinuousStates(Ctx *x, Call *call) {
-    int null_it;
-    const size_t n = array_args(call, (size_t)opt.nx, &null_it);
-    double v[65];
-    memcpy(v, x->x, sizeof x->x);
-    if (bad_chance(4) && n > 0) {
-        v[0] = NAN;
-        escalate(call, K_LOOSE, "state NaN");
-    }
-    return f3.SetContinuousStates(x->c, null_it ? NULL : v, n);
-}
-
-static int r3_GetContinuousStates(Ctx *x, Call *call) {
-    int null_it;
-    const size_t n = array_args(call, (size_t)opt.nx, &null_it);
-    double v[65];
-    const int s = f3.GetContinuousStates(x->c, null_it ? NULL : v, n);
-    if (accepted(s) && !null_it && n == (size_t)opt.nx) {
-        memcpy(x->x, v, sizeof(double) * n);
-    }
-    return s;
-}
-
-static int r3_GetContinuousStateDerivatives(Ctx *x, Call *call) {
-    int null_it;
-    const size_t n = array_args(call, (size_t)opt.nx, &null_it);
-    double v[65];
-    return f3.GetContinuousStateDerivatives(x->c, null_it ? NULL : v, n);
-}
-
-static int r3_GetEventIndicators(Ctx *x, Call *call) {
-    int null_it;
-    const size_t n = array_args(call, (size_t)opt.nz, &null_it);
-    double v[65];
-    return f3.GetEventIndicators(x->c, null_it ? NULL : v, n);
-}
-
-static int r3_GetNominalsOfContinuousStates(Ctx *x, Call *call) {
-    int null_it;
-    const size_t n = array_args(call, (size_t)opt.nx, &null_it);
-    double v[65];
-    return f3.GetNominalsOfContinuousStates(x->c, null_it ? NULL : v, n);
-}
-
-static void check_count(const char *what, int status, size_t n, int expected) {
-    if (accepted(status) && n != (size_t)expected) {
-        printf("mismatch %ld %ld %s = %zu, modelDescription.xml says %d\n", current_sequence,
-               current_call, what, n, expected);
-        n_mismatches++;
-    }
-}
-
-static int r3_GetNumberOfEventIndicators(Ctx *x, Call *call) {
-    size_t n = 0;
-    if (bad_chance(4)) {
-        escalate(call, K_BADARG, "nEventIndicators NULL");
-        return f3.GetNumberOfEventIndicators(x->c, NULL);
-    }
-    const int s = f3.GetNumberOfEventIndicators(x->c, &n);
-    check_count("nEventIndicators", s, n, opt.nz);
-    return s;
-}
-
-static int r3_GetNumberOfContinuousStates(Ctx *x, Call *call) {
-    size_t n = 0;
-    if (bad_chance(4)) {
-        escalate(call, K_BADARG, "nContinuousStates NULL");
-        return f3.GetNumberOfContinuousStates(x->c, NULL);
-    }
-    const int s = f3.GetNumberOfContinuousStates(x->c, &n);
-    check_count("nContinuousStates", s, n, opt.nx);
-    return s;
-}
-
-static int r3_EnterStepMode(Ctx *x, Call *call) {
-    (void)call;
-    const int s = f3.EnterStepMode(x->c);
-    if (accepted(s)) {
-        x->m.state = S_STEP;
-    }
-    return s;
-}
-
-static int r3_GetOutputDerivatives(Ctx *x, Call *call) {
-    const unsigned vr[1] = {opt.state};
-    const fmi3Int32 order[1] = {1};
-    double v[1];
-    const size_t n = bad_chance(60) ? 1 : 0;
-    if (n > 0) {
-        escalate(call, K_BADARG, "maxOutputDerivativeOrder = 0");
-    }
-    return f3.GetOutputDerivatives(x->c, vr, n, order, v, n);
-}
-
-static int r3_DoStep(Ctx *x, Call *call) {
-    double cp, h, last = NAN;
-    fmi3Boolean event = fmi3False, terminate = fmi3False, early = fmi3False;
-    step_args(x, call, &cp, &h);
-    if (bad_chance(3)) {
-        escalate(call, K_BADARG, "lastSuccessfulTime NULL");
-        return f3.DoStep(x->c, cp, h, chance(50), &event, &terminate, &early, NULL);
-    }
-    const int s = f3.DoStep(x->c, cp, h, chance(50), &event, &terminate, &early, &last);
-    x->set_since_step = 0;
-    if (accepted(s)) {
-        x->m.t = cp + h;
-        if (event || early) {
-            printf("mismatch %ld %ld fmi3DoStep: eventHandlingNeeded %d earlyReturn %d with "
-                   "eventModeUsed = earlyReturnAllowed = false\n",
-                   current_sequence, current_call, (int)event, (int)early);
-            n_mismatches++;
-        }
-    } else if (s == ST_DISCARD) {
-        /* FMI 3.0.2 section 2.2.4: Discard leaves the state as it was; the time the
-         * FMU reached is lastSuccessfulTime */
-        x->m.t = last;
-        x->m.t_known = isfinite(last);
-    }
-    return s;
-}
 
 /* FMI 3.0.2 section 2.3 (and 3.2.1, 4.2.1): "Allowed Function Calls" per state */
 #define LIVE3 (B(S_INST) | B(S_INIT) | B(S_EVENT) | B(S_CT) | B(S_STEP) | B(S_TERM))
