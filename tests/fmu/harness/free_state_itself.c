@@ -12,21 +12,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmi2Functions.h"
-#include "fmi3Functions.h"
-
-static void *lib;
-
-static void *sym(const char *prefix, const char *name) {
-    char full[256];
-    snprintf(full, sizeof full, "%s%s", prefix, name);
-    void *f = dlsym(lib, full);
-    if (f == NULL) {
-        fprintf(stderr, "no symbol %s\n", full);
-        exit(3);
-    }
-    return f;
-}
+#include "fmi_functions.h"
 
 static int failures;
 
@@ -38,93 +24,90 @@ static void check(const char *what, int status) {
 }
 
 static void logger3(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category,
-                 fmi3String message) {
+                    fmi3String message) {
     (void)env;
     printf("log: [%d %s] %s\n", (int)status, category, message);
 }
 
 static void logger2(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
-                 fmi2String category, fmi2String message, ...) {
+                    fmi2String category, fmi2String message, ...) {
     (void)env;
     (void)name;
     printf("log: [%d %s] %s\n", (int)status, category, message);
 }
 
-static int run3(const char *token) {
-    fmi3InstantiateCoSimulationTYPE *inst = sym("", "fmi3InstantiateCoSimulation");
-    fmi3EnterInitializationModeTYPE *enter = sym("", "fmi3EnterInitializationMode");
-    fmi3ExitInitializationModeTYPE *exit_ = sym("", "fmi3ExitInitializationMode");
-    fmi3DoStepTYPE *step = sym("", "fmi3DoStep");
-    fmi3GetFMUStateTYPE *get = sym("", "fmi3GetFMUState");
-    fmi3SetFMUStateTYPE *set = sym("", "fmi3SetFMUState");
-    fmi3FreeFMUStateTYPE *free_ = sym("", "fmi3FreeFMUState");
-    fmi3TerminateTYPE *term = sym("", "fmi3Terminate");
-    fmi3FreeInstanceTYPE *free_inst = sym("", "fmi3FreeInstance");
-    fmi3Instance c = inst("harness", token, NULL, fmi3False, fmi3True, fmi3False, fmi3False,
-                          NULL, 0, NULL, logger3, NULL);
-    if (c == NULL) {
-        fprintf(stderr, "instantiation failed\n");
-        return 3;
+/* The functions each version calls, as f2.NAME and f3.NAME (fmi_functions.h) */
+#define FMI2_FUNCTIONS(X)                                                                  \
+    X(Instantiate) X(SetupExperiment) X(EnterInitializationMode) X(ExitInitializationMode) \
+    X(DoStep) X(GetFMUstate) X(SetFMUstate) X(FreeFMUstate) X(Terminate) X(FreeInstance)
+#define FMI3_FUNCTIONS(X)                                                                  \
+    X(InstantiateCoSimulation) X(EnterInitializationMode) X(ExitInitializationMode)        \
+    X(DoStep) X(GetFMUState) X(SetFMUState) X(FreeFMUState) X(Terminate) X(FreeInstance)
+FMI_FUNCTIONS(2, FMI2_FUNCTIONS)
+FMI_FUNCTIONS(3, FMI3_FUNCTIONS)
+
+/* Up to the first step the versions differ in more than names: instantiated and
+ * initialized (NULL if the instantiation failed), and one step of 1 ms. */
+static fmi2Component start2(const char *token) {
+    static const fmi2CallbackFunctions cb = {logger2, calloc, free, NULL, NULL};
+    fmi2Component c = f2.Instantiate("harness", fmi2CoSimulation, token, NULL, &cb, fmi2False,
+                                     fmi2True);
+    if (c != NULL) {
+        check("fmi2SetupExperiment",
+              f2.SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0));
+        check("fmi2EnterInitializationMode", f2.EnterInitializationMode(c));
+        check("fmi2ExitInitializationMode", f2.ExitInitializationMode(c));
     }
+    return c;
+}
+static fmi3Instance start3(const char *token) {
+    fmi3Instance c = f3.InstantiateCoSimulation("harness", token, NULL, fmi3False, fmi3True,
+                                                fmi3False, fmi3False, NULL, 0, NULL, logger3,
+                                                NULL);
+    if (c != NULL) {
+        check("fmi3EnterInitializationMode",
+              f3.EnterInitializationMode(c, fmi3False, 0.0, 0.0, fmi3False, 0.0));
+        check("fmi3ExitInitializationMode", f3.ExitInitializationMode(c));
+    }
+    return c;
+}
+static int step2(fmi2Component c, double t) { return f2.DoStep(c, t, 1e-3, fmi2True); }
+static int step3(fmi3Instance c, double t) {
     fmi3Boolean event, terminate, early;
     fmi3Float64 last;
-    check("fmi3EnterInitializationMode", enter(c, fmi3False, 0.0, 0.0, fmi3False, 0.0));
-    check("fmi3ExitInitializationMode", exit_(c));
-    check("fmi3DoStep", step(c, 0.0, 1e-3, fmi3True, &event, &terminate, &early, &last));
-    for (int round = 0; round < 3; round++) {
-        fmi3FMUState s = NULL;
-        check("fmi3GetFMUState", get(c, &s));
-        /* the non-conforming call, exactly as fmusim makes it */
-        check("fmi3FreeFMUState(state itself)", free_(c, (fmi3FMUState *)s));
-    }
-    fmi3FMUState s = NULL; /* and the conforming one still works */
-    check("fmi3GetFMUState", get(c, &s));
-    check("fmi3DoStep", step(c, 1e-3, 1e-3, fmi3True, &event, &terminate, &early, &last));
-    check("fmi3SetFMUState", set(c, s));
-    check("fmi3FreeFMUState", free_(c, &s));
-    printf("state after free: %s\n", s == NULL ? "NULL" : "not NULL");
-    check("fmi3Terminate", term(c));
-    free_inst(c);
-    return failures == 0 ? 0 : 1;
+    return f3.DoStep(c, t, 1e-3, fmi3True, &event, &terminate, &early, &last);
 }
 
-static int run2(const char *token) {
-    fmi2InstantiateTYPE *inst = sym("", "fmi2Instantiate");
-    fmi2SetupExperimentTYPE *setup = sym("", "fmi2SetupExperiment");
-    fmi2EnterInitializationModeTYPE *enter = sym("", "fmi2EnterInitializationMode");
-    fmi2ExitInitializationModeTYPE *exit_ = sym("", "fmi2ExitInitializationMode");
-    fmi2DoStepTYPE *step = sym("", "fmi2DoStep");
-    fmi2GetFMUstateTYPE *get = sym("", "fmi2GetFMUstate");
-    fmi2SetFMUstateTYPE *set = sym("", "fmi2SetFMUstate");
-    fmi2FreeFMUstateTYPE *free_ = sym("", "fmi2FreeFMUstate");
-    fmi2TerminateTYPE *term = sym("", "fmi2Terminate");
-    fmi2FreeInstanceTYPE *free_inst = sym("", "fmi2FreeInstance");
-    fmi2CallbackFunctions cb = {logger2, calloc, free, NULL, NULL};
-    fmi2Component c = inst("harness", fmi2CoSimulation, token, NULL, &cb, fmi2False,
-                           fmi2True);
-    if (c == NULL) {
-        fprintf(stderr, "instantiation failed\n");
-        return 3;
+/* From there on both versions make the same calls: RUN(V, S) makes runV, S spelling
+ * "state" as version V does (fmi2FMUstate, fmi3FMUState). */
+#define RUN(V, S)                                                                          \
+    static int run##V(const char *token) {                                                 \
+        load##V();                                                                         \
+        void *c = start##V(token);                                                         \
+        if (c == NULL) {                                                                   \
+            fprintf(stderr, "instantiation failed\n");                                     \
+            return 3;                                                                      \
+        }                                                                                  \
+        check("fmi" #V "DoStep", step##V(c, 0.0));                                         \
+        for (int round = 0; round < 3; round++) {                                          \
+            fmi##V##FMU##S s = NULL;                                                       \
+            check("fmi" #V "GetFMU" #S, f##V.GetFMU##S(c, &s));                            \
+            /* the non-conforming call, exactly as fmusim makes it */                      \
+            check("fmi" #V "FreeFMU" #S "(state itself)",                                  \
+                  f##V.FreeFMU##S(c, (fmi##V##FMU##S *)s));                                \
+        }                                                                                  \
+        fmi##V##FMU##S s = NULL; /* and the conforming one still works */                  \
+        check("fmi" #V "GetFMU" #S, f##V.GetFMU##S(c, &s));                                \
+        check("fmi" #V "DoStep", step##V(c, 1e-3));                                        \
+        check("fmi" #V "SetFMU" #S, f##V.SetFMU##S(c, s));                                 \
+        check("fmi" #V "FreeFMU" #S, f##V.FreeFMU##S(c, &s));                              \
+        printf("state after free: %s\n", s == NULL ? "NULL" : "not NULL");                \
+        check("fmi" #V "Terminate", f##V.Terminate(c));                                    \
+        f##V.FreeInstance(c);                                                              \
+        return failures == 0 ? 0 : 1;                                                      \
     }
-    check("fmi2SetupExperiment", setup(c, fmi2False, 0.0, 0.0, fmi2False, 0.0));
-    check("fmi2EnterInitializationMode", enter(c));
-    check("fmi2ExitInitializationMode", exit_(c));
-    check("fmi2DoStep", step(c, 0.0, 1e-3, fmi2True));
-    for (int round = 0; round < 3; round++) {
-        fmi2FMUstate s = NULL;
-        check("fmi2GetFMUstate", get(c, &s));
-        check("fmi2FreeFMUstate(state itself)", free_(c, (fmi2FMUstate *)s));
-    }
-    fmi2FMUstate s = NULL;
-    check("fmi2GetFMUstate", get(c, &s));
-    check("fmi2DoStep", step(c, 1e-3, 1e-3, fmi2True));
-    check("fmi2SetFMUstate", set(c, s));
-    check("fmi2FreeFMUstate", free_(c, &s));
-    printf("state after free: %s\n", s == NULL ? "NULL" : "not NULL");
-    check("fmi2Terminate", term(c));
-    free_inst(c);
-    return failures == 0 ? 0 : 1;
-}
+RUN(2, state)
+RUN(3, State)
 
 int main(int argc, char **argv) {
     if (argc != 4) {
