@@ -78,7 +78,14 @@ GENERATED_RELAXED = ("-Wno-unused-parameter",)
 GCC_KERNEL_FLAGS = ("-fschedule-insns", "-fsched-pressure")
 # CasADi's helpers (casadi_sq, casadi_fabs, ...) have external linkage; under -fPIC
 # every use is then a PLT call that cannot be inlined. Nothing interposes them.
-GENERATED_OPT = ("-fno-semantic-interposition",)
+# -O3 (after STRICT_FLAGS' -O2, so it wins) on the generated file only: it vectorises
+# the 6-element loops and copies of CasADi's MX code (acs_rk4 around its four
+# accel_sim calls) and allocates the kernel's registers with a few spills fewer. It
+# enables no value-changing optimisation (no -ffast-math, contraction stays off under
+# -std=c99), so the results are the same bits. Measured: acs_rk4 of the puma560
+# 9-11 % faster (10th percentile of 60-80 interleaved rounds, bench/harness/rk4_direct.c)
+# where -O2 -> -O3 of the whole FMU had looked like 3 % in noisier timings.
+GENERATED_OPT = ("-O3", "-fno-semantic-interposition")
 
 
 def build_dir() -> Path:

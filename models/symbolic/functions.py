@@ -11,8 +11,9 @@ only (``d·sin α``, ``G²·Jm``, inertias moved into the joint frames, …) out
 per-call code into ``acs_derive`` (:class:`_Hoister`), so that a kernel call does
 arithmetic on the state only. The move repeats each operation exactly (same
 operands, same order, no simplification), so it does not change a bit of the
-results; the one change of arithmetic is the polynomial sin/cos of the joint angles
-(absolute difference below 1e-15 from libm's).
+results; the changes of arithmetic are the polynomial sin/cos of the joint angles
+(absolute difference below 1e-15 from libm's) and the friction's tanh by expm1
+(within 3 ulp of libm's tanh).
 """
 
 from __future__ import annotations
@@ -54,13 +55,15 @@ class _Hoister:
     ``k[N_K_BASE + i]`` instead, and :meth:`derived` gives ``acs_derive`` the
     expressions to compute once.
 
-    Two replacements avoid calls in the kernels, where a call makes every live
+    Three replacements avoid calls in the kernels, where a call makes every live
     value spill: ``sq(x)`` becomes ``x*x`` (CasADi emits ``sq`` as a call to a
-    global helper, which gcc may not inline in position-independent code), and
+    global helper, which gcc may not inline in position-independent code),
     ``sin``/``cos`` of a state-dependent angle become
     :func:`~armcosim.models.symbolic.kinematics.sincos` (one shared reduction and
-    polynomial per angle, no libm call). The symbolic model itself keeps
-    ``ca.sin``/``ca.cos``, so CasADi's derivatives of it stay right.
+    polynomial per angle, no libm call), and ``tanh`` becomes
+    :func:`~armcosim.models.symbolic.kinematics.tanh_expm1` (one libm call instead of
+    glibc tanh's two). The symbolic model itself keeps ``ca.sin``/``ca.cos``/``ca.tanh``,
+    so CasADi's derivatives of it stay right.
     """
 
     def __init__(self) -> None:
@@ -160,6 +163,8 @@ class _Hoister:
                         if pair is None:
                             pair = trig[key] = kin.sincos(xs[0])
                         val = pair[0] if op == ca.OP_SIN else pair[1]
+                    elif op == ca.OP_TANH:
+                        val = kin.tanh_expm1(xs[0])
                     elif op == ca.OP_SQ:
                         val = xs[0] * xs[0]
                     elif len(xs) == 2:

@@ -102,6 +102,22 @@ def sincos(x: ca.SX) -> tuple[ca.SX, ca.SX]:
     return s, c
 
 
+def tanh_expm1(x: ca.SX) -> ca.SX:
+    """tanh x as ``-E/(E + 2)`` with ``E = expm1(-2|x|)``, with the sign of x.
+
+    The generated kernels use this for the friction's ``tanh``: glibc's tanh is itself
+    expm1 plus a division and branches, and one library call instead of two halves the
+    cost of the six per dynamics evaluation. ``fabs`` and ``copysign`` compile to
+    bit operations. E lies in (-1, 0], so neither the sum nor the quotient cancels:
+    the result is within 3 ulp of glibc's tanh, 0.3 ulp on average and equal in three
+    cases out of four (``tests/models/test_codegen.py``); ±0, ±inf and NaN come out
+    as tanh's. Build it inside :func:`exact_arithmetic`; for generated kernels only
+    (the symbolic model keeps ``ca.tanh``, so its derivatives stay CasADi's).
+    """
+    e = ca.expm1(-2.0 * ca.fabs(x))
+    return ca.copysign(-e / (e + 2.0), x)
+
+
 def kp(k: ca.SX, joint: int, name: str) -> ca.SX:
     """A per-joint entry of ``k`` (joint counts from 1)."""
     return k[joint_index(joint, name)]

@@ -195,3 +195,27 @@ def test_one_pipeline_compiles_both_generated_units_alike(
     codegen.ensure_library("RRR")
     fmu_build.ensure_fmu_object("RRR")
     assert commands == []
+
+
+def test_tanh_of_the_kernels_is_within_3_ulp_of_libm() -> None:
+    """kinematics.tanh_expm1 (the generated kernels' tanh) against NumPy's tanh (libm),
+    on a dense grid, tiny and huge arguments, and the special values."""
+    from armcosim.models.symbolic import kinematics as kin
+
+    x = ca.SX.sym("x")
+    with kin.exact_arithmetic():
+        f = ca.Function("t", [x], [kin.tanh_expm1(x)])
+    rng = np.random.default_rng(11)
+    xs = np.concatenate([np.linspace(-25.0, 25.0, 20001), rng.uniform(-1e-3, 1e-3, 2000),
+                         10.0 ** rng.uniform(-300.0, 3.0, 2000),
+                         -(10.0 ** rng.uniform(-300.0, 3.0, 2000))])
+    got = np.array(f.map(xs.size)(xs)).ravel()
+    want = np.tanh(xs)
+    ulp = np.abs(got - want) / np.spacing(np.abs(want))
+    assert ulp.max() <= 3.0
+    assert float(np.mean(got == want)) > 0.5  # mostly the same bits
+    special = np.array([0.0, -0.0, np.inf, -np.inf, np.nan])
+    out = np.array(f.map(special.size)(special)).ravel()
+    assert out[0] == 0.0 and not np.signbit(out[0])
+    assert out[1] == 0.0 and np.signbit(out[1])
+    assert out[2] == 1.0 and out[3] == -1.0 and np.isnan(out[4])
