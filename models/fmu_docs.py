@@ -146,7 +146,13 @@ T = base·A<sub>1</sub>⋯A<sub>6</sub>·tool (base_rc and tool_rc are rows 0–
 transforms: a rotation orthonormal to 1e-9 is used as given; one off by up to 1e-2 in
 R<sup>T</sup>R, as hand-typed values are (0.866 for cos 30°), is replaced by the nearest
 rotation with a warning, the parameters keeping the values set; beyond that
-exitInitializationMode refuses it).</p>
+exitInitializationMode refuses it). Instead of the matrix, a rotation can be given as
+roll, pitch, yaw: set <code>base_rotation_form</code> = 1 and
+<code>base_rpy[1..3]</code> (R = Rz(yaw)·Ry(pitch)·Rx(roll), as the robot files'
+<code>{{xyz, rpy}}</code>); with form 0, the default, the matrix counts and the angles are
+ignored, with form 1 the other way round. The same holds for the tool
+(<code>tool_rotation_form</code>, <code>tool_rpy</code>). The angles start at the robot
+file's rotation; the position stays base_03, base_13, base_23 in both forms.</p>
 <pre>
 (M(q) + diag(G²·Jm)) qdd = tau − c(q, qd) − g(q) + tau_f(qd) + tau_stop(q, qd)
 </pre>

@@ -22,9 +22,22 @@ name                   causality    variability meaning
 ``der(qd[j])``         local        continuous  = qdd[j] (Model Exchange derivative)
 ``q0[j]``, ``qd0[j]``  parameter    fixed       initial state
 ``h_internal``         parameter    fixed       co-simulation RK4 step, s
+``base_rotation_form`` parameter    tunable     0: base rotation from ``base_00 .. base_22``,
+                                                1: from ``base_rpy[1..3]`` (default 0)
+``base_rpy[1..3]``     parameter    tunable     base roll, pitch, yaw (rad, shown in deg)
+``tool_rotation_form``, ``tool_rpy[1..3]``      the same for the tool
 ``robot_hash``         output       constant    identity of the robot file (:func:`robot_hash`)
 every entry of ``p``   parameter    tunable     names of :func:`armcosim.models.params.param_table`
 =====================  ===========  ==========  ============================================
+
+The base and tool rotations can be typed as a matrix (re-orthonormalised, with a
+warning, when it is off by up to 1e-2, as a hand-typed 0.866 for cos 30° is) or as
+roll, pitch, yaw, ``R = Rz(yaw)·Ry(pitch)·Rx(roll)`` (the robot files' ``{xyz, rpy}``).
+Which one counts is the explicit switch ``base_rotation_form`` (``tool_rotation_form``):
+0 (the default) the matrix, 1 the angles; the set that does not count is ignored,
+whatever its values, and the import dialog says so in each description. The start
+values of the angles are those of the robot file's rotation, so switching to 1 alone
+changes nothing. The position stays ``base_03, base_13, base_23`` in both forms.
 
 Scalar structured names only (``q[1]``, ``der(q[1])``, ``I_xx[2]``), identical in
 FMI 2 and FMI 3, so importers without FMI 3 arrays work.
@@ -78,6 +91,10 @@ VR_DER_QD = VR_DER_Q + N_JOINTS
 VR_Q0 = 301
 VR_QD0 = VR_Q0 + N_JOINTS
 VR_H_INTERNAL = VR_QD0 + N_JOINTS
+VR_BASE_ROTATION_FORM = VR_H_INTERNAL + 1
+VR_BASE_RPY = VR_BASE_ROTATION_FORM + 1
+VR_TOOL_ROTATION_FORM = VR_BASE_RPY + 3
+VR_TOOL_RPY = VR_TOOL_ROTATION_FORM + 1
 VR_ROBOT_HASH = 400
 VR_P = 1000
 """``p[i]`` has value reference ``VR_P + i``."""
@@ -182,6 +199,8 @@ def _param_variable(info: ParamInfo, arm_type: str, start: float) -> Variable:
             display = "mm" if column == 3 else None
             if column < 3:
                 lo, hi = -1.0, 1.0
+                which = base.split("_")[0]
+                text = f"{text}; used when {which}_rotation_form = 0"
         if base in ("v_friction", "k_stop", "d_stop"):
             lo = 0.0
             if not all_revolute:
@@ -199,6 +218,34 @@ def _param_variable(info: ParamInfo, arm_type: str, start: float) -> Variable:
         info.name, VR_P + info.index, "parameter", "tunable", start=float(start), unit=unit,
         display_unit=display, min_value=lo, max_value=hi, description=text,
     )
+
+
+def matrix_to_rpy(R: ArrayLike) -> NDArray[np.float64]:
+    """Roll, pitch, yaw (rad, (3,)) of a rotation, ``R = Rz(yaw)·Ry(pitch)·Rx(roll)``;
+    pitch in [-π/2, π/2] (at ±π/2 the yaw takes all of the turn about z)."""
+    m = np.asarray(R, dtype=np.float64)
+    pitch = math.atan2(-m[2, 0], math.hypot(m[0, 0], m[1, 0]))
+    if math.hypot(m[2, 1], m[2, 2]) < 1e-12:  # gimbal lock: roll and yaw turn alike
+        return np.array([0.0, pitch, math.atan2(-m[0, 1], m[1, 1])])
+    return np.array([math.atan2(m[2, 1], m[2, 2]), pitch, math.atan2(m[1, 0], m[0, 0])])
+
+
+def _rotation_variables(which: str, R: NDArray[np.float64]) -> list[Variable]:
+    """``<which>_rotation_form`` and ``<which>_rpy[1..3]`` for the base or the tool."""
+    form_vr, rpy_vr = ((VR_BASE_ROTATION_FORM, VR_BASE_RPY) if which == "base"
+                       else (VR_TOOL_ROTATION_FORM, VR_TOOL_RPY))
+    out = [Variable(f"{which}_rotation_form", form_vr, "parameter", "tunable", start=0.0,
+                    min_value=0.0, max_value=1.0,
+                    description=f"{which} rotation from: 0 = the matrix {which}_00 .. "
+                                f"{which}_22, 1 = roll, pitch, yaw {which}_rpy[1..3] (the "
+                                "other set is ignored)")]
+    names = ("roll", "pitch", "yaw")
+    for i, angle in enumerate(matrix_to_rpy(R)):
+        out.append(Variable(f"{which}_rpy[{i + 1}]", rpy_vr + i, "parameter", "tunable",
+                            start=float(angle), unit="rad", display_unit="deg",
+                            description=f"{which} {names[i]}, R = Rz(yaw)·Ry(pitch)·Rx(roll); "
+                                        f"used when {which}_rotation_form = 1"))
+    return out
 
 
 def robot_hash(spec: RobotSpec) -> int:
@@ -345,6 +392,8 @@ def arm_variable_table(
                       unit="s", display_unit="ms", min_value=lo_h, max_value=hi_h,
                       description="co-simulation: fixed RK4 step; a communication step is "
                                   "whole steps plus one shorter remainder step"))
+    v += _rotation_variables("base", spec.base_matrix[:3, :3])
+    v += _rotation_variables("tool", spec.tool_matrix[:3, :3])
     v.append(Variable("robot_hash", VR_ROBOT_HASH, "output", "constant",
                       start=float(robot_hash(spec)),
                       description=f"identity of the robot file the FMU was built for "
@@ -412,6 +461,8 @@ def render_layout_h() -> str:
         ("TAU", VR_TAU), ("Q", VR_Q), ("QD", VR_QD), ("QDD", VR_QDD), ("X_TOOL", VR_X_TOOL),
         ("QUAT_TOOL", VR_QUAT_TOOL), ("RPY_TOOL", VR_RPY_TOOL), ("DER_Q", VR_DER_Q),
         ("DER_QD", VR_DER_QD), ("Q0", VR_Q0), ("QD0", VR_QD0), ("H_INTERNAL", VR_H_INTERNAL),
+        ("BASE_ROTATION_FORM", VR_BASE_ROTATION_FORM), ("BASE_RPY", VR_BASE_RPY),
+        ("TOOL_ROTATION_FORM", VR_TOOL_ROTATION_FORM), ("TOOL_RPY", VR_TOOL_RPY),
         ("ROBOT_HASH", VR_ROBOT_HASH), ("P", VR_P),
     )
     lines += [f"#define ARM_VR_{name} {vr}" for name, vr in blocks]

@@ -42,6 +42,12 @@ ARM_STATIC_ASSERT(der, vr_der_q_1 == ARM_VR_DER_Q && vr_der_qd_6 == ARM_VR_DER_Q
 ARM_STATIC_ASSERT(initial, vr_q0_1 == ARM_VR_Q0 && vr_qd0_6 == ARM_VR_QD0 + 5 &&
                                vr_h_internal == ARM_VR_H_INTERNAL &&
                                vr_robot_hash == ARM_VR_ROBOT_HASH);
+ARM_STATIC_ASSERT(rotation, vr_base_rotation_form == ARM_VR_BASE_ROTATION_FORM &&
+                                vr_base_rpy_1 == ARM_VR_BASE_RPY &&
+                                vr_base_rpy_3 == ARM_VR_BASE_RPY + 2 &&
+                                vr_tool_rotation_form == ARM_VR_TOOL_ROTATION_FORM &&
+                                vr_tool_rpy_1 == ARM_VR_TOOL_RPY &&
+                                vr_tool_rpy_3 == ARM_VR_TOOL_RPY + 2);
 ARM_STATIC_ASSERT(p, vr_a_1 == ARM_VR_P + ARM_P_A && vr_G_3 == ARM_VR_P + ARM_P_G +
                          2 * ARM_P_JOINT_STRIDE && vr_d_stop == ARM_VR_P + ARM_P_D_STOP &&
                          ARM_P_D_STOP == ARM_N_P - 1);
@@ -255,6 +261,36 @@ static FmuStatus arm_check_rigid(FmuInstance *instance, double *p, int offset,
     return FMU_WARNING;
 }
 
+/* The base (offset ARM_P_BASE_00) or tool rotation actually used, into p (the
+ * evaluation copy): with form 0 the matrix in p, checked by arm_check_rigid; with form 1
+ * R = Rz(yaw) Ry(pitch) Rx(roll) of the angles, replacing the matrix (the robot files'
+ * {xyz, rpy}, models/robot.py rpy_to_matrix, term by term). The setters have refused
+ * non-finite angles already. */
+static FmuStatus arm_rotation(FmuInstance *instance, double *p, int offset, const char *what,
+                              double form, const double rpy[3]) {
+    if (form == 0.0) {
+        return arm_check_rigid(instance, p, offset, what);
+    }
+    if (form != 1.0) {
+        return fmu_error(instance,
+                         "fmu_model_parameters_changed: %s_rotation_form = %.16g, expected 0 "
+                         "(the rotation is %s_00 .. %s_22) or 1 (it is roll, pitch, yaw "
+                         "%s_rpy[1..3])",
+                         what, form, what, what, what);
+    }
+    const double cr = cos(rpy[0]), sr = sin(rpy[0]), cp = cos(rpy[1]), sp = sin(rpy[1]);
+    const double cy = cos(rpy[2]), sy = sin(rpy[2]);
+    const double R[3][3] = {{cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr},
+                            {sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr},
+                            {-sp, cp * sr, cp * cr}};
+    for (int r = 0; r < 3; r++) {
+        for (int c = 0; c < 3; c++) {
+            p[offset + 4 * r + c] = R[r][c];
+        }
+    }
+    return FMU_OK;
+}
+
 /* Inertia about the COG must be positive semi-definite: every principal minor of the
  * tensor [Ixx Ixy Ixz; Ixy Iyy Iyz; Ixz Iyz Izz] >= 0, within a relative 1e-12. */
 static FmuStatus arm_check_inertia(FmuInstance *instance, const ModelData *m, int j) {
@@ -307,11 +343,13 @@ static FmuStatus arm_check_parameters(FmuInstance *instance, const ModelData *m,
             return s;
         }
     }
-    const FmuStatus base = arm_check_rigid(instance, pe, ARM_P_BASE_00, "base");
+    const FmuStatus base = arm_rotation(instance, pe, ARM_P_BASE_00, "base",
+                                        m->base_rotation_form, m->base_rpy);
     if (base > FMU_WARNING) {
         return base;
     }
-    const FmuStatus tool = arm_check_rigid(instance, pe, ARM_P_TOOL_00, "tool");
+    const FmuStatus tool = arm_rotation(instance, pe, ARM_P_TOOL_00, "tool",
+                                        m->tool_rotation_form, m->tool_rpy);
     return tool > base ? tool : base;
 }
 
@@ -443,6 +481,14 @@ FmuStatus fmu_model_set_float64(FmuInstance *instance, ModelData *m, FmuValueRef
         m->qd[i] = value;
     } else if (vr == ARM_VR_H_INTERNAL) {
         m->h_internal = value;
+    } else if (vr == ARM_VR_BASE_ROTATION_FORM) {
+        m->base_rotation_form = value;
+    } else if ((i = arm_block(vr, ARM_VR_BASE_RPY, 3)) >= 0) {
+        m->base_rpy[i] = value;
+    } else if (vr == ARM_VR_TOOL_ROTATION_FORM) {
+        m->tool_rotation_form = value;
+    } else if ((i = arm_block(vr, ARM_VR_TOOL_RPY, 3)) >= 0) {
+        m->tool_rpy[i] = value;
     } else if (vr == ARM_VR_ROBOT_HASH) {
         m->robot_hash = value; /* constant: written once, from its start value */
     } else {
@@ -475,6 +521,14 @@ FmuStatus fmu_model_get_float64(FmuInstance *instance, const ModelData *m, FmuVa
         *value = m->qd0[i];
     } else if (vr == ARM_VR_H_INTERNAL) {
         *value = m->h_internal;
+    } else if (vr == ARM_VR_BASE_ROTATION_FORM) {
+        *value = m->base_rotation_form;
+    } else if ((i = arm_block(vr, ARM_VR_BASE_RPY, 3)) >= 0) {
+        *value = m->base_rpy[i];
+    } else if (vr == ARM_VR_TOOL_ROTATION_FORM) {
+        *value = m->tool_rotation_form;
+    } else if ((i = arm_block(vr, ARM_VR_TOOL_RPY, 3)) >= 0) {
+        *value = m->tool_rpy[i];
     } else if (vr == ARM_VR_ROBOT_HASH) {
         *value = m->robot_hash;
     } else {

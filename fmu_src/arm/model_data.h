@@ -14,6 +14,10 @@ typedef struct ModelData {
     double q0[ARM_N_JOINTS];  /* initial state */
     double qd0[ARM_N_JOINTS];
     double h_internal;        /* s, co-simulation RK4 step */
+    double base_rotation_form; /* 0: base rotation from p's matrix, 1: from base_rpy */
+    double base_rpy[3];       /* rad, R = Rz(yaw) Ry(pitch) Rx(roll) */
+    double tool_rotation_form;
+    double tool_rpy[3];
     double robot_hash;        /* constant output: identity of the robot file */
     /* calculated parameters */
     double k[ARM_N_K];        /* kernel constants, acs_derive(p) */

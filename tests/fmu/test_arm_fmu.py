@@ -41,7 +41,7 @@ from armcosim.models.fmu_build import (
     fmu_path,
     reference_outputs,
 )
-from armcosim.models.fmu_variables import VR_P, arm_variable_table
+from armcosim.models.fmu_variables import VR_P, arm_variable_table, matrix_to_rpy
 from armcosim.models.params import N_P, param_table
 from armcosim.models.robot import N_JOINTS, load_robot_spec
 from tests.fmu.arm_fmu_support import (
@@ -623,6 +623,9 @@ def test_calls_after_terminate(puma: BuiltArm) -> None:
      "the tool transform is not rigid: its rotation tool_00 .. tool_22 = [1 0 0; 0 1 0; 0 0 -1]"
      " has max |R^T R - I| = 0 (expected <= 1e-09, and up to 0.01 is re-orthonormalised) and"
      " det = -1 (expected +1)"),
+    ({"base_rotation_form": 0.5},
+     "base_rotation_form = 0.5, expected 0 (the rotation is base_00 .. base_22) or 1 (it is "
+     "roll, pitch, yaw base_rpy[1..3])"),
     ({"base_00": 0.87, "base_01": -0.45, "base_10": 0.45, "base_11": 0.87},
      "the base transform is not rigid: its rotation base_00 .. base_22 = [0.87 -0.45 0; 0.45 0.87"
      " 0; 0 0 1] has max |R^T R - I| = 0.0406"),
@@ -670,6 +673,65 @@ def test_a_hand_typed_rotation_is_used_as_the_nearest_rotation(puma: BuiltArm) -
             assert not [m for m in warnings if "rotation" in m]  # within 1e-9: used as given
     np.testing.assert_allclose(runs[0], runs[1], rtol=0, atol=1e-15)
     assert np.max(np.abs(nearest - exact)) < 3e-5  # what was meant, to the digits typed
+
+
+@PUMA
+@pytest.mark.parametrize("which", ["base", "tool"])
+def test_roll_pitch_yaw_parameters_give_the_rotation(puma: BuiltArm, which: str) -> None:
+    # With <which>_rotation_form = 1 the angles count and the matrix is ignored (even one
+    # that is not a rotation at all); the run equals one with SciPy's matrix of the same
+    # angles (extrinsic x-y-z = Rz(yaw)·Ry(pitch)·Rx(roll)) typed into the matrix.
+    rpy = [math.radians(30.0), math.radians(-20.0), math.radians(75.0)]
+    R = Rotation.from_euler("xyz", rpy).as_matrix()
+    names = [f"{which}_{r}{c}" for r in range(3) for c in range(3)]
+    angles = {f"{which}_rpy[{i + 1}]": a for i, a in enumerate(rpy)}
+    start = falling_start(puma.spec)
+    outputs = (*Q, *QD, *(f"x_tool[{i}]" for i in range(1, 4)),
+               *(f"quat_tool[{i}]" for i in range(1, 5)))
+    runs = []
+    for values in ({f"{which}_rotation_form": 1.0, **angles, names[0]: 0.0, names[1]: 1.0},
+                   dict(zip(names, R.ravel().tolist(), strict=True))):
+        with ArmInstance(puma, logging_on=True) as inst:
+            inst.set(start | values)
+            mark = len(inst.log.records)
+            inst.initialize()
+            assert not [m for st, _, m in inst.log.records[mark:] if st == WARNING]
+            runs.append(inst.trajectory(50, 2e-3, outputs))
+    # libm's sin/cos (C) and SciPy's quaternion route round differently: a few ulps
+    np.testing.assert_allclose(runs[0], runs[1], rtol=0, atol=1e-14)
+
+
+def test_matrix_to_rpy_inverts_scipys_rotation() -> None:
+    rng = np.random.default_rng(5)
+    rots = [*Rotation.random(200, random_state=rng).as_matrix(),
+            Rotation.from_euler("xyz", [0.3, math.pi / 2, -1.1]).as_matrix(),  # gimbal lock
+            Rotation.from_euler("xyz", [0.0, -math.pi / 2, 2.0]).as_matrix(), np.eye(3)]
+    for R in rots:
+        rpy = matrix_to_rpy(R)
+        assert abs(rpy[1]) <= math.pi / 2
+        np.testing.assert_allclose(Rotation.from_euler("xyz", rpy).as_matrix(), R, rtol=0,
+                                   atol=1e-14)
+
+
+@PUMA
+def test_roll_pitch_yaw_start_values_are_the_robot_files_rotation(puma: BuiltArm) -> None:
+    # The angles start at the robot file's rotation, so switching to them alone changes
+    # nothing; checked against SciPy's rotation of the declared start values.
+    md = read_model_description(str(puma.path))
+    starts = {v.name: float(v.start) for v in md.modelVariables if v.start is not None}
+    for which, T in (("base", puma.spec.base_matrix), ("tool", puma.spec.tool_matrix)):
+        assert starts[f"{which}_rotation_form"] == 0.0
+        rpy = [starts[f"{which}_rpy[{i}]"] for i in range(1, 4)]
+        np.testing.assert_allclose(Rotation.from_euler("xyz", rpy).as_matrix(), T[:3, :3],
+                                   rtol=0, atol=1e-15)
+    start = falling_start(puma.spec)
+    runs = []
+    for values in ({}, {"base_rotation_form": 1.0, "tool_rotation_form": 1.0}):
+        with ArmInstance(puma) as inst:
+            inst.set(start | values)
+            inst.initialize()
+            runs.append(inst.trajectory(20, 2e-3, (*Q, *QD, "x_tool[3]")))
+    np.testing.assert_allclose(runs[0], runs[1], rtol=0, atol=1e-15)
 
 
 @PUMA
