@@ -242,7 +242,7 @@ def _rotation_variables(which: str, R: NDArray[np.float64]) -> list[Variable]:
     names = ("roll", "pitch", "yaw")
     for i, angle in enumerate(matrix_to_rpy(R)):
         out.append(Variable(f"{which}_rpy[{i + 1}]", rpy_vr + i, "parameter", "tunable",
-                            start=float(angle), unit="rad", display_unit="deg",
+                            start=float(angle) + 0.0, unit="rad", display_unit="deg",  # no -0
                             description=f"{which} {names[i]}, R = Rz(yaw)·Ry(pitch)·Rx(roll); "
                                         f"used when {which}_rotation_form = 1"))
     return out
