@@ -1,10 +1,11 @@
 """The loop as one FMU: FMPy's container FMU (``fmpy.container_fmu``) of the controller
-and arm FMUs (FMI 3 co-simulation, FMI 3 components), for masters that know no SSP.
+and arm FMUs (FMI 3 co-simulation, FMI 3 components; or FMI 2 of FMI 2 components, for
+FMI 2 only masters and the FMU Compliance Checker), for masters that know no SSP.
 
 The container's own variables (value reference 0 is ``time``, then in this order):
 the arm's ``q[j]``, ``qd[j]``, the controller's ``tau[j]``, ``q_ref[j]``, ``e[j]``,
 ``status``, ``stop`` (outputs) and its gains ``kp[j]``, ``ki[j]``, ``kd[j]`` (tunable
-parameters, with the run's values as start values). At every ``fmi3DoStep`` the
+parameters, with the run's values as start values). At every ``fmi*DoStep`` the
 container first applies its connections in order (arm.q, qd -> controller; then
 controller.tau -> arm, which the controller computes from the q, qd just set) and then
 steps the components: the gateway's order of operations.
@@ -39,7 +40,8 @@ def container_fmu_path(directory: Path, name: str) -> Path:
 
 
 def build_container_fmu(plan: ControllerPlan, controller_fmu: Path, arm_fmu: Path,
-                        output: Path, *, arm_start: dict[str, float]) -> Path:
+                        output: Path, *, arm_start: dict[str, float],
+                        fmi_version: int = 3) -> Path:
     """Build the container FMU of the loop at ``output``.
 
     Parameters
@@ -47,7 +49,7 @@ def build_container_fmu(plan: ControllerPlan, controller_fmu: Path, arm_fmu: Pat
     plan:
         The run's controller plan (name, servo period, stop time, gains).
     controller_fmu, arm_fmu:
-        FMI 3 co-simulation FMUs.
+        Co-simulation FMUs of the container's FMI version.
     arm_start:
         Start values of the arm (``q0[j]``, ``h_internal``, robot parameters), set
         through hidden container mappings at instantiation.
@@ -78,11 +80,16 @@ def build_container_fmu(plan: ControllerPlan, controller_fmu: Path, arm_fmu: Pat
             variables[name] = {v.name: v for v in md.modelVariables}
         token = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL,
                                      f"urn:armcosim:loop:{plan.name}:{cfg.source}")) + "}"
-        md = ModelDescription(fmiVersion="3.0", modelName=f"armcosim.{plan.name}_loop",
-                              instantiationToken=token, generationTool="armcosim (fmpy "
-                              "container_fmu)",
+        md = ModelDescription(fmiVersion=f"{fmi_version}.0",
+                              modelName=f"armcosim.{plan.name}_loop", generationTool="armcosim "
+                              "(fmpy container_fmu)",
                               description=f"{cfg.law} control of {cfg.robot.name}: the "
                                           "controller and arm FMUs in one")
+        if fmi_version == 2:
+            md.guid = token
+        else:
+            md.instantiationToken = token
+        real = "Real" if fmi_version == 2 else "Float64"
         md.coSimulation = CoSimulation(modelIdentifier="container_fmu",
                                        fixedInternalStepSize=cfg.servo_period,
                                        canHandleVariableCommunicationStepSize=True)
@@ -90,12 +97,12 @@ def build_container_fmu(plan: ControllerPlan, controller_fmu: Path, arm_fmu: Pat
                                                  stopTime=repr(plan.stop_time),
                                                  stepSize=repr(cfg.servo_period))
         # value reference 0: time, mapped to nothing (the container keeps it)
-        md.modelVariables.append(ModelVariable(name="time", type="Float64",
+        md.modelVariables.append(ModelVariable(name="time", type=real,
                                                causality="independent",
                                                variability="continuous"))
         mappings: dict[Any, list[tuple[Any, Any]]] = {}
         for comp, var in OUTPUTS:
-            mv = ModelVariable(name=var, type="Float64", causality="output",
+            mv = ModelVariable(name=var, type=real, causality="output",
                                variability="discrete" if comp == CONTROLLER else "continuous",
                                initial="calculated",
                                description=variables[comp][var].description)
@@ -107,13 +114,13 @@ def build_container_fmu(plan: ControllerPlan, controller_fmu: Path, arm_fmu: Pat
         gains = {"kp": g.kp, "ki": g.ki, "kd": g.kd}
         for var in GAINS:
             base, j = var.split("[")[0], int(var.split("[")[1][:-1])
-            mv = ModelVariable(name=var, type="Float64", causality="parameter",
+            mv = ModelVariable(name=var, type=real, causality="parameter",
                                variability="tunable", start=repr(float(gains[base][j - 1])),
                                description=variables[CONTROLLER][var].description)
             md.modelVariables.append(mv)
             mappings[mv] = [(comps[CONTROLLER], variables[CONTROLLER][var])]
         for var, value in arm_start.items():
-            mv = ModelVariable(name=f"arm.{var}", type="Float64", causality="parameter",
+            mv = ModelVariable(name=f"arm.{var}", type=real, causality="parameter",
                                variability=variables[ARM][var].variability,
                                start=repr(float(value)),
                                description=variables[ARM][var].description)

@@ -1,0 +1,117 @@
+"""The loop's container FMU (FMI 3, and FMI 2 for FMI 2 only masters) in importers we did
+not write: the Reference-FMUs ``fmusim`` (C, Modelica Association) and FMPy, compared with
+``armcosim run`` of the same RUN.toml.
+
+``fmusim`` is not a Python package: its tests run the binary named by the environment
+variable ``ARMCOSIM_FMUSIM`` or found as ``fmusim`` on ``PATH``, and are skipped (saying
+so) only when there is none. Its CSV is written with ``%.16g``, so the comparison is as
+strict as the FMPy one (1e-9 rad).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import shutil
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from armcosim.gateway.fmu_loop.container import build_container_fmu
+from armcosim.gateway.fmu_loop.package import LoopPackage, build_loop
+
+from .test_fmu_loop import _config, arm_start, gateway_run
+
+DEMOS = ("pid", "computed_torque")
+
+
+def _fmusim() -> str | None:
+    return os.environ.get("ARMCOSIM_FMUSIM") or shutil.which("fmusim")
+
+
+FMUSIM = _fmusim()
+needs_fmusim = pytest.mark.skipif(
+    FMUSIM is None, reason="no fmusim binary (set ARMCOSIM_FMUSIM or put fmusim on PATH)")
+
+
+@pytest.fixture(scope="module")
+def containers(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, int], Path]:
+    """The container FMU of each demo: the package's (FMI 3) and an FMI 2 one."""
+    from armcosim.models.fmu_build import ensure_fmu
+
+    out = {}
+    for name in DEMOS:
+        cfg = _config(name)
+        package: LoopPackage = build_loop(cfg, tmp_path_factory.mktemp(name))
+        out[name, 3] = package.container
+        out[name, 2] = build_container_fmu(
+            package.plan, package.controller_fmi2, ensure_fmu(cfg.robot, fmi_version=2),
+            package.directory / f"{name}_loop_fmi2.fmu", arm_start=arm_start(cfg),
+            fmi_version=2)
+    return out
+
+
+def _run_fmusim(fmu: Path, out: Path, stop: float | None, *extra: str) -> list[dict[str, str]]:
+    """fmusim's CSV rows; ``stop=None``: the FMU's default experiment (the run's end)."""
+    assert FMUSIM is not None
+    until = [] if stop is None else ["--stop-time", repr(stop)]
+    done = subprocess.run([FMUSIM, "--interface-type", "cs", *until,
+                           "--output-interval", "0.001", "--log-level", "warning",
+                           "--logging-on", *extra, "--output-file", str(out), str(fmu)],
+                          capture_output=True, text=True, timeout=300, check=False)
+    assert done.returncode == 0, done.stdout + done.stderr
+    with out.open(encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _q(rows: list[dict[str, str]]) -> np.ndarray[Any, Any]:
+    return np.array([[float(r[f"q[{j}]"]) for j in range(1, 7)] for r in rows])
+
+
+def test_fmi2_container_passes_fmpy_validation_and_equals_armcosim_run(
+        containers: dict[tuple[str, int], Path]) -> None:
+    from fmpy import read_model_description, simulate_fmu
+    from fmpy.validation import validate_fmu
+
+    fmu = containers["computed_torque", 2]
+    assert validate_fmu(str(fmu)) == []
+    assert read_model_description(str(fmu)).fmiVersion == "2.0"
+    r = simulate_fmu(str(fmu), stop_time=1.0, step_size=1e-3, output_interval=1e-3,
+                     output=[f"q[{j}]" for j in range(1, 7)])
+    q = np.stack([r[f"q[{j}]"] for j in range(1, 7)], axis=1)
+    ref = gateway_run(_config("computed_torque", duration=1.0))["q"]
+    assert q.shape == ref.shape
+    assert np.abs(q - ref).max() <= 1e-9
+
+
+@needs_fmusim
+@pytest.mark.parametrize("fmi", [3, 2])
+@pytest.mark.parametrize("name", DEMOS)
+def test_container_in_fmusim_equals_armcosim_run(containers: dict[tuple[str, int], Path],
+                                                 tmp_path: Path, name: str, fmi: int) -> None:
+    cfg = _config(name)
+    ref = gateway_run(cfg)
+    rows = _run_fmusim(containers[name, fmi], tmp_path / "out.csv", None)
+    q = _q(rows)
+    assert q.shape == ref["q"].shape
+    assert np.abs(q - ref["q"]).max() <= 1e-9
+    assert np.abs(ref["q"]).max() > 0.1  # the run moved: an idle loop would match nothing
+    assert not any(float(r["stop"]) for r in rows)
+
+
+@needs_fmusim
+def test_container_gain_start_value_in_fmusim_acts_like_run_toml(
+        containers: dict[tuple[str, int], Path], tmp_path: Path) -> None:
+    container = containers["computed_torque", 3]
+    cfg = _config("computed_torque", duration=1.0,
+                  controller={"law": "computed_torque", "kp": 100.0, "kd": 20.0})
+    ref = gateway_run(cfg)
+    starts = [a for j in range(1, 7) for a in ("--start-value", f"kp[{j}]", "100",
+                                               "--start-value", f"kd[{j}]", "20")]
+    q = _q(_run_fmusim(container, tmp_path / "out.csv", 1.0, *starts))
+    assert np.abs(q - ref["q"]).max() <= 1e-9
+    demo = _q(_run_fmusim(container, tmp_path / "demo.csv", 1.0))
+    assert np.abs(q - demo).max() > 1e-4
