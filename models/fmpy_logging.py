@@ -8,14 +8,18 @@ freed thunk, and the process dies with a segmentation fault at the first message
 example a refused ``fmi2DoStep``). :func:`restore_logger_proxy`, called after every
 such ``simulate_fmu``, points the global back at a permanent thunk of FMPy's own
 ``printLogMessage``, which is what the default callbacks had.
+
+:func:`fmi2_callbacks` avoids the proxy altogether for an importer that wants an FMI 2
+FMU's messages itself: its own logger, FMPy's ``calloc``/``free``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from ctypes import byref
 from typing import Any
 
-__all__ = ["restore_logger_proxy"]
+__all__ = ["fmi2_callbacks", "restore_logger_proxy"]
 
 _THUNK: list[Any] = []  # one ctypes thunk of printLogMessage, alive as long as the process
 
@@ -35,3 +39,27 @@ def restore_logger_proxy() -> None:
     callbacks = fmi2CallbackFunctions()
     callbacks.logger = _THUNK[0]
     addLoggerProxy(byref(callbacks))
+
+
+def fmi2_callbacks(logger: Callable[[object, bytes, int, bytes, bytes], None]) -> Any:
+    """An ``fmi2CallbackFunctions`` with ``logger`` and FMPy's ``calloc`` and ``free``.
+
+    ``logger(env, instance_name, status, category, message)`` receives the message as
+    the FMU passed it (a printf format; the armcosim wrapper sends it with ``%`` doubled
+    and no arguments). The caller keeps the returned structure alive as long as the
+    instance: the FMU holds pointers to its members.
+    """
+    from fmpy.fmi2 import (
+        calloc,
+        fmi2CallbackAllocateMemoryTYPE,
+        fmi2CallbackFreeMemoryTYPE,
+        fmi2CallbackFunctions,
+        fmi2CallbackLoggerTYPE,
+        free,
+    )
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    return callbacks

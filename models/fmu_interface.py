@@ -70,6 +70,42 @@ _LEGAL_VARIABILITY: Mapping[str, frozenset[str]] = {
 }
 
 
+def vr_blocks(*groups: tuple[int, Sequence[tuple[str, int]]]) -> dict[str, int]:
+    """Value-reference blocks laid out in groups: block name -> value reference of its
+    element 1.
+
+    Each group is ``(first, ((name, size), ...))``: its blocks follow one another from
+    ``first`` (a block of ``size`` elements takes ``size`` value references). The one
+    layout both the variable table and a model glue's generated header are made from.
+
+    Raises
+    ------
+    VariableTableError
+        If a name repeats or two blocks overlap.
+    """
+    out: dict[str, int] = {}
+    taken: list[tuple[int, int, str]] = []
+    problems: list[str] = []
+    for first, blocks in groups:
+        vr = first
+        for name, size in blocks:
+            if name in out:
+                problems.append(f"block {name!r} is laid out twice")
+            problems += [f"block {name!r} ({vr}..{vr + size - 1}) overlaps {other!r}"
+                         for lo, hi, other in taken if vr < hi and lo < vr + size]
+            out.setdefault(name, vr)
+            taken.append((vr, vr + size, name))
+            vr += size
+    if problems:
+        raise VariableTableError("value-reference layout", problems)
+    return out
+
+
+def render_vr_defines(prefix: str, blocks: Mapping[str, int]) -> list[str]:
+    """``#define <prefix>_VR_<NAME> <vr>`` of each block of :func:`vr_blocks`."""
+    return [f"#define {prefix}_VR_{name} {vr}" for name, vr in blocks.items()]
+
+
 class VariableTableError(ArmcosimError, ValueError):
     """A variable table or model information is inconsistent.
 

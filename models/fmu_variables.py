@@ -35,7 +35,6 @@ from __future__ import annotations
 import importlib.metadata
 import math
 import struct
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,6 +48,8 @@ from .fmu_interface import (
     Unit,
     Variable,
     VariableTable,
+    render_vr_defines,
+    vr_blocks,
 )
 from .params import (
     GLOBAL_PARAMS,
@@ -65,21 +66,15 @@ from .params import (
 from .robot import N_JOINTS, RobotSpec
 
 # Value-reference blocks; model.c checks them against model_config.h at compile time.
-VR_TIME = 0
-VR_TAU = 1
-VR_Q = 101
-VR_QD = VR_Q + N_JOINTS
-VR_QDD = VR_QD + N_JOINTS
-VR_X_TOOL = VR_QDD + N_JOINTS
-VR_QUAT_TOOL = VR_X_TOOL + 3
-VR_RPY_TOOL = VR_QUAT_TOOL + 4
-VR_DER_Q = 201
-VR_DER_QD = VR_DER_Q + N_JOINTS
-VR_Q0 = 301
-VR_QD0 = VR_Q0 + N_JOINTS
-VR_H_INTERNAL = VR_QD0 + N_JOINTS
-VR_ROBOT_HASH = 400
-VR_P = 1000
+VR = vr_blocks(
+    (0, (("TIME", 1),)), (1, (("TAU", N_JOINTS),)),
+    (101, (("Q", N_JOINTS), ("QD", N_JOINTS), ("QDD", N_JOINTS), ("X_TOOL", 3),
+           ("QUAT_TOOL", 4), ("RPY_TOOL", 3))),
+    (201, (("DER_Q", N_JOINTS), ("DER_QD", N_JOINTS))),
+    (301, (("Q0", N_JOINTS), ("QD0", N_JOINTS), ("H_INTERNAL", 1))),
+    (400, (("ROBOT_HASH", 1),)), (1000, (("P", N_P),)))
+"""First value reference of each block of the arm's variables (``arm_layout.h``)."""
+VR_P = VR["P"]
 """``p[i]`` has value reference ``VR_P + i``."""
 
 DEFAULT_H_INTERNAL = 1e-3  # s
@@ -295,57 +290,57 @@ def arm_variable_table(
             return tuple(state)
         return (*state, *(params[c].name for c in np.flatnonzero(deps.tool_param[i])))
 
-    v: list[Variable] = [Variable("time", VR_TIME, "independent", unit="s",
+    v: list[Variable] = [Variable("time", VR["TIME"], "independent", unit="s",
                                   description="simulation time")]
     for j, u in enumerate(units):
-        v.append(Variable(tau_names[j], VR_TAU + j, "input", "continuous", start=0.0,
+        v.append(Variable(tau_names[j], VR["TAU"] + j, "input", "continuous", start=0.0,
                           unit=u.effort,
                           description=f"joint {j + 1} {'torque' if u.effort == 'N.m' else 'force'}"
                                       " (before friction)"))
     for j, u in enumerate(units):
-        v.append(Variable(q_names[j], VR_Q + j, "output", "continuous", unit=u.position,
+        v.append(Variable(q_names[j], VR["Q"] + j, "output", "continuous", unit=u.position,
                           display_unit=u.position_display,
                           description=f"joint {j + 1} position (state)",
                           dependencies=(q_names[j],), initial_dependencies=(q0_names[j],)))
     for j, u in enumerate(units):
-        v.append(Variable(qd_names[j], VR_QD + j, "output", "continuous", unit=u.velocity,
+        v.append(Variable(qd_names[j], VR["QD"] + j, "output", "continuous", unit=u.velocity,
                           display_unit=u.velocity_display,
                           description=f"joint {j + 1} velocity (state)",
                           dependencies=(qd_names[j],), initial_dependencies=(qd0_names[j],)))
     for j, u in enumerate(units):
-        v.append(Variable(f"qdd[{j + 1}]", VR_QDD + j, "output", "continuous",
+        v.append(Variable(f"qdd[{j + 1}]", VR["QDD"] + j, "output", "continuous",
                           unit=u.acceleration, display_unit=u.acceleration_display,
                           description=f"joint {j + 1} acceleration", dependencies=qdd_deps(j),
                           initial_dependencies=qdd_initial(j)))
     for i, (name, unit, display, text) in enumerate(TOOL_OUTPUTS):
-        v.append(Variable(name, VR_X_TOOL + i, "output", "continuous", unit=unit,
+        v.append(Variable(name, VR["X_TOOL"] + i, "output", "continuous", unit=unit,
                           display_unit=display, description=text,
                           dependencies=tool_deps(i, False),
                           initial_dependencies=tool_deps(i, True)))
     for j, u in enumerate(units):
-        v.append(Variable(f"der({q_names[j]})", VR_DER_Q + j, "local", "continuous",
+        v.append(Variable(f"der({q_names[j]})", VR["DER_Q"] + j, "local", "continuous",
                           unit=u.velocity, derivative_of=q_names[j],
                           description=f"derivative of q[{j + 1}] (= qd[{j + 1}])",
                           dependencies=(qd_names[j],), initial_dependencies=(qd0_names[j],)))
     for j, u in enumerate(units):
-        v.append(Variable(f"der({qd_names[j]})", VR_DER_QD + j, "local", "continuous",
+        v.append(Variable(f"der({qd_names[j]})", VR["DER_QD"] + j, "local", "continuous",
                           unit=u.acceleration, derivative_of=qd_names[j],
                           description=f"derivative of qd[{j + 1}] (= qdd[{j + 1}])",
                           dependencies=qdd_deps(j), initial_dependencies=qdd_initial(j)))
     for j, u in enumerate(units):
-        v.append(Variable(q0_names[j], VR_Q0 + j, "parameter", "fixed", start=float(q_start[j]),
+        v.append(Variable(q0_names[j], VR["Q0"] + j, "parameter", "fixed", start=float(q_start[j]),
                           unit=u.position, display_unit=u.position_display,
                           description=f"initial position of joint {j + 1}"))
     for j, u in enumerate(units):
-        v.append(Variable(qd0_names[j], VR_QD0 + j, "parameter", "fixed",
+        v.append(Variable(qd0_names[j], VR["QD0"] + j, "parameter", "fixed",
                           start=float(qd_start[j]), unit=u.velocity,
                           display_unit=u.velocity_display,
                           description=f"initial velocity of joint {j + 1}"))
-    v.append(Variable("h_internal", VR_H_INTERNAL, "parameter", "fixed", start=float(h_internal),
+    v.append(Variable("h_internal", VR["H_INTERNAL"], "parameter", "fixed", start=float(h_internal),
                       unit="s", display_unit="ms", min_value=lo_h, max_value=hi_h,
                       description="co-simulation: fixed RK4 step; a communication step is "
                                   "whole steps plus one shorter remainder step"))
-    v.append(Variable("robot_hash", VR_ROBOT_HASH, "output", "constant",
+    v.append(Variable("robot_hash", VR["ROBOT_HASH"], "output", "constant",
                       start=float(robot_hash(spec)),
                       description=f"identity of the robot file the FMU was built for "
                                   f"({spec.name}); wire it to a controller's arm_robot_hash"))
@@ -408,13 +403,7 @@ def render_layout_h() -> str:
         "",
         "/* Value-reference blocks (value reference of element 1). */",
     ]
-    blocks: Sequence[tuple[str, int]] = (
-        ("TAU", VR_TAU), ("Q", VR_Q), ("QD", VR_QD), ("QDD", VR_QDD), ("X_TOOL", VR_X_TOOL),
-        ("QUAT_TOOL", VR_QUAT_TOOL), ("RPY_TOOL", VR_RPY_TOOL), ("DER_Q", VR_DER_Q),
-        ("DER_QD", VR_DER_QD), ("Q0", VR_Q0), ("QD0", VR_QD0), ("H_INTERNAL", VR_H_INTERNAL),
-        ("ROBOT_HASH", VR_ROBOT_HASH), ("P", VR_P),
-    )
-    lines += [f"#define ARM_VR_{name} {vr}" for name, vr in blocks]
+    lines += render_vr_defines("ARM", {k: v for k, v in VR.items() if k != "TIME"})
     lines += ["", "/* Index in p of a parameter of joint j (0-based): "
               "ARM_P_<NAME> + j * ARM_P_JOINT_STRIDE. */",
               f"#define ARM_P_JOINT_STRIDE {N_JOINT_PARAMS}"]

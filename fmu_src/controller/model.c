@@ -300,33 +300,29 @@ static int ctrl_block(FmuValueReference vr, int first, int n) {
     return i >= 0 && i < n ? (int)i : -1;
 }
 
+/* Look-ups generated from the variable table's blocks (controller_layout.h): an
+ * array block NAME of n elements is the ModelData member field[n], a scalar one field. */
+#define CTRL_ARRAY_AT(NAME, field, n)                                                       \
+    if ((i = ctrl_block(vr, CTRL_VR_##NAME, n)) >= 0) return &m->field[i];
+#define CTRL_SCALAR_AT(NAME, field)                                                         \
+    if (vr == CTRL_VR_##NAME) return &m->field;
+
 /* The Float64 storage of a parameter or input, or NULL. */
 static double *ctrl_slot(ModelData *m, FmuValueReference vr) {
     int i;
-    if ((i = ctrl_block(vr, CTRL_VR_P, CTRL_N_P)) >= 0) return &m->p[i];
-    if ((i = ctrl_block(vr, CTRL_VR_Q, NJ)) >= 0) return &m->q[i];
-    if ((i = ctrl_block(vr, CTRL_VR_QD, NJ)) >= 0) return &m->qd[i];
-    if ((i = ctrl_block(vr, CTRL_VR_KP, NJ)) >= 0) return &m->kp[i];
-    if ((i = ctrl_block(vr, CTRL_VR_KI, NJ)) >= 0) return &m->ki[i];
-    if ((i = ctrl_block(vr, CTRL_VR_KD, NJ)) >= 0) return &m->kd[i];
-    if ((i = ctrl_block(vr, CTRL_VR_KFF, NJ)) >= 0) return &m->kff[i];
-    if ((i = ctrl_block(vr, CTRL_VR_TAU_MAX, NJ)) >= 0) return &m->tau_max[i];
-    if ((i = ctrl_block(vr, CTRL_VR_I_MAX, NJ)) >= 0) return &m->i_max[i];
-    if ((i = ctrl_block(vr, CTRL_VR_Q_LO, NJ)) >= 0) return &m->q_lo[i];
-    if ((i = ctrl_block(vr, CTRL_VR_Q_HI, NJ)) >= 0) return &m->q_hi[i];
-    if ((i = ctrl_block(vr, CTRL_VR_QD_MAX, NJ)) >= 0) return &m->qd_max[i];
-    if ((i = ctrl_block(vr, CTRL_VR_STOP_DECEL, NJ)) >= 0) return &m->stop_decel[i];
-    switch (vr) {
-    case CTRL_VR_ARM_HASH: return &m->arm_hash;
-    case CTRL_VR_E_MAX: return &m->e_max;
-    case CTRL_VR_REACTION: return &m->reaction;
-    case CTRL_VR_LAW: return &m->law;
-    case CTRL_VR_D_ON_MEASUREMENT: return &m->d_on_measurement;
-    case CTRL_VR_SERVO_PERIOD: return &m->servo_period;
-    case CTRL_VR_ROBOT_HASH: return &m->robot_hash;
-    default: return NULL;
-    }
+    CTRL_SETTABLE_BLOCKS(CTRL_ARRAY_AT, CTRL_SCALAR_AT)
+    return NULL;
 }
+
+/* An output of the current communication point, or NULL. */
+static const double *ctrl_output(const ModelData *m, FmuValueReference vr) {
+    int i;
+    CTRL_OUTPUT_BLOCKS(CTRL_ARRAY_AT, CTRL_SCALAR_AT)
+    return NULL;
+}
+
+#undef CTRL_ARRAY_AT
+#undef CTRL_SCALAR_AT
 
 FmuStatus fmu_model_set_float64(FmuInstance *instance, ModelData *m, FmuValueReference vr,
                                 double value) {
@@ -342,28 +338,13 @@ FmuStatus fmu_model_set_float64(FmuInstance *instance, ModelData *m, FmuValueRef
 
 FmuStatus fmu_model_get_float64(FmuInstance *instance, const ModelData *m, FmuValueReference vr,
                                 double *value) {
-    int i;
     const double *src = ctrl_slot((ModelData *)m, vr); /* read only */
-    if (src != NULL) {
-        *value = *src;
-    } else if ((i = ctrl_block(vr, CTRL_VR_TAU, NJ)) >= 0) {
-        *value = m->tau[i];
-    } else if ((i = ctrl_block(vr, CTRL_VR_Q_REF, NJ)) >= 0) {
-        *value = m->q_ref[i];
-    } else if ((i = ctrl_block(vr, CTRL_VR_QD_REF, NJ)) >= 0) {
-        *value = m->qd_ref[i];
-    } else if ((i = ctrl_block(vr, CTRL_VR_E, NJ)) >= 0) {
-        *value = m->e[i];
-    } else if (vr == CTRL_VR_STATUS) {
-        *value = m->status;
-    } else if (vr == CTRL_VR_STOP) {
-        *value = m->stop;
-    } else if (vr == CTRL_VR_LIMIT_MASK) {
-        *value = m->limit_mask;
-    } else {
+    src = src != NULL ? src : ctrl_output(m, vr);
+    if (src == NULL) {
         return fmu_error(instance, "fmu_model_get_float64: value reference %u is not a variable "
                          "of the controller", (unsigned)vr);
     }
+    *value = *src;
     return FMU_OK;
 }
 

@@ -58,6 +58,8 @@ from armcosim.models.fmu_interface import (
     Unit,
     Variable,
     VariableTable,
+    render_vr_defines,
+    vr_blocks,
 )
 from armcosim.models.fmu_package import (
     WRAPPER_DIR,
@@ -95,34 +97,22 @@ MAX_SAMPLES = 200_000
 NO_LIMIT = 1e300
 """Stands for an infinite limit in a parameter (an FMU start value must be finite)."""
 
-VR_TIME = 0
-VR_Q = 1
-VR_QD = VR_Q + N_JOINTS
-VR_ARM_HASH = 20
-VR_TAU = 101
-VR_Q_REF = VR_TAU + N_JOINTS
-VR_QD_REF = VR_Q_REF + N_JOINTS
-VR_E = VR_QD_REF + N_JOINTS
-VR_STATUS = VR_E + N_JOINTS
-VR_STOP = VR_STATUS + 1
-VR_LIMIT_MASK = VR_STOP + 1
-VR_KP = 201
-VR_KI = VR_KP + N_JOINTS
-VR_KD = VR_KI + N_JOINTS
-VR_KFF = VR_KD + N_JOINTS
-VR_TAU_MAX = VR_KFF + N_JOINTS
-VR_I_MAX = VR_TAU_MAX + N_JOINTS
-VR_Q_LO = VR_I_MAX + N_JOINTS
-VR_Q_HI = VR_Q_LO + N_JOINTS
-VR_QD_MAX = VR_Q_HI + N_JOINTS
-VR_STOP_DECEL = VR_QD_MAX + N_JOINTS
-VR_E_MAX = VR_STOP_DECEL + N_JOINTS
-VR_REACTION = VR_E_MAX + 1
-VR_LAW = VR_REACTION + 1
-VR_D_ON_MEASUREMENT = VR_LAW + 1
-VR_SERVO_PERIOD = VR_D_ON_MEASUREMENT + 1
-VR_ROBOT_HASH = VR_SERVO_PERIOD + 1
-VR_P = 1000
+_N = N_JOINTS
+_LAYOUT: tuple[tuple[int, tuple[tuple[str, int], ...]], ...] = (
+    (0, (("TIME", 1),)), (1, (("Q", _N), ("QD", _N))), (20, (("ARM_HASH", 1),)),
+    (101, (("TAU", _N), ("Q_REF", _N), ("QD_REF", _N), ("E", _N), ("STATUS", 1), ("STOP", 1),
+           ("LIMIT_MASK", 1))),
+    (201, (("KP", _N), ("KI", _N), ("KD", _N), ("KFF", _N), ("TAU_MAX", _N), ("I_MAX", _N),
+           ("Q_LO", _N), ("Q_HI", _N), ("QD_MAX", _N), ("STOP_DECEL", _N), ("E_MAX", 1),
+           ("REACTION", 1), ("LAW", 1), ("D_ON_MEASUREMENT", 1), ("SERVO_PERIOD", 1),
+           ("ROBOT_HASH", 1))),
+    (1000, (("P", N_P),)))
+"""Value-reference blocks ``(first, ((NAME, size), ...))``: group 101 holds the outputs,
+the others (but ``TIME``) what a master sets; model.c stores block ``NAME`` in the
+``ModelData`` member ``name`` (lower case)."""
+VR = vr_blocks(*_LAYOUT)
+"""First value reference of each block (``controller_layout.h``: ``CTRL_VR_<NAME>``)."""
+_OUTPUT_GROUP = 101
 
 BACKEND_OPTIONS = frozenset({"fmi", "h_internal", "parameters"})
 """``backend_options`` a loop package represents (the arm FMU's own options)."""
@@ -224,7 +214,7 @@ def controller_variable_table(plan: ControllerPlan) -> VariableTable:
     lim = cfg.limits
     law = cfg.law
     pid = law != "computed_torque"
-    v: list[Variable] = [Variable("time", VR_TIME, "independent", unit="s",
+    v: list[Variable] = [Variable("time", VR["TIME"], "independent", unit="s",
                                   description="simulation time")]
 
     def joints(fmt: str, vr: int, causality: Any, variability: Any, unit: Sequence[str | None],
@@ -238,33 +228,33 @@ def controller_variable_table(plan: ControllerPlan) -> VariableTable:
     pos = [u.position for u in units]
     vel = [u.velocity for u in units]
     eff = [u.effort for u in units]
-    joints("q[{}]", VR_Q, "input", "continuous", pos, "measured position of joint {}",
+    joints("q[{}]", VR["Q"], "input", "continuous", pos, "measured position of joint {}",
            (0.0,) * N_JOINTS)
-    joints("qd[{}]", VR_QD, "input", "continuous", vel, "measured velocity of joint {}",
+    joints("qd[{}]", VR["QD"], "input", "continuous", vel, "measured velocity of joint {}",
            (0.0,) * N_JOINTS)
-    v.append(Variable("arm_robot_hash", VR_ARM_HASH, "input", "discrete", start=0.0,
+    v.append(Variable("arm_robot_hash", VR["ARM_HASH"], "input", "discrete", start=0.0,
                       description="the arm FMU's robot_hash; 0: not connected, no check"))
     for j in range(N_JOINTS):
-        v.append(Variable(f"tau[{j + 1}]", VR_TAU + j, "output", "discrete", unit=eff[j],
+        v.append(Variable(f"tau[{j + 1}]", VR["TAU"] + j, "output", "discrete", unit=eff[j],
                           description=f"commanded effort of joint {j + 1} (saturated)",
                           dependencies=(f"q[{j + 1}]", f"qd[{j + 1}]") if pid else None))
     for j in range(N_JOINTS):
-        v.append(Variable(f"q_ref[{j + 1}]", VR_Q_REF + j, "output", "discrete", unit=pos[j],
+        v.append(Variable(f"q_ref[{j + 1}]", VR["Q_REF"] + j, "output", "discrete", unit=pos[j],
                           description=f"reference position of joint {j + 1}",
                           dependencies=()))
     for j in range(N_JOINTS):
-        v.append(Variable(f"qd_ref[{j + 1}]", VR_QD_REF + j, "output", "discrete",
+        v.append(Variable(f"qd_ref[{j + 1}]", VR["QD_REF"] + j, "output", "discrete",
                           unit=vel[j], description=f"reference velocity of joint {j + 1}",
                           dependencies=()))
     for j in range(N_JOINTS):
-        v.append(Variable(f"e[{j + 1}]", VR_E + j, "output", "discrete", unit=pos[j],
+        v.append(Variable(f"e[{j + 1}]", VR["E"] + j, "output", "discrete", unit=pos[j],
                           description=f"tracking error q_ref - q of joint {j + 1}",
                           dependencies=(f"q[{j + 1}]",)))
-    v.append(Variable("status", VR_STATUS, "output", "discrete",
+    v.append(Variable("status", VR["STATUS"], "output", "discrete",
                       description="0 tracking, 1 a torque is clipped, 2 controlled stop"))
-    v.append(Variable("stop", VR_STOP, "output", "discrete",
+    v.append(Variable("stop", VR["STOP"], "output", "discrete",
                       description="1 once a controlled stop was requested (latched)"))
-    v.append(Variable("limit_mask", VR_LIMIT_MASK, "output", "discrete",
+    v.append(Variable("limit_mask", VR["LIMIT_MASK"], "output", "discrete",
                       description="what stopped the run: bit j-1 position, 5+j velocity, "
                                   "11+j tracking error of joint j, bit 18 torque"))
     g = cfg.gains
@@ -273,54 +263,54 @@ def controller_variable_table(plan: ControllerPlan) -> VariableTable:
             ["1/s2"] * N_JOINTS, ["1/s3"] * N_JOINTS, ["1/s"] * N_JOINTS, [None] * N_JOINTS)
     else:
         gain_units = ([None] * N_JOINTS,) * 4
-    joints("kp[{}]", VR_KP, "parameter", "tunable", gain_units[0],
+    joints("kp[{}]", VR["KP"], "parameter", "tunable", gain_units[0],
            "proportional gain of joint {}", g.kp, 0.0)
-    joints("ki[{}]", VR_KI, "parameter", "tunable", gain_units[1], "integral gain of joint {}",
+    joints("ki[{}]", VR["KI"], "parameter", "tunable", gain_units[1], "integral gain of joint {}",
            g.ki, 0.0)
-    joints("kd[{}]", VR_KD, "parameter", "tunable", gain_units[2],
+    joints("kd[{}]", VR["KD"], "parameter", "tunable", gain_units[2],
            "derivative gain of joint {}", g.kd, 0.0)
-    joints("kff[{}]", VR_KFF, "parameter", "tunable", gain_units[3],
+    joints("kff[{}]", VR["KFF"], "parameter", "tunable", gain_units[3],
            "PID acceleration feed-forward of joint {} (kg.m2 or kg)", g.kff, 0.0)
-    joints("tau_max[{}]", VR_TAU_MAX, "parameter", "fixed", eff,
+    joints("tau_max[{}]", VR["TAU_MAX"], "parameter", "fixed", eff,
            "torque saturation of joint {}", lim.tau_max)
-    joints("i_max[{}]", VR_I_MAX, "parameter", "fixed", [None] * N_JOINTS,
+    joints("i_max[{}]", VR["I_MAX"], "parameter", "fixed", [None] * N_JOINTS,
            "bound of |ki * integral(e)| of joint {} (1e300: none)",
            tuple(_finite(x) for x in cfg.i_max))
-    joints("q_lo[{}]", VR_Q_LO, "parameter", "fixed", pos, "lower position limit of joint {}",
+    joints("q_lo[{}]", VR["Q_LO"], "parameter", "fixed", pos, "lower position limit of joint {}",
            lim.q_lo)
-    joints("q_hi[{}]", VR_Q_HI, "parameter", "fixed", pos, "upper position limit of joint {}",
+    joints("q_hi[{}]", VR["Q_HI"], "parameter", "fixed", pos, "upper position limit of joint {}",
            lim.q_hi)
-    joints("qd_max[{}]", VR_QD_MAX, "parameter", "fixed", vel,
+    joints("qd_max[{}]", VR["QD_MAX"], "parameter", "fixed", vel,
            "velocity limit of joint {} (1e300: none)", tuple(_finite(x) for x in lim.qd_max))
-    joints("stop_deceleration[{}]", VR_STOP_DECEL, "parameter", "fixed",
+    joints("stop_deceleration[{}]", VR["STOP_DECEL"], "parameter", "fixed",
            [u.acceleration for u in units], "deceleration of a controlled stop, joint {}",
            lim.stop_deceleration)
-    v.append(Variable("tracking_error_max", VR_E_MAX, "parameter", "fixed",
+    v.append(Variable("tracking_error_max", VR["E_MAX"], "parameter", "fixed",
                       start=_finite(lim.tracking_error_max),
                       description="tracking error (rad or m, any joint) that stops the run "
                                   "(1e300: none)"))
-    v.append(Variable("torque_reaction", VR_REACTION, "parameter", "fixed",
+    v.append(Variable("torque_reaction", VR["REACTION"], "parameter", "fixed",
                       start=float(lim.torque_reaction == "stop"), min_value=0.0, max_value=1.0,
                       description="0: clip a saturated torque (and report it), 1: stop"))
-    v.append(Variable("law", VR_LAW, "parameter", "fixed", start=float(LAWS[law]),
+    v.append(Variable("law", VR["LAW"], "parameter", "fixed", start=float(LAWS[law]),
                       min_value=0.0, max_value=2.0,
                       description="0 PID, 1 PID with gravity compensation, 2 computed torque"))
-    v.append(Variable("d_on_measurement", VR_D_ON_MEASUREMENT, "parameter", "fixed",
+    v.append(Variable("d_on_measurement", VR["D_ON_MEASUREMENT"], "parameter", "fixed",
                       start=float(cfg.d_on_measurement), min_value=0.0, max_value=1.0,
                       description="1: the derivative acts on -qd only"))
-    v.append(Variable("servo_period", VR_SERVO_PERIOD, "parameter", "fixed",
+    v.append(Variable("servo_period", VR["SERVO_PERIOD"], "parameter", "fixed",
                       start=cfg.servo_period, unit="s", min_value=1e-6, max_value=1.0,
                       description="the servo period: the communication step and the "
                                   "controller's internal step"))
     p = _robot_p(cfg)
-    v.append(Variable("robot_hash", VR_ROBOT_HASH, "parameter", "fixed",
+    v.append(Variable("robot_hash", VR["ROBOT_HASH"], "parameter", "fixed",
                       start=float(robot_hash(spec)),
                       description=f"identity of the robot file the FMU was built for "
                                   f"({spec.name}); an arm_robot_hash other than 0 must equal "
                                   "it"))
     for info in param_table():
         var = _param_variable(info, spec.arm_type, float(p[info.index]))
-        v.append(Variable(var.name, VR_P + info.index, var.causality, var.variability,
+        v.append(Variable(var.name, VR["P"] + info.index, var.causality, var.variability,
                           start=var.start, unit=var.unit, display_unit=var.display_unit,
                           min_value=var.min_value, max_value=var.max_value,
                           description=var.description))
@@ -354,21 +344,25 @@ def _c_double(x: float) -> str:
 
 def render_layout_h(plan: ControllerPlan) -> str:
     """``controller_layout.h``: sizes, value-reference blocks and the path table size."""
-    blocks = (("Q", VR_Q), ("QD", VR_QD), ("ARM_HASH", VR_ARM_HASH), ("TAU", VR_TAU),
-              ("Q_REF", VR_Q_REF), ("QD_REF", VR_QD_REF), ("E", VR_E), ("STATUS", VR_STATUS),
-              ("STOP", VR_STOP), ("LIMIT_MASK", VR_LIMIT_MASK), ("KP", VR_KP), ("KI", VR_KI),
-              ("KD", VR_KD), ("KFF", VR_KFF), ("TAU_MAX", VR_TAU_MAX), ("I_MAX", VR_I_MAX),
-              ("Q_LO", VR_Q_LO), ("Q_HI", VR_Q_HI), ("QD_MAX", VR_QD_MAX),
-              ("STOP_DECEL", VR_STOP_DECEL), ("E_MAX", VR_E_MAX), ("REACTION", VR_REACTION),
-              ("LAW", VR_LAW), ("D_ON_MEASUREMENT", VR_D_ON_MEASUREMENT),
-              ("SERVO_PERIOD", VR_SERVO_PERIOD), ("ROBOT_HASH", VR_ROBOT_HASH), ("P", VR_P))
     lines = ["/* GENERATED by armcosim.gateway.fmu_loop.controller; do not edit. */",
              "#ifndef CONTROLLER_LAYOUT_H", "#define CONTROLLER_LAYOUT_H", "",
              f"#define CTRL_N_JOINTS {N_JOINTS}", f"#define CTRL_N_P {N_P}",
              f"#define CTRL_N_K {N_K}",
              f"#define CTRL_N_SAMPLES {plan.path.t.shape[0]} /* path samples */",
              f'#define CTRL_ROBOT_NAME "{plan.config.robot.name}"', ""]
-    lines += [f"#define CTRL_VR_{name} {vr}" for name, vr in blocks]
+    lines += render_vr_defines("CTRL", {k: vr for k, vr in VR.items() if k != "TIME"})
+
+    def x_list(outputs: bool) -> str:
+        """Each block as A(NAME, member, size) (arrays) or S(NAME, member) (scalars)."""
+        return " ".join(f"A({name}, {name.lower()}, {size})" if size > 1 else
+                        f"S({name}, {name.lower()})"
+                        for first, blocks in _LAYOUT if (first == _OUTPUT_GROUP) == outputs
+                        for name, size in blocks if name != "TIME")
+
+    lines += ["", "/* The blocks a master sets (inputs, parameters) and the outputs, for "
+              "model.c's value-reference look-ups. */",
+              f"#define CTRL_SETTABLE_BLOCKS(A, S) {x_list(False)}",
+              f"#define CTRL_OUTPUT_BLOCKS(A, S) {x_list(True)}"]
     lines += ["", "#endif /* CONTROLLER_LAYOUT_H */", ""]
     return "\n".join(lines)
 

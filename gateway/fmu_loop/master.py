@@ -99,20 +99,11 @@ class _Unit:
                 self.fmu.instantiate(logMessage=log3)
                 self.fmu.enterInitializationMode(startTime=t0)
             else:
-                from fmpy.fmi2 import (
-                    FMU2Slave,
-                    calloc,
-                    fmi2CallbackAllocateMemoryTYPE,
-                    fmi2CallbackFreeMemoryTYPE,
-                    fmi2CallbackFunctions,
-                    fmi2CallbackLoggerTYPE,
-                    free,
-                )
+                from fmpy.fmi2 import FMU2Slave
 
-                callbacks = fmi2CallbackFunctions()
-                callbacks.logger = fmi2CallbackLoggerTYPE(log2)
-                callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-                callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+                from armcosim.models.fmpy_logging import fmi2_callbacks
+
+                callbacks = fmi2_callbacks(log2)
                 self._callbacks = callbacks  # kept alive as long as the instance
                 self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzipdir,
                                      modelIdentifier=ident, instanceName=name)

@@ -17,17 +17,10 @@ from typing import Any, Self
 
 import pytest
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (
-    FMU2Model,
-    FMU2Slave,
-    calloc,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-    free,
-)
+from fmpy.fmi2 import FMU2Model, FMU2Slave
 from fmpy.fmi3 import FMU3Model, FMU3Slave
+
+from armcosim.models.fmpy_logging import fmi2_callbacks
 
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
 
@@ -89,10 +82,7 @@ class FmpyInstance:
         else:
             self.fmu = (FMU2Model if model_exchange else FMU2Slave)(**kwargs)
             # kept on the instance: the FMU holds pointers to these for its lifetime
-            self.callbacks = fmi2CallbackFunctions()
-            self.callbacks.logger = fmi2CallbackLoggerTYPE(self.log.fmi2)
-            self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+            self.callbacks = fmi2_callbacks(self.log.fmi2)
             self.fmu.instantiate(callbacks=self.callbacks, loggingOn=logging_on)
         self.t = 0.0
 

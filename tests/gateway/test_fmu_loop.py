@@ -161,6 +161,46 @@ def test_plan_samples_the_gateways_path() -> None:
     assert plan.stop_time == pytest.approx(5.0, abs=1e-12)
 
 
+def test_layout_header_blocks_cover_exactly_the_variable_table() -> None:
+    """model.c's generated value-reference look-ups (CTRL_SETTABLE_BLOCKS for what a master
+    sets, CTRL_OUTPUT_BLOCKS for outputs) reach every variable of the table and no other
+    value reference, read back from the rendered header text."""
+    import re
+
+    from armcosim.gateway.fmu_loop.controller import controller_variable_table, render_layout_h
+
+    plan = plan_controller(load_run_config(CONFIGS / "demo_pid.toml"))
+    header = render_layout_h(plan)
+    first = {m[1]: int(m[2]) for m in re.finditer(r"#define CTRL_VR_(\w+) (\d+)", header)}
+
+    def covered(macro: str) -> set[int]:
+        line = re.search(rf"#define {macro}\(A, S\) (.*)", header)
+        assert line is not None, macro
+        out: set[int] = set()
+        for name, size in re.findall(r"A\((\w+), \w+, (\d+)\)", line[1]):
+            out |= set(range(first[name], first[name] + int(size)))
+        out |= {first[name] for name in re.findall(r"S\((\w+), \w+\)", line[1])}
+        return out
+
+    table = controller_variable_table(plan).variables
+    # the robot parameters of p that the arm type has not are local constants; their
+    # storage is still p[i] (the wrapper refuses setting a constant before model.c)
+    assert covered("CTRL_SETTABLE_BLOCKS") == {
+        v.value_reference for v in table if v.causality in ("input", "parameter")
+        or (v.causality == "local" and v.variability == "constant")}
+    assert covered("CTRL_OUTPUT_BLOCKS") == {
+        v.value_reference for v in table if v.causality == "output"}
+
+
+def test_vr_blocks_refuses_overlapping_blocks() -> None:
+    from armcosim.models.fmu_interface import VariableTableError, vr_blocks
+
+    assert vr_blocks((1, (("Q", 6), ("QD", 6))), (20, (("H", 1),))) == {"Q": 1, "QD": 7,
+                                                                       "H": 20}
+    with pytest.raises(VariableTableError, match=r"'H' \(10\.\.10\) overlaps 'QD'"):
+        vr_blocks((1, (("Q", 6), ("QD", 6))), (10, (("H", 1),)))
+
+
 # --------------------------------------------------------------------------
 # (2) equivalence with armcosim run
 # --------------------------------------------------------------------------
