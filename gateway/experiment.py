@@ -32,16 +32,20 @@ class RunOutput:
     data_file: Path
 
 
-def make_path(cfg: RunConfig) -> Any:
-    """The reference trajectory of a run, sampled at the path rate."""
+def make_trajectory(cfg: RunConfig) -> MultiSegmentPath:
+    """The reference trajectory of a run: the path through its points, timed by its
+    durations or planned to its vmax."""
     pts = np.array(cfg.points)
     if cfg.durations is not None:
-        traj = MultiSegmentPath(pts, durations=list(cfg.durations), degree=cfg.degree,
+        return MultiSegmentPath(pts, durations=list(cfg.durations), degree=cfg.degree,
                                 via_velocities=cfg.via_velocities)
-    else:
-        traj = MultiSegmentPath(pts, vmax=np.array(cfg.vmax), degree=cfg.degree,
-                                via_velocities=cfg.via_velocities)
-    return traj.sample(cfg.path_hz)
+    return MultiSegmentPath(pts, vmax=np.array(cfg.vmax), degree=cfg.degree,
+                            via_velocities=cfg.via_velocities)
+
+
+def make_path(cfg: RunConfig) -> Any:
+    """The reference trajectory of a run, sampled at the path rate."""
+    return make_trajectory(cfg).sample(cfg.path_hz)
 
 
 def make_backend(cfg: RunConfig) -> Any:

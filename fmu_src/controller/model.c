@@ -3,10 +3,13 @@
  * (gateway/loop.py) for one servo step, as FMI co-simulation.
  *
  * Per communication point t_k = t_start + k * servo_period (never accumulated):
- *   reference  (q_ref, qd_ref, qdd_ref) = the path at t_k: the samples of
- *              controller_path.h interpolated as gateway/trajectory/interpolator.py
- *              does (cubic Hermite for q and qd, linear for qdd, holds outside), or
- *              the stop ramp once a controlled stop began;
+ *   reference  (q_ref, qd_ref, qdd_ref) = the path at t_k: the samples of the
+ *              path through the parameters points[i,j] with segment times
+ *              durations[i] (planned as gateway/trajectory/multipoint.py does, sampled
+ *              at path_hz as Trajectory.sample), interpolated as
+ *              gateway/trajectory/interpolator.py does (cubic Hermite for q and qd,
+ *              linear for qdd, holds outside), or the stop ramp once a controlled stop
+ *              began;
  *   supervise  e = q_ref - q; acs_servo_limits (position, velocity, tracking error):
  *              any violation starts the stop ramp from (q, qd, t_k), and the
  *              reference of this step is the ramp's;
@@ -22,7 +25,6 @@
 #include <string.h>
 
 #include "armcosim_gen.h"
-#include "controller_path.h"
 #include "controller_robots.h"
 #include "fmu_model.h"
 
@@ -68,6 +70,217 @@ static FmuStatus ctrl_check_arm(FmuInstance *instance, const ModelData *m, const
                      caller, CTRL_ROBOT_NAME, m->robot_hash, arm ? "robot '" : "",
                      arm ? arm : "of a robot file not shipped with armcosim", arm ? "'" : "",
                      m->arm_hash, CTRL_ROBOT_NAME, CTRL_ROBOT_NAME);
+}
+
+/* ------------------------------------------------------------------------
+ * The path: MultiSegmentPath (durations given) and its samples at path_hz
+ *
+ * The arithmetic is the gateway's, operation for operation where it matters (pow for
+ * T**k, the Bartels/de Boor system for spline via velocities, Horner's scheme on
+ * precomputed derivative coefficients), so the samples agree with the gateway's to
+ * rounding; tests/gateway/test_fmu_loop.py checks the loop against armcosim run.
+ * Samples are evaluated when the interpolator needs them, not stored.
+ * ------------------------------------------------------------------------ */
+
+#define CTRL_GRID_ABS_TOL 1e-9  /* gateway/trajectory/base.py _GRID_ABS_TOL */
+#define CTRL_GRID_REL_TOL 1e-12 /* _GRID_REL_TOL */
+
+static double ctrl_point(const ModelData *m, int i, int j) { return m->points[i * NJ + j]; }
+
+/* Via velocities of the kept knots pr (n_pieces + 1 of them, segment times hr). */
+static void ctrl_via_velocities(int p, double pr[][NJ], const double hr[], double vel[][NJ]) {
+    memset(vel, 0, (size_t)(p + 1) * sizeof vel[0]); /* end velocities 0 */
+    if (p < 2) {
+        return;
+    }
+    double d[CTRL_N_SEGMENTS][NJ];
+    for (int k = 0; k < p; k++) {
+        for (int j = 0; j < NJ; j++) {
+            d[k][j] = (pr[k + 1][j] - pr[k][j]) / hr[k];
+        }
+    }
+#if CTRL_VIA_SPLINE
+    /* row r (knot r+1): h[r+1] v[r] + 2 (h[r] + h[r+1]) v[r+1] + h[r] v[r+2] = rhs; the
+     * matrix is diagonally dominant, so elimination without pivoting is what LAPACK's
+     * dgtsv (scipy's solve_banded for one band each side) does */
+    const int n = p - 1;
+    double diag[CTRL_N_SEGMENTS], y[CTRL_N_SEGMENTS][NJ];
+    for (int r = 0; r < n; r++) {
+        diag[r] = 2.0 * (hr[r] + hr[r + 1]);
+        for (int j = 0; j < NJ; j++) {
+            y[r][j] = 3.0 * (hr[r + 1] * d[r][j] + hr[r] * d[r + 1][j]);
+        }
+        if (r > 0) {
+            const double l = hr[r + 1] / diag[r - 1];
+            diag[r] -= l * hr[r - 1];
+            for (int j = 0; j < NJ; j++) {
+                y[r][j] -= l * y[r - 1][j];
+            }
+        }
+    }
+    for (int r = n - 1; r >= 0; r--) {
+        for (int j = 0; j < NJ; j++) {
+            const double rest = r + 1 < n ? y[r][j] - vel[r + 2][j] * hr[r] : y[r][j];
+            vel[r + 1][j] = rest / diag[r];
+        }
+    }
+#else
+    for (int k = 1; k < p; k++) { /* Craig's rule */
+        for (int j = 0; j < NJ; j++) {
+            const double a = d[k - 1][j], b = d[k][j];
+            const int same = ((a > 0.0) - (a < 0.0)) * ((b > 0.0) - (b < 0.0)) > 0;
+            vel[k][j] = same ? 0.5 * (a + b) : 0.0;
+        }
+    }
+#endif
+}
+
+/* Plans the path from points, durations (checked by the caller) into m->path. */
+static void ctrl_plan_path(ModelData *m) {
+    CtrlPath *path = &m->path;
+    double pr[CTRL_N_POINTS][NJ], hr[CTRL_N_SEGMENTS], vel[CTRL_N_POINTS][NJ];
+    double acc[CTRL_N_POINTS][NJ];
+    int p = 0;
+    for (int j = 0; j < NJ; j++) {
+        pr[0][j] = ctrl_point(m, 0, j);
+    }
+    for (int i = 0; i < CTRL_N_SEGMENTS; i++) {
+        if (m->durations[i] > 0.0) { /* points joined by a zero-duration segment: one knot */
+            hr[p] = m->durations[i];
+            for (int j = 0; j < NJ; j++) {
+                pr[p + 1][j] = ctrl_point(m, i + 1, j);
+            }
+            p++;
+        }
+    }
+    ctrl_via_velocities(p, pr, hr, vel);
+    memset(acc, 0, sizeof acc);
+#if CTRL_DEGREE == 5
+    for (int k = 1; k < p; k++) {
+        for (int j = 0; j < NJ; j++) {
+            acc[k][j] = (vel[k + 1][j] - vel[k - 1][j]) / (hr[k - 1] + hr[k]);
+        }
+    }
+#endif
+    memset(path, 0, sizeof *path);
+    path->n_pieces = p;
+    double start = 0.0;
+    for (int k = 0; k < p; k++) {
+        const double T = hr[k];
+        path->starts[k] = start;
+        start += T;
+        for (int j = 0; j < NJ; j++) {
+            double *a = path->c[k][j];
+            const double h = pr[k + 1][j] - pr[k][j], v0 = vel[k][j], v1 = vel[k + 1][j];
+            a[0] = pr[k][j];
+            a[1] = v0;
+#if CTRL_DEGREE == 3
+            a[2] = 3.0 * h / pow(T, 2.0) - (2.0 * v0 + v1) / T;
+            a[3] = -2.0 * h / pow(T, 3.0) + (v0 + v1) / pow(T, 2.0);
+#else
+            const double a0 = acc[k][j], a1 = acc[k + 1][j];
+            a[2] = a0 / 2.0;
+            a[3] = (20.0 * h - (8.0 * v1 + 12.0 * v0) * T - (3.0 * a0 - a1) * pow(T, 2.0)) /
+                   (2.0 * pow(T, 3.0));
+            a[4] = (-30.0 * h + (14.0 * v1 + 16.0 * v0) * T + (3.0 * a0 - 2.0 * a1) *
+                    pow(T, 2.0)) / (2.0 * pow(T, 4.0));
+            a[5] = (12.0 * h - 6.0 * (v1 + v0) * T + (a1 - a0) * pow(T, 2.0)) /
+                   (2.0 * pow(T, 5.0));
+#endif
+            for (int i = 0; i < CTRL_DEGREE; i++) {
+                path->cd[k][j][i] = a[i + 1] * (double)(i + 1);
+            }
+            for (int i = 0; i + 1 < CTRL_DEGREE; i++) {
+                path->cdd[k][j][i] = path->cd[k][j][i + 1] * (double)(i + 1);
+            }
+        }
+    }
+    memcpy(path->q_hold, pr[0], sizeof path->q_hold); /* the one knot of a 0 s path */
+    path->duration = start;
+    /* local_grid: k / path_hz for k = 0..n_whole, the last one (or one more) at duration */
+    const double periods = path->duration * m->path_hz;
+    double n_whole = nearbyint(periods); /* round half to even, as Python's round */
+    const double tol = fmax(CTRL_GRID_REL_TOL * fmax(fabs(periods), fabs(n_whole)),
+                            CTRL_GRID_ABS_TOL);
+    path->exact = fabs(periods - n_whole) <= tol;
+    if (!path->exact) {
+        n_whole = floor(periods);
+    }
+    path->n_samples = (long)n_whole + 1 + (path->exact ? 0 : 1);
+}
+
+static double ctrl_sample_time(const CtrlPath *path, double rate, long k) {
+    return k == path->n_samples - 1 ? path->duration : (double)k / rate;
+}
+
+static double ctrl_horner(const double *c, int n, double tau) {
+    if (n == 0) {
+        return 0.0;
+    }
+    double out = c[n - 1];
+    for (int i = n - 2; i >= 0; i--) {
+        out *= tau;
+        out += c[i];
+    }
+    return out;
+}
+
+/* Sample k of the path: q, qd, qdd (MultiSegmentPath._evaluate at its local time). */
+static void ctrl_sample(const CtrlPath *path, double rate, long k, double out[3][NJ]) {
+    const double t = ctrl_sample_time(path, rate, k);
+    if (path->n_pieces == 0) {
+        for (int j = 0; j < NJ; j++) {
+            out[0][j] = path->q_hold[j];
+            out[1][j] = out[2][j] = 0.0;
+        }
+        return;
+    }
+    int idx = 0; /* searchsorted(starts, t, "right") - 1, clipped */
+    while (idx + 1 < path->n_pieces && path->starts[idx + 1] <= t) {
+        idx++;
+    }
+    const double tau = t - path->starts[idx];
+    for (int j = 0; j < NJ; j++) {
+        out[0][j] = ctrl_horner(path->c[idx][j], CTRL_DEGREE + 1, tau);
+        out[1][j] = ctrl_horner(path->cd[idx][j], CTRL_DEGREE, tau);
+        out[2][j] = ctrl_horner(path->cdd[idx][j], CTRL_DEGREE - 1, tau);
+    }
+}
+
+/* The checks MultiSegmentPath and the run file make of points and durations. */
+static FmuStatus ctrl_check_path(FmuInstance *instance, const ModelData *m, const char *fn) {
+    double total = 0.0;
+    if (!(m->path_hz > 0.0) || !isfinite(m->path_hz)) {
+        return fmu_error(instance, "%s: path_hz = %.16g, expected a finite rate > 0 Hz", fn,
+                         m->path_hz);
+    }
+    for (int i = 0; i < CTRL_N_POINTS * NJ; i++) {
+        if (!isfinite(m->points[i])) {
+            return fmu_error(instance, "%s: points[%d,%d] = %.16g, expected a finite number", fn,
+                             i / NJ + 1, i % NJ + 1, m->points[i]);
+        }
+    }
+    for (int i = 0; i < CTRL_N_SEGMENTS; i++) {
+        const double h = m->durations[i];
+        if (!(h >= 0.0) || !isfinite(h)) {
+            return fmu_error(instance, "%s: durations[%d] = %.16g, expected a segment time >= 0 s",
+                             fn, i + 1, h);
+        }
+        for (int j = 0; j < NJ && h == 0.0; j++) {
+            if (ctrl_point(m, i, j) != ctrl_point(m, i + 1, j)) {
+                return fmu_error(instance, "%s: durations[%d] = 0 s between points[%d,%d] = "
+                                 "%.16g and points[%d,%d] = %.16g: a zero-duration segment "
+                                 "cannot move (expected > 0 s)", fn, i + 1, i + 1, j + 1,
+                                 ctrl_point(m, i, j), i + 2, j + 1, ctrl_point(m, i + 1, j));
+            }
+        }
+        total += h;
+    }
+    if (!(total > 0.0)) {
+        return fmu_error(instance, "%s: durations add up to %.16g s, expected a path longer "
+                         "than 0 s", fn, total);
+    }
+    return FMU_OK;
 }
 
 /* ------------------------------------------------------------------------
@@ -137,6 +350,11 @@ FmuStatus fmu_model_parameters_changed(FmuInstance *instance, ModelData *m) {
         }
     }
     memcpy(m->k_const, k, sizeof k);
+    const FmuStatus path_ok = ctrl_check_path(instance, m, fn);
+    if (path_ok != FMU_OK) {
+        return path_ok;
+    }
+    ctrl_plan_path(m);
     ctrl_servo_config(m);
     m->pending_valid = 0;
     return FMU_OK;
@@ -152,36 +370,41 @@ FmuStatus fmu_model_exit_initialization(FmuInstance *instance, ModelData *m) {
  * Reference: PathInterpolator.at and _StopRamp.at
  * ------------------------------------------------------------------------ */
 
-static void ctrl_path_at(double t, double q[NJ], double qd[NJ], double qdd[NJ]) {
-    const int n = CTRL_N_SAMPLES;
-    if (t < ctrl_path_t[0] || t >= ctrl_path_t[n - 1]) {
-        const int last = t >= ctrl_path_t[n - 1];
-        const int exact = t == ctrl_path_t[n - 1];
+static void ctrl_path_at(const ModelData *m, double t, double q[NJ], double qd[NJ],
+                         double qdd[NJ]) {
+    const CtrlPath *path = &m->path;
+    const double rate = m->path_hz;
+    const long n = path->n_samples;
+    const double t_last = ctrl_sample_time(path, rate, n - 1);
+    double s0[3][NJ], s1[3][NJ];
+    if (t < 0.0 || t >= t_last) {
+        const int exact = t == t_last;
+        ctrl_sample(path, rate, t >= t_last ? n - 1 : 0, s0);
         for (int j = 0; j < NJ; j++) {
-            q[j] = ctrl_path[last ? n - 1 : 0][0][j];
-            qd[j] = exact ? ctrl_path[n - 1][1][j] : 0.0;
-            qdd[j] = exact ? ctrl_path[n - 1][2][j] : 0.0;
+            q[j] = s0[0][j];
+            qd[j] = exact ? s0[1][j] : 0.0;
+            qdd[j] = exact ? s0[2][j] : 0.0;
         }
         return;
     }
-    /* bisect_right(t_samples, t) - 1 */
-    int lo = 0, hi = n;
-    while (lo < hi) {
-        const int mid = (lo + hi) / 2;
-        if (t < ctrl_path_t[mid]) {
-            hi = mid;
-        } else {
-            lo = mid + 1;
-        }
+    /* bisect_right(t_samples, t) - 1: the last sample at or before t */
+    long i = (long)floor(t * rate);
+    i = i < 0 ? 0 : i > n - 2 ? n - 2 : i;
+    while (i + 1 < n - 1 && ctrl_sample_time(path, rate, i + 1) <= t) {
+        i++;
     }
-    const int i = lo - 1;
-    const double h = ctrl_path_t[i + 1] - ctrl_path_t[i];
-    const double s = (t - ctrl_path_t[i]) / h;
+    while (i > 0 && ctrl_sample_time(path, rate, i) > t) {
+        i--;
+    }
+    const double t0 = ctrl_sample_time(path, rate, i);
+    const double h = ctrl_sample_time(path, rate, i + 1) - t0;
+    const double s = (t - t0) / h;
     const double s2 = s * s, s3 = s * s * s;
+    ctrl_sample(path, rate, i, s0);
+    ctrl_sample(path, rate, i + 1, s1);
     for (int j = 0; j < NJ; j++) {
-        const double q0 = ctrl_path[i][0][j], v0 = ctrl_path[i][1][j], a0 = ctrl_path[i][2][j];
-        const double q1 = ctrl_path[i + 1][0][j], v1 = ctrl_path[i + 1][1][j];
-        const double a1 = ctrl_path[i + 1][2][j];
+        const double q0 = s0[0][j], v0 = s0[1][j], a0 = s0[2][j];
+        const double q1 = s1[0][j], v1 = s1[1][j], a1 = s1[2][j];
         /* Coefficients per power of s, as the interpolator's basis rows. */
         const double cq0 = q0, cq1 = h * v0, cq2 = -3.0 * q0 + -2.0 * h * v0 + 3.0 * q1 + -h * v1;
         const double cq3 = 2.0 * q0 + h * v0 + -2.0 * q1 + h * v1;
@@ -236,7 +459,7 @@ static FmuStatus ctrl_step(FmuInstance *instance, ModelData *m, CtrlDiscrete *d,
     if (d->stopping) {
         ctrl_ramp_at(d, m->stop_decel, t_k, q_ref, qd_ref, qdd_ref);
     } else {
-        ctrl_path_at(t_k, q_ref, qd_ref, qdd_ref);
+        ctrl_path_at(m, t_k, q_ref, qd_ref, qdd_ref);
     }
     for (int j = 0; j < NJ; j++) {
         e[j] = q_ref[j] - m->q[j];

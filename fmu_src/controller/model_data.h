@@ -24,6 +24,20 @@ typedef struct {
     double t_start;           /* s, time of step 0 */
 } CtrlDiscrete;
 
+/* The planned path (calculated from points, durations, path_hz when they are set):
+ * the polynomial pieces of positive duration and the sample grid. */
+typedef struct {
+    int n_pieces;                                    /* segments of positive duration */
+    double starts[CTRL_N_SEGMENTS];                  /* s, local start time of each piece */
+    double c[CTRL_N_SEGMENTS][NJ][CTRL_DEGREE + 1];  /* ascending coefficients of q */
+    double cd[CTRL_N_SEGMENTS][NJ][CTRL_DEGREE];     /* of qd */
+    double cdd[CTRL_N_SEGMENTS][NJ][CTRL_DEGREE - 1]; /* of qdd */
+    double q_hold[NJ];                               /* the start point */
+    double duration;                                 /* s */
+    int exact;                                       /* duration * path_hz is whole */
+    long n_samples;                                  /* path samples, both ends included */
+} CtrlPath;
+
 typedef struct ModelData {
     /* parameters */
     double kp[NJ], ki[NJ], kd[NJ], kff[NJ];
@@ -31,8 +45,12 @@ typedef struct ModelData {
     double q_lo[NJ], q_hi[NJ], qd_max[NJ], stop_decel[NJ];
     double e_max, reaction, law, d_on_measurement, servo_period, robot_hash;
     double p[CTRL_N_P];       /* robot parameters, layout of models/params.py */
+    double points[CTRL_N_POINTS * NJ]; /* via points, row-major (point, joint), rad or m */
+    double durations[CTRL_N_SEGMENTS]; /* s per segment */
+    double path_hz;                    /* path sampling rate, Hz */
     /* calculated parameters */
     double k_const[CTRL_N_K]; /* kernel constants, acs_derive(p) */
+    CtrlPath path;            /* planned from points, durations and path_hz */
     /* inputs */
     double q[NJ], qd[NJ], arm_hash;
     /* discrete state */

@@ -4,11 +4,12 @@ FMI 2 only masters and the FMU Compliance Checker), for masters that know no SSP
 
 The container's own variables (value reference 0 is ``time``, then in this order):
 the arm's ``q[j]``, ``qd[j]``, the controller's ``tau[j]``, ``q_ref[j]``, ``e[j]``,
-``status``, ``stop`` (outputs) and its gains ``kp[j]``, ``ki[j]``, ``kd[j]`` (tunable
-parameters, with the run's values as start values). At every ``fmi*DoStep`` the
-container first applies its connections in order (arm.q, qd -> controller; then
-controller.tau -> arm, which the controller computes from the q, qd just set) and then
-steps the components: the gateway's order of operations.
+``status``, ``stop`` (outputs), its gains ``kp[j]``, ``ki[j]``, ``kd[j]`` (tunable
+parameters) and its trajectory ``path_hz``, ``durations[i]``, ``points[i,j]`` (fixed),
+with the run's values as start values (the arm's ``q0`` stays the run's first point).
+At every ``fmi*DoStep`` the container first applies its connections in order (arm.q,
+qd -> controller; then controller.tau -> arm, which the controller computes from the q,
+qd just set) and then steps the components: the gateway's order of operations.
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ OUTPUTS = ([(ARM, f"{c}[{j}]") for c in ("q", "qd") for j in _J]
            + [(CONTROLLER, "status"), (CONTROLLER, "stop")])
 """``(component, variable)`` of each container output; its name is the variable's."""
 GAINS = [f"{g}[{j}]" for g in ("kp", "ki", "kd") for j in _J]
+TRAJECTORY = ("points[", "durations[", "path_hz")
+"""Prefixes of the controller's trajectory parameters the container passes on (fixed)."""
 
 
 def container_fmu_path(directory: Path, name: str) -> Path:
@@ -119,6 +122,13 @@ def build_container_fmu(plan: ControllerPlan, controller_fmu: Path, arm_fmu: Pat
                                description=variables[CONTROLLER][var].description)
             md.modelVariables.append(mv)
             mappings[mv] = [(comps[CONTROLLER], variables[CONTROLLER][var])]
+        for var in variables[CONTROLLER].values():  # the trajectory, as the controller has it
+            if var.name.startswith(TRAJECTORY):
+                mv = ModelVariable(name=var.name, type=real, causality="parameter",
+                                   variability=var.variability, start=var.start,
+                                   description=var.description)
+                md.modelVariables.append(mv)
+                mappings[mv] = [(comps[CONTROLLER], var)]
         for var, value in arm_start.items():
             mv = ModelVariable(name=f"arm.{var}", type=real, causality="parameter",
                                variability=variables[ARM][var].variability,

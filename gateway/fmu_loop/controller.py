@@ -3,11 +3,17 @@
 The controller FMU is the gateway's controller of a ``RUN.toml`` (:mod:`armcosim.gateway.loop`)
 as an FMI 2.0 / 3.0 co-simulation unit, built from the same sources:
 
-* the path is sampled at the path rate by the gateway's own trajectory code
-  (:func:`armcosim.gateway.experiment.make_path`) at build time and compiled in as a
-  table (``controller_path.h``); the FMU interpolates it at the servo rate with the
-  arithmetic of :class:`~armcosim.gateway.trajectory.PathInterpolator` (cubic Hermite
-  for q and qd, linear for qdd, holds outside the path);
+* the path runs through the parameters ``points[i,j]`` with the segment times
+  ``durations[i]``: the FMU plans it as
+  :class:`~armcosim.gateway.trajectory.MultiSegmentPath` does (cubic or quintic, spline
+  or heuristic via velocities; degree, method and the number of points are structural,
+  compiled in), samples it at ``path_hz`` as ``Trajectory.sample`` and interpolates the
+  samples at the servo rate with the arithmetic of
+  :class:`~armcosim.gateway.trajectory.PathInterpolator` (cubic Hermite for q and qd,
+  linear for qdd, holds outside the path). That planner is C written after the
+  gateway's Python (the same formulas, operation for operation), checked against
+  ``armcosim run`` in the tests. A run timed by ``vmax`` gets the durations its path was
+  planned to at build time: changing a point does not re-time it;
 * the servo laws are ``models/csrc/servo.c`` (PID, PID with gravity, computed torque),
   compiled into the FMU with the same CasADi functions (``acs_derive``, ``acs_rne_sim``,
   ``acs_gravload``) as the arm type's ctypes library;
@@ -30,6 +36,9 @@ name                     causality    variability meaning
 ``limit_mask``           output       discrete    violation bits at the stop (acs_servo_limits)
 ``kp[j]`` … ``kff[j]``   parameter    tunable     gains (units as in ``servo.h``)
 ``tau_max[j]`` …         parameter    fixed       limits, law, rates (see the table)
+``points[i,j]``          parameter    fixed       via point i (1 = start) of joint j
+``durations[i]``         parameter    fixed       time of segment i, s
+``path_hz``              parameter    fixed       path sampling rate, Hz
 ``robot_hash``           parameter    fixed       identity of the robot the FMU was built for
 every entry of ``p``     parameter    tunable     the robot parameters, as in the arm FMU
 =======================  ===========  ==========  ==========================================
@@ -92,8 +101,6 @@ GLUE_DIR = WRAPPER_DIR / "controller"
 GEN_NAME = "armcosim_gen"  # servo.c includes "armcosim_gen.h"
 CONTROLLER_FUNCTIONS = ("acs_derive", "acs_rne_sim", "acs_gravload")
 """The arm type's generated functions the servo laws call (taken unchanged)."""
-MAX_SAMPLES = 200_000
-"""Most path samples compiled into one controller FMU (about 30 MB of C)."""
 NO_LIMIT = 1e300
 """Stands for an infinite limit in a parameter (an FMU start value must be finite)."""
 
@@ -113,6 +120,15 @@ the others (but ``TIME``) what a master sets; model.c stores block ``NAME`` in t
 VR = vr_blocks(*_LAYOUT)
 """First value reference of each block (``controller_layout.h``: ``CTRL_VR_<NAME>``)."""
 _OUTPUT_GROUP = 101
+_PATH_GROUP = 10_000  # after p: its size grows with the number of points
+_ARRAYS = frozenset({"DURATIONS", "POINTS"})  # arrays in ModelData even of one element
+
+
+def layout(n_points: int) -> tuple[tuple[int, tuple[tuple[str, int], ...]], ...]:
+    """The value-reference groups of a controller with ``n_points`` via points: the fixed
+    blocks and the path's (``path_hz``, ``durations``, ``points``)."""
+    return (*_LAYOUT, (_PATH_GROUP, (("PATH_HZ", 1), ("DURATIONS", n_points - 1),
+                                     ("POINTS", n_points * N_JOINTS))))
 
 BACKEND_OPTIONS = frozenset({"fmi", "h_internal", "parameters"})
 """``backend_options`` a loop package represents (the arm FMU's own options)."""
@@ -125,6 +141,7 @@ class ControllerPlan:
     config: RunConfig
     path: Samples
     stop_time: float  # s: time of the run's last recorded step, the experiment's stop time
+    durations: tuple[float, ...]  # s per segment: the run's, or those planned to its vmax
 
     @property
     def name(self) -> str:
@@ -145,10 +162,9 @@ def plan_controller(cfg: RunConfig) -> ControllerPlan:
     ConfigError
         Naming the key, for what the controller FMU and the loop package cannot
         represent: another backend than ``fmu`` or ``sim`` (the loop's plant is the arm
-        FMU), arm FMU options other than ``fmi``, ``h_internal`` and ``parameters``, or
-        a path of more than :data:`MAX_SAMPLES` samples.
+        FMU), or arm FMU options other than ``fmi``, ``h_internal`` and ``parameters``.
     """
-    from ..experiment import make_path
+    from ..experiment import make_trajectory
 
     if cfg.backend not in ("fmu", "sim"):
         raise ConfigError(f"backend = {cfg.backend!r}: a loop package's plant is the arm FMU; "
@@ -170,25 +186,12 @@ def plan_controller(cfg: RunConfig) -> ControllerPlan:
                 not math.isfinite(value):
             raise ConfigError(f"backend_options.parameters.{key} = {value!r}: expected a "
                               "finite number")
-    n_expected = _path_length(cfg) * cfg.path_hz + 2
-    if n_expected > MAX_SAMPLES:
-        raise ConfigError(f"rates.path_hz = {cfg.path_hz!r}: the path would have about "
-                          f"{n_expected:.0f} samples, more than the {MAX_SAMPLES} a controller "
-                          "FMU carries")
-    path = make_path(cfg)
-    if path.t.shape[0] > MAX_SAMPLES:
-        raise ConfigError(f"rates.path_hz = {cfg.path_hz!r}: {path.t.shape[0]} path samples, "
-                          f"more than the {MAX_SAMPLES} a controller FMU carries")
+    trajectory = make_trajectory(cfg)
+    path = trajectory.sample(cfg.path_hz)
     total = (path.t_end - path.t0 + cfg.settle) if cfg.duration is None else cfg.duration
     n_steps = max(1, math.ceil(total / cfg.servo_period - 1e-9) + 1)
-    return ControllerPlan(cfg, path, (n_steps - 1) * cfg.servo_period)
-
-
-def _path_length(cfg: RunConfig) -> float:
-    """An upper bound of the path's duration (s), before sampling it."""
-    if cfg.durations is not None:
-        return float(sum(cfg.durations))
-    return 0.0  # vmax-timed: checked after sampling
+    return ControllerPlan(cfg, path, (n_steps - 1) * cfg.servo_period,
+                          tuple(float(h) for h in trajectory.durations))
 
 
 def _robot_p(cfg: RunConfig) -> np.ndarray[Any, np.dtype[np.float64]]:
@@ -302,6 +305,22 @@ def controller_variable_table(plan: ControllerPlan) -> VariableTable:
                       start=cfg.servo_period, unit="s", min_value=1e-6, max_value=1.0,
                       description="the servo period: the communication step and the "
                                   "controller's internal step"))
+    path_vr = vr_blocks(*layout(len(cfg.points)))
+    v.append(Variable("path_hz", path_vr["PATH_HZ"], "parameter", "fixed",
+                      start=float(cfg.path_hz), min_value=0.0,
+                      description="rate (Hz) the path is sampled at (rates.path_hz)"))
+    for i, h in enumerate(plan.durations):
+        v.append(Variable(f"durations[{i + 1}]", path_vr["DURATIONS"] + i, "parameter",
+                          "fixed", start=h, unit="s", min_value=0.0,
+                          description=f"time of path segment {i + 1} (0 only between equal "
+                                      "points)"))
+    for i, point in enumerate(cfg.points):
+        for j in range(N_JOINTS):
+            v.append(Variable(f"points[{i + 1},{j + 1}]",
+                              path_vr["POINTS"] + i * N_JOINTS + j, "parameter", "fixed",
+                              start=float(point[j]), unit=pos[j],
+                              description=f"via point {i + 1} of joint {j + 1} (1: the start; "
+                                          "the arm's q0 must equal it)"))
     p = _robot_p(cfg)
     v.append(Variable("robot_hash", VR["ROBOT_HASH"], "parameter", "fixed",
                       start=float(robot_hash(spec)),
@@ -338,25 +357,28 @@ def controller_model_info(plan: ControllerPlan) -> ModelInfo:
     )
 
 
-def _c_double(x: float) -> str:
-    return repr(float(x))
-
-
 def render_layout_h(plan: ControllerPlan) -> str:
-    """``controller_layout.h``: sizes, value-reference blocks and the path table size."""
+    """``controller_layout.h``: sizes, value-reference blocks and the path's structure."""
+    cfg = plan.config
+    groups = layout(len(cfg.points))
     lines = ["/* GENERATED by armcosim.gateway.fmu_loop.controller; do not edit. */",
              "#ifndef CONTROLLER_LAYOUT_H", "#define CONTROLLER_LAYOUT_H", "",
              f"#define CTRL_N_JOINTS {N_JOINTS}", f"#define CTRL_N_P {N_P}",
              f"#define CTRL_N_K {N_K}",
-             f"#define CTRL_N_SAMPLES {plan.path.t.shape[0]} /* path samples */",
-             f'#define CTRL_ROBOT_NAME "{plan.config.robot.name}"', ""]
-    lines += render_vr_defines("CTRL", {k: vr for k, vr in VR.items() if k != "TIME"})
+             f"#define CTRL_N_POINTS {len(cfg.points)} /* via points, start and goal "
+             "included */", f"#define CTRL_N_SEGMENTS {len(cfg.points) - 1}",
+             f"#define CTRL_DEGREE {cfg.degree} /* 3 cubic, 5 quintic pieces */",
+             f"#define CTRL_VIA_SPLINE {int(cfg.via_velocities == 'spline')} /* else Craig's "
+             "heuristic */",
+             f'#define CTRL_ROBOT_NAME "{cfg.robot.name}"', ""]
+    lines += render_vr_defines("CTRL", {k: vr for k, vr in vr_blocks(*groups).items()
+                                        if k != "TIME"})
 
     def x_list(outputs: bool) -> str:
         """Each block as A(NAME, member, size) (arrays) or S(NAME, member) (scalars)."""
-        return " ".join(f"A({name}, {name.lower()}, {size})" if size > 1 else
-                        f"S({name}, {name.lower()})"
-                        for first, blocks in _LAYOUT if (first == _OUTPUT_GROUP) == outputs
+        return " ".join(f"A({name}, {name.lower()}, {size})"
+                        if size > 1 or name in _ARRAYS else f"S({name}, {name.lower()})"
+                        for first, blocks in groups if (first == _OUTPUT_GROUP) == outputs
                         for name, size in blocks if name != "TIME")
 
     lines += ["", "/* The blocks a master sets (inputs, parameters) and the outputs, for "
@@ -365,28 +387,6 @@ def render_layout_h(plan: ControllerPlan) -> str:
               f"#define CTRL_OUTPUT_BLOCKS(A, S) {x_list(True)}"]
     lines += ["", "#endif /* CONTROLLER_LAYOUT_H */", ""]
     return "\n".join(lines)
-
-
-def render_path_h(plan: ControllerPlan) -> str:
-    """``controller_path.h``: the path samples (t; q, qd, qdd per joint), bit-exact."""
-    s = plan.path
-    rows_t = ",\n".join("    " + _c_double(t) for t in s.t.tolist())
-    data = np.stack([s.q, s.qd, s.qdd], axis=1)  # (samples, 3, joints)
-    rows = []
-    for sample in data:
-        rows.append("    {" + ", ".join("{" + ", ".join(_c_double(x) for x in r) + "}"
-                                          for r in sample) + "}")
-    return "\n".join([
-        f"/* GENERATED by armcosim.gateway.fmu_loop.controller from run {plan.name!r}: the "
-        f"path sampled at {plan.config.path_hz!r} Hz by the gateway's trajectory code; do "
-        "not edit. */",
-        "#ifndef CONTROLLER_PATH_H", "#define CONTROLLER_PATH_H", "",
-        '#include "controller_layout.h"', "",
-        "/* Sample times, s, strictly increasing. */",
-        "static const double ctrl_path_t[CTRL_N_SAMPLES] = {", rows_t, "};", "",
-        "/* Per sample: q, qd, qdd of the six joints (rad or m, /s, /s^2). */",
-        "static const double ctrl_path[CTRL_N_SAMPLES][3][CTRL_N_JOINTS] = {",
-        ",\n".join(rows), "};", "", "#endif /* CONTROLLER_PATH_H */", ""])
 
 
 def render_robots_h() -> str:
@@ -462,7 +462,6 @@ def build_controller_fmu(plan: ControllerPlan, *, fmi_version: int, output: Path
         shutil.rmtree(inputs)
     inputs.mkdir(parents=True)
     (inputs / "controller_layout.h").write_text(render_layout_h(plan), encoding="utf-8")
-    (inputs / "controller_path.h").write_text(render_path_h(plan), encoding="utf-8")
     (inputs / "controller_robots.h").write_text(render_robots_h(), encoding="utf-8")
     # servo.c as an included fragment (see servo_unit.c): compiled once, hidden
     shutil.copyfile(codegen.CSRC_DIR / "servo.c", inputs / "servo.inc")
@@ -477,7 +476,7 @@ def build_controller_fmu(plan: ControllerPlan, *, fmi_version: int, output: Path
                        SourceFile(GLUE_DIR / "controller_casadi_unit.c",
                                   (*codegen.generated_flags(),))),
         model_headers=(GLUE_DIR / "model_data.h", inputs / "controller_layout.h",
-                       inputs / "controller_path.h", inputs / "controller_robots.h",
+                       inputs / "controller_robots.h",
                        inputs / "servo.inc", codegen.CSRC_DIR / "servo.h",
                        gen / f"{GEN_NAME}.inc", gen / f"{GEN_NAME}.h"),
         documentation=doc,

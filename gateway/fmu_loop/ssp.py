@@ -66,12 +66,18 @@ def _number(x: float) -> str:
 
 
 def run_parameters(plan: ControllerPlan) -> dict[str, float]:
-    """``run.ssv``: the gains of the controller, the arm's initial state and options."""
+    """``run.ssv``: the controller's gains and trajectory, the arm's initial state and
+    options."""
     cfg = plan.config
     g = cfg.gains
     out: dict[str, float] = {}
     for name, values in (("kp", g.kp), ("ki", g.ki), ("kd", g.kd), ("kff", g.kff)):
         out |= {f"{CONTROLLER}.{name}[{j}]": float(values[j - 1]) for j in _J}
+    # the trajectory (the arm's q0 below is points[1,j]: edit both together)
+    out[f"{CONTROLLER}.path_hz"] = float(cfg.path_hz)
+    out |= {f"{CONTROLLER}.durations[{i + 1}]": h for i, h in enumerate(plan.durations)}
+    out |= {f"{CONTROLLER}.points[{i + 1},{j}]": float(point[j - 1])
+            for i, point in enumerate(cfg.points) for j in _J}
     out |= {f"{ARM}.q0[{j}]": float(cfg.points[0][j - 1]) for j in _J}
     out |= {f"{ARM}.qd0[{j}]": 0.0 for j in _J}
     out[f"{ARM}.h_internal"] = float(cfg.backend_options.get("h_internal", 1e-3))

@@ -21,7 +21,7 @@ import pytest
 
 from armcosim.gateway.config import RunConfig, load_run_config
 from armcosim.gateway.configs import __file__ as _configs_init
-from armcosim.gateway.errors import ConfigError
+from armcosim.gateway.errors import BackendInitError, ConfigError
 from armcosim.gateway.fmu_loop.controller import (
     ControllerPlan,
     build_controller_fmu,
@@ -142,11 +142,6 @@ def test_plan_refuses_what_the_controller_cannot_represent(tmp_path: Path) -> No
         plan_controller(_config("pid", backend_options=data_opts))
     with pytest.raises(ConfigError, match=r"^backend_options\.parameters\.nonsense: "):
         plan_controller(_config("pid", backend_options={"parameters": {"nonsense": 1.0}}))
-    with pytest.raises(ConfigError, match=r"^rates\.path_hz = 1000\.0: the path would have"):
-        plan_controller(_config("pid", rates={"servo_hz": 1000.0, "path_hz": 1000.0},
-                                trajectory={"kind": "multipoint",
-                                            "points": [[0.0] * 6, [0.1] * 6],
-                                            "durations": [300.0]}))
 
 
 def test_plan_samples_the_gateways_path() -> None:
@@ -256,6 +251,63 @@ def test_gain_change_changes_the_loop_like_the_gateway(
     assert np.abs(demo.q - ref["q"]).max() > 1e-4
 
 
+def _edited_path(cfg: RunConfig) -> dict[str, Any]:
+    """The demo's trajectory with via point 2 moved and segment 1 shortened."""
+    points = [list(p) for p in cfg.points]
+    points[1][0], points[1][2] = 0.7, 0.1
+    return {"kind": "multipoint", "points": points, "durations": [1.2, 1.5, 1.5],
+            "degree": cfg.degree, "via_velocities": cfg.via_velocities}
+
+
+def test_trajectory_parameters_change_the_loop_like_the_gateway(
+        built: dict[tuple[str, int], Path]) -> None:
+    """Start values of points[i,j], durations[i] and path_hz (fixed parameters) replan the
+    FMU's path: the loop equals armcosim run of the RUN.toml with that trajectory and
+    rate, and differs from the demo's."""
+    demo_cfg = _config("computed_torque")
+    cfg = _config("computed_torque", trajectory=_edited_path(demo_cfg),
+                  rates={"servo_hz": 1000.0, "path_hz": 200.0})
+    ref = gateway_run(cfg)
+    n = ref["q"].shape[0]
+    start = {"points[2,1]": 0.7, "points[2,3]": 0.1, "durations[1]": 1.2, "path_hz": 200.0}
+    for fmi in (3, 2):
+        res = master_run(cfg, built["computed_torque", fmi], fmi, n, controller_start=start)
+        assert np.abs(res.q - ref["q"]).max() <= 1e-9
+        assert np.abs(res.q_ref - ref["q_ref"]).max() <= 1e-9
+    demo = master_run(cfg, built["computed_torque", 3], 3, n)
+    assert np.abs(demo.q - ref["q"]).max() > 0.1
+
+
+@pytest.mark.parametrize("via", ["spline", "heuristic"])
+def test_cubic_paths_and_instants_equal_armcosim_run(tmp_path: Path, via: str) -> None:
+    """Cubic pieces with either via-velocity rule and a zero-duration segment (two equal
+    points, one knot), at a path rate that does not divide the segment times."""
+    points = [[0.0] * 6, [0.4, -0.3, 0.2, 0.5, -0.4, 0.6], [0.4, -0.3, 0.2, 0.5, -0.4, 0.6],
+              [-0.2, 0.2, -0.3, -0.4, 0.5, -0.5], [0.0] * 6]
+    cfg = _config("pid", trajectory={"kind": "multipoint", "points": points,
+                                     "durations": [1.0, 0.0, 1.25, 0.9], "degree": 3,
+                                     "via_velocities": via},
+                  rates={"servo_hz": 1000.0, "path_hz": 70.0})
+    ref = gateway_run(cfg)
+    fmu = build_controller_fmu(plan_controller(cfg), fmi_version=3, output=tmp_path / "c.fmu")
+    res = master_run(cfg, fmu, 3, ref["q"].shape[0])
+    assert np.abs(res.q_ref - ref["q_ref"]).max() <= 1e-9
+    assert np.abs(res.q - ref["q"]).max() <= 1e-9
+
+
+def test_bad_trajectory_parameters_are_refused_naming_them(
+        built: dict[tuple[str, int], Path]) -> None:
+    cfg = _config("pid")
+    for start, message in (
+            # the wrapper's range check (min 0 in the variable table), before model.c
+            ({"durations[2]": -1.0}, r"durations\[2\] = -1 s is outside \[0, inf\] s"),
+            ({"durations[1]": 0.0}, r"durations\[1\] = 0 s between points\[1,1\] = 0 and "
+                                    r"points\[2,1\] = 0\.5"),
+            ({"path_hz": 0.0}, r"path_hz = 0, expected a finite rate > 0 Hz")):
+        with pytest.raises(BackendInitError, match=message):
+            master_run(cfg, built["pid", 3], 3, 10, controller_start=start)
+
+
 @pytest.mark.parametrize(("limits", "bits"), [
     ({"tracking_error_max": 0.002, "torque_reaction": "clip"}, 0x3F000),  # e of joints 1-6
     ({"tau_max": [20.0, 40.0, 20.0, 5.0, 5.0, 5.0], "torque_reaction": "stop"}, 1 << 18),
@@ -352,6 +404,28 @@ def _heavier_robot(tmp_path: Path, m3: float) -> Path:
     return path
 
 
+def test_ssv_trajectory_change_acts_like_armcosim_run(ssp: Path) -> None:
+    """run.ssv carries the trajectory: a via point and a segment time edited there give
+    the loop of the RUN.toml with that trajectory."""
+    from fmpy.ssp.ssd import read_ssv
+
+    from armcosim.gateway.fmu_loop.ssp import simulate_loop_ssp
+
+    run = {p.name for p in read_ssv(str(ssp), resource="resources/run.ssv",
+                                    validate=True).parameters}
+    assert {"controller.points[4,6]", "controller.durations[3]", "controller.path_hz"} <= run
+    cfg = _config("computed_torque", duration=2.0,
+                  backend_options={"fmi": 2, "h_internal": 1e-3})
+    edited = _config("computed_torque", duration=2.0, trajectory=_edited_path(cfg),
+                     backend_options={"fmi": 2, "h_internal": 1e-3})
+    ref = gateway_run(edited)
+    res = simulate_loop_ssp(ssp, stop_time=2.0, parameters={
+        "controller.points[2,1]": 0.7, "controller.points[2,3]": 0.1,
+        "controller.durations[1]": 1.2})
+    assert np.abs(res.q - ref["q"]).max() <= 1e-9
+    assert np.abs(res.q - gateway_run(cfg)["q"]).max() > 0.1
+
+
 def test_ssv_gain_and_robot_parameter_changes_act_like_armcosim_run(
         ssp: Path, tmp_path: Path) -> None:
     from armcosim.gateway.fmu_loop.ssp import simulate_loop_ssp
@@ -436,6 +510,15 @@ def test_container_gain_parameter_acts_like_run_toml(container: Path) -> None:
     q = _simulate_container(container, 1.0, start_values=start)
     assert np.abs(q - ref["q"]).max() <= 1e-9
     assert np.abs(q - _simulate_container(container, 1.0)).max() > 1e-4
+
+
+def test_container_trajectory_parameters_act_like_run_toml(container: Path) -> None:
+    cfg = _config("computed_torque", duration=1.0)
+    ref = gateway_run(_config("computed_torque", duration=1.0, trajectory=_edited_path(cfg)))
+    start = {"points[2,1]": 0.7, "points[2,3]": 0.1, "durations[1]": 1.2}
+    q = _simulate_container(container, 1.0, start_values=start)
+    assert np.abs(q - ref["q"]).max() <= 1e-9
+    assert np.abs(q - _simulate_container(container, 1.0)).max() > 0.01
 
 
 # --------------------------------------------------------------------------
