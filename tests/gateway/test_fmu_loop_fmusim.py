@@ -5,7 +5,10 @@ not write: the Reference-FMUs ``fmusim`` (C, Modelica Association) and FMPy, com
 ``fmusim`` is not a Python package: its tests run the binary named by the environment
 variable ``ARMCOSIM_FMUSIM`` or found as ``fmusim`` on ``PATH``, and are skipped (saying
 so) only when there is none. Its CSV is written with ``%.16g``, so the comparison is as
-strict as the FMPy one (1e-9 rad).
+strict as the FMPy one (1e-9 rad). Likewise the Rust ``fmi-sim`` (crate ``fmi-sim``,
+``ARMCOSIM_FMI_SIM`` or ``fmi-sim`` on ``PATH``) on the FMI 3 containers; its 0.7.0
+parser refuses the FMI 2 container (FMPy writes ``canHandleMultipleSetPerTimeInstant``,
+an FMI 2 attribute it does not know) and our controller FMU's FMI 3 ``unit`` attributes.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ def _fmusim() -> str | None:
 FMUSIM = _fmusim()
 needs_fmusim = pytest.mark.skipif(
     FMUSIM is None, reason="no fmusim binary (set ARMCOSIM_FMUSIM or put fmusim on PATH)")
+FMI_SIM = os.environ.get("ARMCOSIM_FMI_SIM") or shutil.which("fmi-sim")
 
 
 @pytest.fixture(scope="module")
@@ -115,3 +119,27 @@ def test_container_gain_start_value_in_fmusim_acts_like_run_toml(
     assert np.abs(q - ref["q"]).max() <= 1e-9
     demo = _q(_run_fmusim(container, tmp_path / "demo.csv", 1.0))
     assert np.abs(q - demo).max() > 1e-4
+
+
+@pytest.mark.skipif(FMI_SIM is None,
+                    reason="no fmi-sim binary (set ARMCOSIM_FMI_SIM or put fmi-sim on PATH)")
+@pytest.mark.parametrize("name", DEMOS)
+def test_fmi3_container_in_rust_fmi_sim_equals_armcosim_run(
+        containers: dict[tuple[str, int], Path], tmp_path: Path, name: str) -> None:
+    from fmpy import read_model_description
+
+    assert FMI_SIM is not None
+    cfg = _config(name)
+    ref = gateway_run(cfg)
+    out = tmp_path / "out.csv"
+    fmu = containers[name, 3]
+    # the stop time given: fmi-sim 0.7.0 stops at 3 s without it, whatever the FMU says
+    stop = read_model_description(str(fmu)).defaultExperiment.stopTime
+    done = subprocess.run([FMI_SIM, "--model", str(fmu), "-o", str(out), "co-simulation",
+                           "--step", "0.001", "-n", "0", "-f", str(stop)],
+                          capture_output=True, text=True, timeout=300, check=False)
+    assert done.returncode == 0, done.stdout + done.stderr
+    with out.open(encoding="utf-8") as fh:
+        q = _q(list(csv.DictReader(fh)))
+    assert q.shape == ref["q"].shape
+    assert np.abs(q - ref["q"]).max() <= 1e-9
