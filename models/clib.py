@@ -70,6 +70,8 @@ def prototypes(casadi_int: CType) -> dict[str, tuple[CType, list[CType]]]:
         #   const double *tau, const double *h, int n, double *qdd)
         "acs_plant_step": (ctypes.c_int, [_VOID_P, _VOID_P, _VOID_P, _VOID_P, ctypes.c_int,
                                           _VOID_P]),
+        # int acs_plant_period(const acs_plant *p): acs_plant_step's arguments in a struct
+        "acs_plant_period": (ctypes.c_int, [_VOID_P]),
     }
 
 

@@ -125,7 +125,8 @@ class ArmBackend(ABC):
         Never blocks (waiting is :meth:`advance`'s): ``age`` says how many periods old
         the feedback is (0: fresh this period).
         """
-        self._check_open("read_state")
+        if self._is_shutdown:  # the test inline: a call per step costs more
+            self._check_open("read_state")
         self._read_state_internal()
         return self.state
 
@@ -141,7 +142,8 @@ class ArmBackend(ABC):
         Raises ``SafetyLimitError`` before anything is written if a value is not
         finite or exceeds the joint's ``tau_max``.
         """
-        self._check_open("write_torque")
+        if self._is_shutdown:  # the test inline: a call per step costs more
+            self._check_open("write_torque")
         arr = np.asarray(tau, dtype=np.float64)
         if arr.shape != (N_JOINTS,):
             raise SafetyLimitError(f"tau: expected shape ({N_JOINTS},), got {arr.shape}")
@@ -223,7 +225,8 @@ class ArmBackend(ABC):
         at most ``feedback_timeout`` s; missing feedback ages the state (see the
         module docstring), it does not raise.
         """
-        self._check_open("advance")
+        if self._is_shutdown:  # the test inline: a call per step costs more
+            self._check_open("advance")
         self._advance_internal()
         self.k += 1
 

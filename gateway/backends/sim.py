@@ -2,7 +2,7 @@
 
 The reference backend for the contract suite and for controller tests: the same
 arithmetic the FMU's co-simulation step runs (``acs_rk4``), with internal steps of
-``h_internal`` (s) per servo period. A period is one C call (``acs_plant_step`` of
+``h_internal`` (s) per servo period. A period is one C call (``acs_plant_period`` of
 ``models/csrc/plant.c``: the inner RK4 steps, then ``acs_accel_sim`` at the new state),
 so Python touches the state once per period; the simulated drives' plant is this
 backend too.
@@ -25,6 +25,13 @@ from ..errors import ConfigError
 from .base import ArmBackend, internal_steps
 
 _PARAM_INDEX = {info.name: info.index for info in param_table()}
+
+
+class _PlantArgs(ctypes.Structure):
+    """``acs_plant`` of ``models/csrc/plant.h``: acs_plant_step's arguments."""
+
+    _fields_ = [("k", ctypes.c_void_p), ("x", ctypes.c_void_p), ("tau", ctypes.c_void_p),
+                ("h", ctypes.c_void_p), ("qdd", ctypes.c_void_p), ("n", ctypes.c_int)]
 
 
 class SimBackend(ArmBackend):
@@ -76,14 +83,14 @@ class SimBackend(ArmBackend):
             setattr(self.state, name, view)
         self._h_arr = np.array([self.h])
         self._p0 = self.arm.p.copy()
-        # Prebuilt pointers, unchecked call (see Library.function): the buffers live as
-        # long as the backend, and arm.k is updated in place by set_params.
-        self._step = self.arm.lib.function("acs_plant_step", checked=False)
-        pointers = tuple(ctypes.c_void_p(a.ctypes.data) for a in
-                         (self.arm.k, self._x, self._tau, self._h_arr))
-        qdd_p = ctypes.c_void_p(self._buf[2 * N_JOINTS:].ctypes.data)
-        self._period_args = (*pointers, ctypes.c_int(self.n_sub), qdd_p)
-        self._qdd_args = (*pointers, ctypes.c_int(0), qdd_p)
+        # acs_plant_period's argument struct, filled once (the buffers live as long as the
+        # backend, and arm.k is updated in place by set_params): a period is one unchecked
+        # call with one prebuilt pointer, no conversion of six arguments (see plant.h)
+        self._period = self.arm.lib.function("acs_plant_period", checked=False)
+        self._period_s = self._plant_args(self.n_sub)
+        self._qdd_s = self._plant_args(0)  # n = 0: only qdd at the current state
+        self._period_p = ctypes.byref(self._period_s)
+        self._qdd_p = ctypes.byref(self._qdd_s)
         self._update_state()
 
     def reset(self, *, q0: ArrayLike | None = None, qd0: ArrayLike | None = None,
@@ -113,8 +120,15 @@ class SimBackend(ArmBackend):
         self._x[N_JOINTS:] = qd_init
         self._update_state()
 
+    def _plant_args(self, n: int) -> _PlantArgs:
+        def ptr(a: NDArray[np.float64]) -> ctypes.c_void_p:
+            return ctypes.c_void_p(a.ctypes.data)
+
+        return _PlantArgs(k=ptr(self.arm.k), x=ptr(self._x), tau=ptr(self._tau),
+                          h=ptr(self._h_arr), qdd=ptr(self._buf[2 * N_JOINTS:]), n=n)
+
     def _update_state(self) -> None:
-        check(self._step(*self._qdd_args), "acs_plant_step")
+        check(self._period(self._qdd_p), "acs_plant_period")
         self.state.t = self.t
         self.state.age = 0
 
@@ -125,10 +139,11 @@ class SimBackend(ArmBackend):
         return None
 
     def _advance_internal(self) -> None:
-        rc = self._step(*self._period_args)
+        rc = self._period(self._period_p)
         if rc:
-            check(rc, "acs_plant_step")
-        self.state.t = self.t + self.period  # ArmBackend.advance increments k next
+            check(rc, "acs_plant_period")
+        # t0 + (k + 1)·period: ArmBackend.advance increments k next
+        self.state.t = self.t0 + (self.k + 1) * self.period
 
     def _shutdown_internal(self) -> None:
         return None

@@ -39,3 +39,8 @@ int acs_plant_step(const double *k, double *x, const double *tau, const double *
     if (acs_accel_sim(arg, res, iw, w, 0) != 0) return ACS_PLANT_MODEL_FAILED;
     return ACS_PLANT_OK;
 }
+
+int acs_plant_period(const acs_plant *p)
+{
+    return acs_plant_step(p->k, p->x, p->tau, p->h, p->n, p->qdd);
+}

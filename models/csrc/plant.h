@@ -22,4 +22,20 @@
 int acs_plant_step(const double *k, double *x, const double *tau, const double *h, int n,
                    double *qdd);
 
+/* acs_plant_step's arguments in one struct, filled once by a caller that steps the same
+ * buffers every period (the sim backend): a call then passes one pointer, and a Python
+ * caller pays ctypes' conversion of one argument instead of six (measured with
+ * callgrind: ~3.7k instructions per call for six, on a ~22k-instruction 1-step period). */
+typedef struct acs_plant {
+    const double *k;
+    double *x;
+    const double *tau;
+    const double *h;
+    double *qdd;
+    int n;
+} acs_plant;
+
+/* acs_plant_step(p->k, p->x, p->tau, p->h, p->n, p->qdd). */
+int acs_plant_period(const acs_plant *p);
+
 #endif

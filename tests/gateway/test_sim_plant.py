@@ -6,11 +6,13 @@ over ``Arm.accel_sim``, through friction and into the joint stops."""
 
 from __future__ import annotations
 
+import ctypes
+
 import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from armcosim.gateway.backends.sim import SimBackend
+from armcosim.gateway.backends.sim import SimBackend, _PlantArgs
 from armcosim.models.arm import Arm, arm_from_spec
 from armcosim.models.clib import check
 from armcosim.models.errors import ModelEvalError
@@ -145,3 +147,25 @@ def test_a_negative_step_count_is_refused_by_name() -> None:
     assert rc == 1  # ACS_PLANT_BAD_STEPS of plant.h
     with pytest.raises(ModelEvalError, match="acs_plant_step returned 1"):
         check(rc, "acs_plant_step")
+
+
+def test_the_one_pointer_form_is_the_six_argument_step() -> None:
+    """acs_plant_period (the sim backend's call) reads acs_plant_step's six arguments from
+    its struct: the same state bits from the same inputs, and the same refusal of n < 0."""
+    arm = arm_from_spec(load_robot_spec("puma560"))
+    step, period = arm.lib.function("acs_plant_step"), arm.lib.function("acs_plant_period")
+    rng = np.random.default_rng(7)
+    x0 = np.concatenate([load_robot_spec("puma560").qlim.mean(axis=1), rng.normal(0, 0.5, 6)])
+    tau, h = rng.normal(0, 5.0, 6), np.array([1e-3])
+    x_a, x_b, qdd_a, qdd_b = x0.copy(), x0.copy(), np.zeros(6), np.zeros(6)
+    assert step(arm.k.ctypes.data, x_a.ctypes.data, tau.ctypes.data, h.ctypes.data, 3,
+                qdd_a.ctypes.data) == 0
+    args = _PlantArgs(k=arm.k.ctypes.data, x=x_b.ctypes.data, tau=tau.ctypes.data,
+                      h=h.ctypes.data, qdd=qdd_b.ctypes.data, n=3)
+    assert period(ctypes.byref(args)) == 0
+    np.testing.assert_array_equal(x_b, x_a)
+    np.testing.assert_array_equal(qdd_b, qdd_a)
+    assert not np.array_equal(x_b, x0)
+    args.n = -1
+    assert period(ctypes.byref(args)) == 1  # ACS_PLANT_BAD_STEPS
+    np.testing.assert_array_equal(x_b, x_a)

@@ -51,6 +51,8 @@ def test_every_declared_function_exists_with_the_headers_arity(
     assert declared, "nothing declared"
     # the plant step (plant.h): k, x, tau, h, n, qdd
     assert "acs_plant_step" in declared and arity["acs_plant_step"] == 6
+    # and its one-pointer form (a struct of the same six): the sim backend's per-period call
+    assert "acs_plant_period" in declared and arity["acs_plant_period"] == 1
     for name in declared:
         fn = lib.function(name)
         assert name in arity, f"{name} is declared in clib but in no C header"
