@@ -130,6 +130,12 @@ class LoopObserver(Protocol):
         """Commands to apply from the next step on."""
 
 
+def _reports_events(backend: ArmBackend) -> bool:
+    """Whether ``backend`` can have events or a fault (its class overrides the base's)."""
+    cls = type(backend)
+    return cls.take_events is not ArmBackend.take_events or cls.fault is not ArmBackend.fault
+
+
 class ControlLoop:
     """Run one trajectory through one backend with one servo.
 
@@ -220,48 +226,77 @@ class ControlLoop:
         # position mode: the drives close the loop on the reference; the servo is idle
         position_mode = backend.command_mode == "position"
         sup.use_fast_check(servo.limits_checker(sup.limit_vector()))
+        # Looked up once, not per step: the bound methods, the servo's output buffers
+        # (written in place by its C step), the recording's arrays. A backend that
+        # keeps the base class's take_events and fault has neither to report.
+        read_state, advance = backend.read_state, backend.advance
+        write_torque, write_position = backend.write_torque, backend.write_position
+        interp_at, ref_stacked = self.interp.at, self.interp.stacked
+        check_state, check_torque, servo_step = sup.check_state, sup.check_torque, servo.step
+        tau, tau_raw = servo.tau, servo.tau_raw_view
+        block, rec_t, rec_sat = rec.block, rec.t, rec.saturated
+        events = _reports_events(backend)
+        pace, progress, progress_every = self.pace, self.progress, self.progress_every
         try:
             backend.enable()
             while k < end_k:
                 t = t0 + k * dt
-                state = backend.read_state()
-                self._take_backend_events(t, k)
+                state = read_state()
+                if events:
+                    self._take_backend_events(t, k)
                 if ramp is None:
-                    q_ref, qd_ref, qdd_ref = self.interp.at(t)
+                    q_ref, qd_ref, qdd_ref = interp_at(t)
                 else:
                     q_ref, qd_ref, qdd_ref = ramp.at(t)
-                np.subtract(q_ref, state.q, out=e)
-                sup.check_state(t, k, state.q, state.qd, e, state.age)
+                q, qd = state.q, state.qd
+                np.subtract(q_ref, q, out=e)
+                check_state(t, k, q, qd, e, state.age)
                 if sup.stop_requested and ramp is None:
-                    ramp = self._begin_stop(state.q, state.qd, t)
+                    ramp = self._begin_stop(q, qd, t)
                     end_k = min(rec.capacity, k + math.ceil((ramp.duration + self.stop_hold) / dt)
                                 + 1)
                     status, reason = "stopped", sup.stop_reason
                     q_ref, qd_ref, qdd_ref = ramp.at(t)
-                    np.subtract(q_ref, state.q, out=e)
+                    np.subtract(q_ref, q, out=e)
                 if position_mode:
                     sat = 0
                 else:
-                    sat = servo.step(state.q, state.qd, q_ref, qd_ref, qdd_ref)
-                    sup.check_torque(t, k, sat, servo.tau_raw_view)
+                    sat = servo_step(q, qd, q_ref, qd_ref, qdd_ref)
+                    check_torque(t, k, sat, tau_raw)
                 if sup.stop_requested and ramp is None:
-                    ramp = self._begin_stop(state.q, state.qd, t)
+                    ramp = self._begin_stop(q, qd, t)
                     end_k = min(rec.capacity, k + math.ceil((ramp.duration + self.stop_hold) / dt)
                                 + 1)
                     status, reason = "stopped", sup.stop_reason
                 if position_mode:
-                    backend.write_position(q_ref, qd_ref)
+                    write_position(q_ref, qd_ref)
                 else:
-                    backend.write_torque(servo.tau)
-                self._record(k, t, state.q, state.qd, state.qdd, q_ref, qd_ref, qdd_ref, e, sat)
+                    write_torque(tau)
+                # record step k (channels in CHANNELS order): q, qd, qdd and the
+                # reference's three in one copy each where their source keeps them in
+                # one buffer (a stop ramp's reference does not)
+                row = block[k]
+                stacked = state.stacked
+                if stacked is None:
+                    row[0], row[1], row[2] = q, qd, state.qdd
+                else:
+                    row[0:3] = stacked
+                if ramp is None:
+                    row[3:6] = ref_stacked
+                else:
+                    row[3], row[4], row[5] = q_ref, qd_ref, qdd_ref
+                row[6], row[7], row[8] = e, tau, tau_raw
+                rec_t[k] = t
+                rec_sat[k] = sat
+                rec.n = k + 1
                 if obs is not None and k % obs_every == 0:
                     obs = self._observe(obs, k, t, ramp is not None)
-                backend.advance()
+                advance()
                 k += 1
-                if self.pace:
+                if pace:
                     missed += self._wait_deadline(wall0 + k * dt)
-                if self.progress is not None and k % self.progress_every == 0:
-                    self.progress(k, end_k)
+                if progress is not None and k % progress_every == 0:
+                    progress(k, end_k)
         except KeyboardInterrupt:
             # the arm is shut down below and every step so far kept; the caller ends the
             # command (exit 130) rather than carry on as after a supervisor's stop
@@ -346,25 +381,6 @@ class ControlLoop:
                                 f"(q = {q.tolist()}, qd = {qd.tolist()})")
         decel = np.array(self.supervisor.limits.stop_deceleration)
         return _StopRamp(q, qd, decel, t)
-
-    def _record(self, k: int, t: float, q: NDArray[np.float64], qd: NDArray[np.float64],
-                qdd: NDArray[np.float64], q_ref: NDArray[np.float64],
-                qd_ref: NDArray[np.float64], qdd_ref: NDArray[np.float64],
-                e: NDArray[np.float64], sat: int) -> None:
-        rec = self.recorder
-        rec.t[k] = t
-        rows = rec.rows
-        rows[0][k] = q
-        rows[1][k] = qd
-        rows[2][k] = qdd
-        rows[3][k] = q_ref
-        rows[4][k] = qd_ref
-        rows[5][k] = qdd_ref
-        rows[6][k] = e
-        rows[7][k] = self.servo.tau
-        rows[8][k] = self.servo.tau_raw_view
-        rec.saturated[k] = sat
-        rec.n = k + 1
 
     @staticmethod
     def _wait_deadline(deadline: float) -> int:

@@ -88,7 +88,14 @@ CHANNELS = ("q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref", "e", "tau", "tau_raw
 
 
 class Recorder:
-    """Fixed-capacity recording of ``capacity`` servo steps (no allocation per step)."""
+    """Fixed-capacity recording of ``capacity`` servo steps (no allocation per step).
+
+    The channels live in one preallocated ``block`` (samples, channels, joints), in the
+    order of :data:`CHANNELS`: a step's row is one contiguous piece of memory, so
+    channels that are back to back in their source (the backend's q, qd, qdd; the
+    reference's) are recorded in one copy. ``data[c]`` is channel ``c``'s (samples,
+    joints) view of it.
+    """
 
     def __init__(self, capacity: int) -> None:
         if capacity < 1:
@@ -96,8 +103,9 @@ class Recorder:
         self.capacity = capacity
         self.n = 0
         self.t = np.zeros(capacity)
+        self.block = np.zeros((capacity, len(CHANNELS), N_JOINTS))
         self.data: dict[str, NDArray[np.float64]] = {
-            c: np.zeros((capacity, N_JOINTS)) for c in CHANNELS
+            c: self.block[:, i] for i, c in enumerate(CHANNELS)
         }
         self.saturated = np.zeros(capacity, dtype=np.int32)
         self.rows = [self.data[c] for c in CHANNELS]

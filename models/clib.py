@@ -170,6 +170,18 @@ class Library:
         return generated_prototype(m.group(2), self.casadi_int)
 
 
+def pointer_arg(address: int) -> Any:
+    """The pointer ``address`` as a prebuilt argument of an unchecked per-step call.
+
+    A ``byref`` of a ``c_char`` placed at ``address``: ctypes hands a ``byref`` to the
+    call as it is, while a ``c_void_p`` argument goes through its type's conversion
+    on every call (about twice the cost per argument, measured on an 8-pointer call).
+    Nothing is read or written through the ``c_char``; the caller keeps the memory
+    alive as long as the argument.
+    """
+    return ctypes.byref(ctypes.c_char.from_address(address))
+
+
 def check(rc: int, name: str, detail: str = "") -> None:
     """Raise :class:`ModelEvalError` naming ``name`` if its return code ``rc`` is not 0."""
     if rc != 0:

@@ -30,6 +30,10 @@ from armcosim.models.robot import N_JOINTS, RobotSpec
 from ..errors import BackendIOError, BackendNotAvailableError, ConfigError, SafetyLimitError
 from ..events import Event
 
+# ndarray.all() goes through a Python-level helper of numpy's; the ufunc's reduce is the
+# same test in one C call (write_torque runs it every servo step)
+_all = np.logical_and.reduce
+
 
 @dataclass
 class JointState:
@@ -40,6 +44,9 @@ class JointState:
     qd: NDArray[np.float64] = field(default_factory=lambda: np.zeros(N_JOINTS))
     qdd: NDArray[np.float64] = field(default_factory=lambda: np.zeros(N_JOINTS))
     age: int = 0  # servo periods since this feedback was fresh (0: fresh)
+    #: (3, joints) view whose rows are q, qd, qdd, for a backend that keeps them back to
+    #: back in one buffer (the recorder then copies the three in one go); else None
+    stacked: NDArray[np.float64] | None = None
 
 
 def internal_steps(period: float, h_internal: object, what: str = "h_internal") -> int:
@@ -148,7 +155,7 @@ class ArmBackend(ABC):
         if arr.shape != (N_JOINTS,):
             raise SafetyLimitError(f"tau: expected shape ({N_JOINTS},), got {arr.shape}")
         np.abs(arr, out=self._tau_abs)
-        if not np.less_equal(self._tau_abs, self.tau_limit, out=self._tau_ok).all():
+        if not _all(np.less_equal(self._tau_abs, self.tau_limit, out=self._tau_ok)):
             over = ~self._tau_ok  # also true for NaN
             j = int(np.argmax(over))
             raise SafetyLimitError(

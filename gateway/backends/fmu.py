@@ -4,10 +4,11 @@ FMPy loads, instantiates, initialises, resets and frees the FMU. The three calls
 servo step (set ``tau[1..6]`` in :meth:`write_torque`, ``doStep`` and get ``q``, ``qd``,
 ``qdd`` in :meth:`advance`) take the raw ctypes path: function objects of the FMU's
 library of our own (``dll[name]``: FMPy's, with its declared ``argtypes``, stay as FMPy
-made them), called without ``argtypes`` on arguments built once as ctypes objects of
-the FMI types (instance pointer, ``size_t`` counts, value-reference arrays, the step's
-``fmi3Float64`` time, which is the one value updated per step, and its flags), and the
-values passed where they already live: the torque from the backend's own buffer, the
+made them), called without ``argtypes`` on arguments built once: the pointers
+(instance, value-reference arrays, buffers, doStep's flags) as ``byref`` objects, which
+ctypes passes as they are, the ``size_t`` counts and the step's ``fmi3Float64`` time
+(the one value updated per step) as ctypes values of the FMI types, and the values
+passed where they already live: the torque from the backend's own buffer, the
 outputs into a buffer whose views are ``state.q``, ``qd``, ``qdd``. Why: FMPy's wrapper
 methods convert, check and log each call (``bench/loop.py`` measures the set + doStep +
 get of the three paths side by side); its typed function objects still convert every
@@ -30,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from armcosim.models.arm import Arm, arm_from_spec
+from armcosim.models.clib import pointer_arg
 from armcosim.models.robot import N_JOINTS, RobotSpec
 
 from ..errors import BackendInitError, BackendIOError, ConfigError
@@ -141,6 +143,7 @@ class FmuBackend(ArmBackend):
         # the state's arrays are views of the output buffer: a get is the whole update
         for i, name in enumerate(("q", "qd", "qdd")):
             setattr(self.state, name, self._out[i * N_JOINTS:(i + 1) * N_JOINTS])
+        self.state.stacked = self._out.reshape(3, N_JOINTS)
         names = list(start)
         vr_start = (uint * len(names))(*(self.vrs[n] for n in names))
         val_start = (ctypes.c_double * len(names))(*(start[n] for n in names))
@@ -187,23 +190,27 @@ class FmuBackend(ArmBackend):
             raw_set, raw_step, raw_get = (dll[prefix + n] for n in names)
         except AttributeError as err:
             raise BackendInitError(f"{self._path}: {err}") from err
-        inst = ctypes.c_void_p(self._c)
+        # pointers as byref objects (clib.pointer_arg), which ctypes passes as they are:
+        # the instance, the value-reference arrays, the buffers, the doStep flags
+        inst = pointer_arg(ctypes.c_void_p(self._c).value or 0)
+        vr_in, vr_out = ctypes.byref(self._vr_in), ctypes.byref(self._vr_out)
+        buf_out = ctypes.byref(self._buf_out)
         n_in, n_out = ctypes.c_size_t(N_JOINTS), ctypes.c_size_t(len(_OUTPUTS))
-        tau_p = ctypes.c_void_p(self._tau.ctypes.data)  # ArmBackend's checked torque
+        tau_p = pointer_arg(self._tau.ctypes.data)  # ArmBackend's checked torque
         self._t_c = ctypes.c_double(self.t0)  # fmi3Float64 / fmi2Real, set per step
         h = ctypes.c_double(self.period)
         self._set_call: _Call
         self._get_call: _Call
         self._step_call: _Call
         if self.fmi == 3:
-            self._set_call = (raw_set, (inst, self._vr_in, n_in, tau_p, n_in))
-            self._get_call = (raw_get, (inst, self._vr_out, n_out, self._buf_out, n_out))
-            flags = [ctypes.pointer(f) for f in self._flags]
+            self._set_call = (raw_set, (inst, vr_in, n_in, tau_p, n_in))
+            self._get_call = (raw_get, (inst, vr_out, n_out, buf_out, n_out))
+            flags = [ctypes.byref(f) for f in self._flags]
             self._step_call = (raw_step, (inst, self._t_c, h, ctypes.c_bool(True), *flags,
-                                          ctypes.pointer(self._last)))
+                                          ctypes.byref(self._last)))
         else:
-            self._set_call = (raw_set, (inst, self._vr_in, n_in, tau_p))
-            self._get_call = (raw_get, (inst, self._vr_out, n_out, self._buf_out))
+            self._set_call = (raw_set, (inst, vr_in, n_in, tau_p))
+            self._get_call = (raw_get, (inst, vr_out, n_out, buf_out))
             self._step_call = (raw_step, (inst, self._t_c, h, ctypes.c_int(1)))
         self._names = tuple(prefix + n for n in names)
 
@@ -250,12 +257,14 @@ class FmuBackend(ArmBackend):
         self._enabled = False
         self._tau[:] = 0.0
         self._read_outputs()
+        self.state.t = self.t
 
     def _check(self, status: int, what: str) -> None:
         if status > 1:  # above Warning
             raise BackendIOError(f"{what} returned status {status} at t = {self.t!r} s")
 
     def _read_outputs(self) -> None:
+        """q, qd, qdd from the FMU into the state's buffer: fresh feedback."""
         fn, args = self._get_call
         status = fn(*args)
         if status > 1:
@@ -263,7 +272,9 @@ class FmuBackend(ArmBackend):
         self.state.age = 0
 
     def _read_state_internal(self) -> None:
-        self.state.t = self.t
+        # nothing to read: the state is the output buffer, and its time is set where the
+        # time moves (opening, reset, advance)
+        return None
 
     @property
     def commanded(self) -> NDArray[np.float64]:
@@ -284,16 +295,14 @@ class FmuBackend(ArmBackend):
             self._check(status, self._names[0])
 
     def _advance_internal(self) -> None:
-        self._t_c.value = self.t
+        k = self.k
+        self._t_c.value = self.t0 + k * self.period  # self.t, without the property's call
         fn, args = self._step_call
         status = fn(*args)
         if status > 1:
             self._check(status, self._names[1])
-        fn, args = self._get_call
-        status = fn(*args)
-        if status > 1:
-            self._check(status, self._names[2])
-        self.state.age = 0
+        self._read_outputs()
+        self.state.t = self.t0 + (k + 1) * self.period  # ArmBackend.advance increments k next
 
     def _shutdown_internal(self) -> None:
         try:

@@ -81,6 +81,7 @@ class SimBackend(ArmBackend):
         for name, view in (("q", self._buf[:N_JOINTS]), ("qd", self._buf[N_JOINTS:2 * N_JOINTS]),
                            ("qdd", self._buf[2 * N_JOINTS:])):
             setattr(self.state, name, view)
+        self.state.stacked = self._buf.reshape(3, N_JOINTS)
         self._h_arr = np.array([self.h])
         self._p0 = self.arm.p.copy()
         # acs_plant_period's argument struct, filled once (the buffers live as long as the

@@ -6,11 +6,13 @@ import ctypes
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from armcosim.models.arm import Arm
+from armcosim.models.clib import pointer_arg
 
 from ..checks import Checker
 from ..errors import ConfigError, GatewayError
@@ -140,14 +142,15 @@ class Servo:
         self.tau = np.zeros(N)
         #: live view of the last unsaturated torque (no copy), N·m or N
         self.tau_raw_view: NDArray[np.float64] = np.ctypeslib.as_array(self._s.tau_raw)
-        # unchecked: one call per servo period with prebuilt c_void_p arguments
+        # unchecked: one call per servo period with prebuilt pointer arguments
         self._fn = lib.function("acs_servo_step", checked=False)
         self._reset = lib.function("acs_servo_reset")
         self._sp = ctypes.byref(self._s)
         self._k = arm.k
-        self._ptau = ctypes.c_void_p(self.tau.ctypes.data)
-        self._pk = ctypes.c_void_p(self._k.ctypes.data)
-        self._ptrs: dict[int, tuple[NDArray[np.float64], ctypes.c_void_p]] = {}
+        self._ptau = pointer_arg(self.tau.ctypes.data)
+        self._pk = pointer_arg(self._k.ctypes.data)
+        self._ptrs: dict[int, tuple[NDArray[np.float64], Any]] = {}
+        self._bound: tuple[Any, ...] = (None,) * 6  # step's last arrays and their call
         self.reset()
 
     def limits_checker(
@@ -161,13 +164,18 @@ class Servo:
         if lim.shape != (4 * N,):
             raise GatewayError(f"limits: expected {4 * N} values, got {lim.shape}")
         fn = self.arm.lib.function("acs_servo_limits", checked=False)  # per step
-        plim = ctypes.c_void_p(lim.ctypes.data)
+        plim = pointer_arg(lim.ctypes.data)
         ptr = self._ptr
+        # the arguments of the last call, reused while the same arrays come back (the
+        # loop passes the backend's state and its own error buffer every step)
+        last: list[Any] = [None, None, None, None]
 
         def check(q: NDArray[np.float64], qd: NDArray[np.float64],
                   e: NDArray[np.float64]) -> int:
-            _ = lim  # keep the buffer alive as long as the closure
-            return int(fn(ptr(q), ptr(qd), ptr(e), plim))
+            if q is not last[0] or qd is not last[1] or e is not last[2]:
+                last[:] = [q, qd, e, (ptr(q), ptr(qd), ptr(e), plim, lim)]
+            args = last[3]
+            return int(fn(args[0], args[1], args[2], args[3]))  # args[4]: keeps lim alive
 
         return check
 
@@ -202,7 +210,7 @@ class Servo:
         """The last torque before saturation, N·m or N, a copy."""
         return np.array(self._s.tau_raw[:])
 
-    def _ptr(self, x: NDArray[np.float64]) -> ctypes.c_void_p:
+    def _ptr(self, x: NDArray[np.float64]) -> Any:
         # The loop passes the same few buffers every step (the backend's state, the
         # interpolator's outputs): their addresses are looked up, not rebuilt.
         entry = self._ptrs.get(id(x))
@@ -212,7 +220,7 @@ class Servo:
                                    f"got {x.dtype} {x.shape}")
             if len(self._ptrs) > 64:
                 self._ptrs.clear()
-            entry = (x, ctypes.c_void_p(x.ctypes.data))
+            entry = (x, pointer_arg(x.ctypes.data))  # x kept alive by the entry
             self._ptrs[id(x)] = entry
         return entry[1]
 
@@ -228,9 +236,16 @@ class Servo:
 
         Inputs are contiguous float64 (6,) arrays.
         """
-        ptr = self._ptr
-        rc = self._fn(self._sp, self._pk, ptr(q), ptr(qd), ptr(q_ref), ptr(qd_ref),
-                      ptr(qdd_ref), self._ptau)
+        # the loop passes the same five arrays step after step (the backend's state, the
+        # interpolator's or the stop ramp's outputs): their call is built once per set
+        b = self._bound
+        if (q is not b[0] or qd is not b[1] or q_ref is not b[2] or qd_ref is not b[3]
+                or qdd_ref is not b[4]):
+            ptr = self._ptr
+            b = self._bound = (q, qd, q_ref, qd_ref, qdd_ref,
+                               (self._sp, self._pk, ptr(q), ptr(qd), ptr(q_ref), ptr(qd_ref),
+                                ptr(qdd_ref), self._ptau))
+        rc = self._fn(*b[5])
         if rc != 0:
             raise GatewayError(f"servo step failed: {_RC.get(rc, f'code {rc}')}")
         return int(self._s.saturated)

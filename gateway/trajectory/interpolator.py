@@ -70,6 +70,11 @@ class PathInterpolator:
             v.flags.writeable = False
             views.append(v)
         self._result = (views[0], views[1], views[2])
+        stacked = self._out.view()
+        stacked.flags.writeable = False
+        #: (3, joints) read-only view whose rows are the arrays :meth:`at` returns
+        #: (q, qd, qdd), for a caller that copies the three at once
+        self.stacked = stacked
         self._powers = np.ones(4)
         self._basis = np.zeros((12, 6))  # rows (power p, output r), columns node values
         self._coef = np.zeros((12, n))
