@@ -23,7 +23,9 @@ raw calls with prebuilt arguments (what ``gateway/backends/fmu.py`` runs).
 ``--json`` prints one object: ``steps_per_s`` (the gateway's slower law, as before),
 ``steps_per_s_cpu`` (the same per CPU second), ``steps_per_s_<path>`` (the slower law
 of each path), per-law figures, ``calls`` (µs per step of each call path, wall and
-CPU) and the load average.
+CPU), ``floor`` (the raw calls alone, the FMU's own cost per step: steps per second of
+them, and the gateway's CPU µs per step above them, i.e. the loop's Python overhead;
+same run) and the load average.
 """
 
 from __future__ import annotations
@@ -214,8 +216,11 @@ def main() -> None:
     load = [load0, os.getloadavg()[0]]
     slower = {p: min(f["median"] for f in laws.values()) for p, laws in figures.items()}
     slower_cpu = min(f["median_cpu"] for f in figures["gateway"].values())
+    raw = calls["raw_prebuilt"]
+    floor = {"steps_per_s": 1e6 / raw["us"], "steps_per_s_cpu": 1e6 / raw["cpu_us"],
+             "gateway_overhead_cpu_us": 1e6 / slower_cpu - raw["cpu_us"]}
     if args.json:
-        out: dict[str, Any] = {"steps_per_s": slower["gateway"],
+        out: dict[str, Any] = {"steps_per_s": slower["gateway"], "floor": floor,
                                "steps_per_s_cpu": slower_cpu, "calls": calls,
                                "load_average": load, "cpus": os.cpu_count(),
                                "steps_per_s_pid": figures["gateway"]["pid"]["median"],
@@ -240,12 +245,14 @@ def main() -> None:
         print(f"{p}: slower law {rate:.0f} steps/s{goal}")
     print("gateway per second of the loop thread's CPU time: " + ", ".join(
         f"{law} {f['median_cpu']:.0f}" for law, f in figures["gateway"].items()))
-    raw = calls["raw_prebuilt"]
     print(f"\n{'set + doStep + get':18s} {'wall µs':>10s} {'cpu µs':>10s} {'cpu / raw':>10s}  "
           f"(medians of {args.call_rounds} x {args.call_steps} steps, FMI 3, fmu backend)")
     for name, c in calls.items():
         print(f"{name:18s} {c['us']:10.2f} {c['cpu_us']:10.2f} "
               f"{c['cpu_us'] / raw['cpu_us']:10.2f}")
+    print(f"floor (the raw calls alone): {floor['steps_per_s']:.0f} steps/s, "
+          f"{floor['steps_per_s_cpu']:.0f} per CPU second; the gateway's loop adds "
+          f"{floor['gateway_overhead_cpu_us']:.2f} CPU µs per step")
     print(f"load average {load[0]:.2f} -> {load[1]:.2f} on {os.cpu_count()} CPUs")
 
 
