@@ -70,6 +70,8 @@ def prototypes(casadi_int: CType) -> dict[str, tuple[CType, list[CType]]]:
         #   const double *tau, const double *h, int n, double *qdd)
         "acs_plant_step": (ctypes.c_int, [_VOID_P, _VOID_P, _VOID_P, _VOID_P, ctypes.c_int,
                                           _VOID_P]),
+        # int acs_plant_period(const acs_plant *p): acs_plant_step's arguments in a struct
+        "acs_plant_period": (ctypes.c_int, [_VOID_P]),
     }
 
 
@@ -166,6 +168,18 @@ class Library:
         if m is None:
             raise ModelEvalError(f"{name} is not a function of the generated libraries")
         return generated_prototype(m.group(2), self.casadi_int)
+
+
+def pointer_arg(address: int) -> Any:
+    """The pointer ``address`` as a prebuilt argument of an unchecked per-step call.
+
+    A ``byref`` of a ``c_char`` placed at ``address``: ctypes hands a ``byref`` to the
+    call as it is, while a ``c_void_p`` argument goes through its type's conversion
+    on every call (about twice the cost per argument, measured on an 8-pointer call).
+    Nothing is read or written through the ``c_char``; the caller keeps the memory
+    alive as long as the argument.
+    """
+    return ctypes.byref(ctypes.c_char.from_address(address))
 
 
 def check(rc: int, name: str, detail: str = "") -> None:
