@@ -159,7 +159,7 @@ class ArmBackend(ABC):
             over = ~self._tau_ok  # also true for NaN
             j = int(np.argmax(over))
             raise SafetyLimitError(
-                f"tau[{j}] = {float(arr[j])!r} N·m exceeds joint {j + 1}'s limit "
+                f"tau[{j + 1}] = {float(arr[j])!r} N·m exceeds joint {j + 1}'s limit "
                 f"±{self.tau_limit[j]:g} N·m; nothing was written"
             )
         self._tau[:] = arr
@@ -193,7 +193,7 @@ class ArmBackend(ABC):
         if out.any():
             j = int(np.argmax(out))
             raise SafetyLimitError(
-                f"q[{j}] = {float(q_arr[j])!r} is outside joint {j + 1}'s range "
+                f"q[{j + 1}] = {float(q_arr[j])!r} is outside joint {j + 1}'s range "
                 f"[{qlim[j, 0]:g}, {qlim[j, 1]:g}]; nothing was written")
         qd_max = np.array([jt.qd_max if jt.qd_max is not None else math.inf
                            for jt in self.spec.joints])
@@ -201,7 +201,7 @@ class ArmBackend(ABC):
         if over.any():
             j = int(np.argmax(over))
             raise SafetyLimitError(
-                f"qd[{j}] = {float(qd_arr[j])!r} exceeds joint {j + 1}'s limit ±{qd_max[j]:g}; "
+                f"qd[{j + 1}] = {float(qd_arr[j])!r} exceeds joint {j + 1}'s limit ±{qd_max[j]:g}; "
                 "nothing was written")
         self._q_cmd[:] = q_arr
         self._qd_cmd[:] = qd_arr

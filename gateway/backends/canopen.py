@@ -557,7 +557,7 @@ class CanopenBackend(ArmBackend):
             if abs(have - want) > max(0.5, 1e-6 * abs(want)):
                 raise BackendInitError(
                     f"node {nid}: the drive has {what} = {have:g}, the configuration "
-                    f"{KEY}.axes[{j}] gives {want:g}: correct the axis scaling")
+                    f"{KEY}.axes[{j + 1}] gives {want:g}: correct the axis scaling")
             self._note(j, "verified", f"{what} = {have:g}")
 
     def _pdo_numbers(self, j: int, tx: bool) -> list[int]:
@@ -756,7 +756,8 @@ class CanopenBackend(ArmBackend):
         if np.any(off > self.cia402.q0_tolerance):
             j = int(np.argmax(off))
             raise BackendInitError(
-                f"the arm is at q[{j}] = {self._q_meas[j]:.6g}, the run starts at q0[{j}] = "
+                f"the arm is at q[{j + 1}] = {self._q_meas[j]:.6g}, the run starts at "
+                f"q0[{j + 1}] = "
                 f"{q_expect[j]:.6g} ({off[j]:.3g} apart, tolerance {KEY}.q0_tolerance = "
                 f"{self.cia402.q0_tolerance:g}): move the arm there first (drive-sim: --q0)")
 

@@ -299,7 +299,8 @@ def _resolve(
         if isinstance(plausible_speed, str | bytes) or len(plausible_speed) != N_JOINTS:
             raise ConfigError(f"{KEY}.plausible_speed = {plausible_speed!r}: expected "
                               f"{N_JOINTS} speeds")
-        speed = [number(f"plausible_speed[{i}]", v) for i, v in enumerate(plausible_speed)]
+        speed = [number(f"plausible_speed[{i}]", v)
+                 for i, v in enumerate(plausible_speed, start=1)]
     for key, path in (("eds", eds), ("dcf", dcf)):
         if path is not None and not Path(path).is_file():
             raise ConfigError(f"{KEY}.{key} = {str(path)!r}: no such file")

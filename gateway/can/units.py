@@ -106,34 +106,35 @@ def axis_scalings(spec: RobotSpec, axes: Sequence[Mapping[str, Any]] | None = No
         raise ConfigError(f"{key} = {axes!r}: expected {N_JOINTS} tables, one per axis")
     out = []
     for i, joint in enumerate(spec.joints):
+        at = f"{key}[{i + 1}]"  # axes count from 1, as joints do
         over = dict(axes[i]) if axes is not None else {}
         unknown = set(over) - AXIS_KEYS
         if unknown:
-            raise ConfigError(f"{key}[{i}].{sorted(unknown)[0]}: unknown key (expected one of "
+            raise ConfigError(f"{at}.{sorted(unknown)[0]}: unknown key (expected one of "
                               f"{', '.join(sorted(AXIS_KEYS))})")
         g_default = joint.G if joint.G != 0 else 1.0
         g = over.get("gear_ratio", g_default)
         if isinstance(g, bool) or not isinstance(g, int | float) or not math.isfinite(g) or g == 0:
-            raise ConfigError(f"{key}[{i}].gear_ratio = {g!r}: expected a finite non-zero number")
+            raise ConfigError(f"{at}.gear_ratio = {g!r}: expected a finite non-zero number")
         if "rated_torque" in over:
-            rated = _positive(f"{key}[{i}].rated_torque", over["rated_torque"])
+            rated = _positive(f"{at}.rated_torque", over["rated_torque"])
         elif joint.tau_max is not None:
             rated = joint.tau_max / abs(g)
         else:
-            raise ConfigError(f"{key}[{i}].rated_torque: required (joint {i + 1} has no tau_max "
+            raise ConfigError(f"{at}.rated_torque: required (joint {i + 1} has no tau_max "
                               "to derive it from), motor N·m > 0")
         cpm = over.get("counts_per_metre")
         if cpm is not None:
             if joint.type != "P":
-                raise ConfigError(f"{key}[{i}].counts_per_metre = {cpm!r}: only for a prismatic "
+                raise ConfigError(f"{at}.counts_per_metre = {cpm!r}: only for a prismatic "
                                   f"joint (joint {i + 1} is revolute); use counts_per_rev")
-            cpm = _positive(f"{key}[{i}].counts_per_metre", cpm)
-        cpr = _positive(f"{key}[{i}].counts_per_rev",
+            cpm = _positive(f"{at}.counts_per_metre", cpm)
+        cpr = _positive(f"{at}.counts_per_rev",
                         over.get("counts_per_rev", DEFAULT_COUNTS_PER_REV))
         s = AxisScaling(joint.type, float(g), rated, cpr, cpm)
         reach = max(abs(joint.qlim[0]), abs(joint.qlim[1])) * abs(s.position_scale)
         if reach > INT32_MAX:
-            raise ConfigError(f"{key}[{i}]: joint range ±{reach:.4g} counts does not fit INT32 "
+            raise ConfigError(f"{at}: joint range ±{reach:.4g} counts does not fit INT32 "
                               f"(±{INT32_MAX}); lower counts_per_rev")
         out.append(s)
     return tuple(out)
@@ -163,7 +164,7 @@ class DriveUnits:
         c = np.rint(np.asarray(q, dtype=np.float64) * self.pos_scale)
         if not np.all(np.abs(c) <= INT32_MAX):
             j = int(np.argmax(~(np.abs(c) <= INT32_MAX)))
-            raise SafetyLimitError(f"{what}[{j}] = {np.asarray(q)[j]!r} is {c[j]!r} counts, "
+            raise SafetyLimitError(f"{what}[{j + 1}] = {np.asarray(q)[j]!r} is {c[j]!r} counts, "
                                    f"outside INT32")
         return c.astype(np.int64).tolist()  # type: ignore[no-any-return]
 
@@ -172,7 +173,7 @@ class DriveUnits:
         c = np.rint(np.asarray(tau, dtype=np.float64) * self.torque_scale)
         if not np.all(np.abs(c) <= INT16_MAX):
             j = int(np.argmax(~(np.abs(c) <= INT16_MAX)))
-            raise SafetyLimitError(f"{what}[{j}] = {np.asarray(tau)[j]!r} is {c[j]!r} ‰, "
+            raise SafetyLimitError(f"{what}[{j + 1}] = {np.asarray(tau)[j]!r} is {c[j]!r} ‰, "
                                    f"outside INT16")
         return c.astype(np.int64).tolist()  # type: ignore[no-any-return]
 

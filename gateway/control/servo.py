@@ -110,7 +110,7 @@ class ServoConfig:
                 raise ConfigError(f"{name}: expected {N} values, got {len(vals)}")
             for i, v in enumerate(vals):
                 if not v > 0:
-                    raise ConfigError(f"{name}[{i}] = {v!r}: expected a bound > 0")
+                    raise ConfigError(f"{name}[{i + 1}] = {v!r}: expected a bound > 0")
         if any(not math.isfinite(v) for v in self.tau_max):
             raise ConfigError(f"tau_max = {self.tau_max}: expected finite bounds")
 

@@ -110,7 +110,7 @@ def test_position_modes_track_with_the_drive_loop(mode: str) -> None:
 def test_position_commands_are_checked_before_sending() -> None:
     with _backend(mode="csp") as be:
         be.enable()
-        with pytest.raises(Exception, match=r"q\[1\] = 9\.0 is outside"):
+        with pytest.raises(Exception, match=r"q\[2\] = 9\.0 is outside"):
             be.write_position([0, 9.0, 0, 0, 0, 0], np.zeros(6))
         with pytest.raises(Exception, match="write_position"):
             be.write_torque(np.zeros(6))
@@ -381,7 +381,7 @@ def test_configuration_errors_name_the_key() -> None:
         _backend(mode="pp")
     with pytest.raises(ConfigError, match=r"backend_options\.node_ids"):
         _backend(node_ids=(1, 2, 3, 4, 5, 5))
-    with pytest.raises(ConfigError, match=r"backend_options\.axes\[1\]\.gear: unknown key"):
+    with pytest.raises(ConfigError, match=r"backend_options\.axes\[2\]\.gear: unknown key"):
         _backend(axes=[{}, {"gear": 2}, {}, {}, {}, {}])
     with pytest.raises(ConfigError, match="whole number of µs"):
         _backend(period=1.5e-7 + 1e-3)
@@ -391,7 +391,7 @@ def test_init_errors_are_clear() -> None:
     with pytest.raises(BackendInitError, match="does not answer"):  # nobody on the channel
         open_backend("canopen", spec=SPEC, period=5e-3, interface="virtual",
                      channel=f"can-empty-{next(_CH)}", sdo_timeout=0.05)
-    with pytest.raises(BackendInitError, match=r"q0\[1\]"):  # the arm is elsewhere
+    with pytest.raises(BackendInitError, match=r"q0\[2\]"):  # the arm is elsewhere
         open_backend("canopen-sim", spec=SPEC, period=5e-3, q0=[0, 0.5, 0, 0, 0, 0],
                      channel=f"can-q0-{next(_CH)}", drive={"q0": [0.0] * 6})
     with pytest.raises(BackendInitError, match="0x6076 motor rated torque"):

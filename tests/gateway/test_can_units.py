@@ -43,16 +43,16 @@ def test_per_mille_is_rated_torque(units: DriveUnits) -> None:
 
 
 def test_out_of_range_values_raise(units: DriveUnits) -> None:
-    with pytest.raises(SafetyLimitError, match=r"q\[0\].*INT32"):
+    with pytest.raises(SafetyLimitError, match=r"q\[1\].*INT32"):
         units.counts([1e5, 0, 0, 0, 0, 0])
     with pytest.raises(SafetyLimitError, match="INT16"):
         units.per_mille([1e6, 0, 0, 0, 0, 0])
 
 
 @pytest.mark.parametrize(("axes", "fragment"), [
-    ([{"cpr": 4096}] + [{}] * 5, r"axes\[0\]\.cpr: unknown key"),
-    ([{"gear_ratio": 0}] + [{}] * 5, r"axes\[0\]\.gear_ratio = 0"),
-    ([{}] * 2 + [{"rated_torque": -1.0}] + [{}] * 3, r"axes\[2\]\.rated_torque = -1\.0"),
+    ([{"cpr": 4096}] + [{}] * 5, r"axes\[1\]\.cpr: unknown key"),
+    ([{"gear_ratio": 0}] + [{}] * 5, r"axes\[1\]\.gear_ratio = 0"),
+    ([{}] * 2 + [{"rated_torque": -1.0}] + [{}] * 3, r"axes\[3\]\.rated_torque = -1\.0"),
     ([{"counts_per_metre": 1e6}] + [{}] * 5, "only for a prismatic joint"),
     ([{"counts_per_rev": 2.0**40}] + [{}] * 5, "does not fit INT32"),
     ([{}] * 5, "expected 6 tables"),

@@ -125,8 +125,8 @@ def test_read_run_damaged_directory_names_the_file(
 @pytest.mark.parametrize(
     ("overrides", "fragment"),
     [({"torque_reaction": "panic"}, "torque_reaction"),
-     ({"tau_max": (1.0,) * 5 + (-1.0,)}, r"tau_max\[5\]"),
-     ({"q_lo": (1.0,) * 6, "q_hi": (0.0,) * 6}, r"limits.q\[0\]"),
+     ({"tau_max": (1.0,) * 5 + (-1.0,)}, r"tau_max\[6\]"),  # joints count from 1
+     ({"q_lo": (1.0,) * 6, "q_hi": (0.0,) * 6}, r"limits.q\[1\]"),
      ({"tracking_error_max": 0.0}, "tracking_error_max")],
 )
 def test_bad_limits(overrides: dict[str, object], fragment: str) -> None:

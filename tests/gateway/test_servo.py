@@ -136,7 +136,7 @@ def test_bad_gains(data: dict[str, object], fragment: str) -> None:
         ({"law": "lqr"}, "controller.law = 'lqr'"),
         ({"dt": 0.0}, "servo period = 0.0"),
         ({"tau_max": (1.0,) * 5}, "tau_max: expected 6"),
-        ({"tau_max": (1.0, 1.0, 1.0, 1.0, 1.0, -1.0)}, r"tau_max\[5\] = -1.0"),
+        ({"tau_max": (1.0, 1.0, 1.0, 1.0, 1.0, -1.0)}, r"tau_max\[6\] = -1.0"),
     ],
 )
 def test_bad_servo_config(kwargs: dict[str, object], fragment: str) -> None:
