@@ -10,20 +10,24 @@ The campaign: the demo's computed-torque base on the ``sim`` backend at 1 kHz, o
 path segment plus 0.2 s of settling (``--sim-time`` s simulated per run), Monte
 Carlo (seed 1) over the payload mass and inertia of link 6, joint 2's viscous
 friction and the derivative gain. Two LocalClusters (127.0.0.1) are started
-first, with 1 and with 2 single-threaded worker processes; the timed rounds
-alternate between them, so that a change of the machine's load hits both alike,
-and each round is a fresh campaign (no resumption). ``runs_per_s`` is runs over
-the wall-clock time from submitting the first task to receiving the last result
-(without expanding the campaign and writing its files); every figure is the
-median over the rounds, the first (cold: worker processes that have not run yet)
-included. Other processes may share the cores: the CPU time the workers got per
-wall-clock second is reported beside the rates (ideal: 1.0 and 2.0), and so is
-the CPU of this process (scheduler and client), which shares the cores, the runs
-per CPU-second of the workers, and, separately, the median over the rounds in
-which the workers had their cores (>= 0.9 CPU-s per second each). The same
-campaign in this process without Dask (``serial``) gives the overhead of the
-distribution. The script checks that every configuration gives
-the same per-run metrics.
+first, with 1 and with 2 single-threaded worker processes, the same settings
+(``start_local_cluster``); each runs a small campaign untimed first (one run per
+task, every worker takes part), so that the workers of both have opened their
+backends (warm, as in a long campaign). The timed rounds alternate between them,
+so that a change of the machine's load hits both alike, and each round is a
+fresh campaign (no resumption). ``runs_per_s`` is runs over the wall-clock time
+from submitting the first task to receiving the last result (without expanding
+the campaign and writing its files); every figure is the median over the rounds.
+
+Other processes may share the cores: the CPU time the workers got per wall-clock
+second is reported beside the rates (ideal: 1.0 and 2.0), and so is the CPU of
+this process (scheduler, nannies and client), which shares the cores; the
+CPU-milliseconds per run of this process, of the workers and of both (the figure
+a busy machine disturbs least; the whole campaign call); the runs per CPU-second
+of the workers, and, separately, the median over the rounds in which the workers
+had their cores (>= 0.9 CPU-s per second each). The same campaign in this
+process without Dask (``serial``) gives the overhead of the distribution. The
+script checks that every configuration gives the same per-run metrics.
 """
 
 from __future__ import annotations
@@ -100,9 +104,21 @@ def measure(runs: int, repeats: int, sim_time: float) -> dict[str, Any]:
     procs = {n: [psutil.Process(pid) for pid in clients[n].run(os.getpid).values()]
              for n in clients}
     procs_serial = [psutil.Process()]
+    # Warm both clusters alike before timing: each worker opens its backend and
+    # controller model once (kept between campaigns); one run per task, so that
+    # every worker gets some.
+    for n, client in clients.items():
+        warm = run_campaign(campaign(tmp / f"warm-{n}", runs=4 * n, sim_time=sim_time),
+                            client=client, resume=False, chunk=1)
+        if len(warm.workers) != n:
+            raise RuntimeError(f"warm-up: {len(warm.workers)} of {n} workers took part")
     rates: dict[str, list[float]] = {"1": [], "2": [], "serial": []}
     cpu_share: dict[str, list[float]] = {"1": [], "2": [], "serial": []}
     client_share: dict[str, list[float]] = {"1": [], "2": []}
+    # CPU-seconds per run, ms: this process (client, scheduler and nannies; serial: the
+    # runs) and the workers, summed over the whole campaign call
+    cpu_ms: dict[str, dict[str, list[float]]] = {
+        k: {"client_process": [], "workers": [], "total": []} for k in ("1", "2", "serial")}
     me = psutil.Process()
     reference: list[list[float]] | None = None
     identical = True
@@ -118,6 +134,11 @@ def measure(runs: int, repeats: int, sim_time: float) -> dict[str, Any]:
                 else:
                     s = run_campaign(c, client=clients[int(label)], resume=False)
                 cpu = sum(sum(p.cpu_times()[:2]) for p in ps) - cpu0
+                mine = sum(me.cpu_times()[:2]) - mine0
+                work = 0.0 if label == "serial" else cpu
+                for part, value in (("client_process", mine), ("workers", work),
+                                    ("total", mine + work)):
+                    cpu_ms[label][part].append(1e3 * value / runs)
                 # serial: this process also expanded the campaign and wrote its files
                 cpu_share[label].append(cpu / s.wall_time)
                 if label != "serial":  # the scheduler and the client: this process
@@ -159,6 +180,9 @@ def measure(runs: int, repeats: int, sim_time: float) -> dict[str, Any]:
                                    for k, v in free.items()},
         "scheduler_client_cpu_per_wall_s": {k: statistics.median(v)
                                             for k, v in client_share.items()},
+        "cpu_ms_per_run": {k: {part: statistics.median(v) for part, v in d.items()}
+                           for k, d in cpu_ms.items()},
+        "rounds_cpu_ms_per_run": cpu_ms,
         "identical_metrics": identical,
     }
 
@@ -206,6 +230,10 @@ def main(argv: list[str] | None = None) -> int:
     else:
         print(f"rounds where the workers had their cores: 1 worker {counts['1']}, "
               f"2 workers {counts['2']} (the machine was busy)")
+    ms = res["cpu_ms_per_run"]
+    print("CPU ms per run (this process: client, scheduler, nannies / workers / total): "
+          + "; ".join(f"{k} {ms[k]['client_process']:.2f} / {ms[k]['workers']:.2f} / "
+                      f"{ms[k]['total']:.2f}" for k in ("serial", "1", "2")))
     print(f"cluster start-up (both clusters): {res['cluster_startup_s']:.1f} s; "
           f"identical per-run metrics: {res['identical_metrics']}")
     return 0 if res["identical_metrics"] else 1

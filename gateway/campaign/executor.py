@@ -5,10 +5,11 @@ single-threaded worker process per core (``workers``); ``scheduler`` connects to
 an existing Dask cluster instead (its workers need armcosim installed), and
 ``client`` uses a ``distributed.Client`` the caller owns.
 
-Runs are sent in chunks of several runs per task (``chunk``; default: about
-sixteen tasks per worker thread, at most 32 runs each), grouped by base
-configuration so that a worker reuses its backend. If a worker process dies,
-the scheduler gives its tasks to another worker; a chunk that kills workers
+Runs are sent in chunks of several runs per task (``chunk``; default: guided
+chunks, large first and single runs last, at most 32 runs each,
+:func:`chunk_sizes`), grouped by base configuration so that a worker reuses its
+backend. A task's results come back together and are journaled in one write. If
+a worker process dies, the scheduler gives its tasks to another worker; a chunk that kills workers
 repeatedly (Dask's ``allowed-failures``) is split into single runs, and a single
 run that still does is recorded as ``lost``; workers that died are counted
 (:class:`ExecutionStats`, from the scheduler's events). A watchdog thread cancels a
@@ -62,8 +63,17 @@ LOCAL_CLUSTER_CONFIG = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
     "distributed.admin.system-monitor.interval": "2s",
+    # the nanny's and the worker's memory checks (terminate, pause, spill) once a second,
+    # not ten times: at 100 ms they were half of an idle cluster's CPU
+    "distributed.worker.memory.monitor-interval": "1s",
+    # tasks are queued on the scheduler and handed out as threads free up, and the
+    # last chunks are single runs (chunk_sizes): nothing for work stealing to balance
+    "distributed.scheduler.work-stealing": False,
+    # no data is replicated (a task's result goes to the client and is released)
+    "distributed.scheduler.active-memory-manager.start": False,
 }
-TASKS_PER_THREAD = 16
+#: guided chunks (chunk_sizes): each task takes 1 / (GUIDED_FACTOR · threads) of the runs left
+GUIDED_FACTOR = 2
 
 
 class CampaignExecutionError(GatewayError):
@@ -117,9 +127,25 @@ class CampaignSummary:
                 "retried_runs": self.retried_runs, "timeouts": self.timeouts}
 
 
-def auto_chunk(n_runs: int, n_threads: int) -> int:
-    """Runs per task: about ``TASKS_PER_THREAD`` tasks per thread, 1 … ``MAX_CHUNK``."""
-    return max(1, min(MAX_CHUNK, math.ceil(n_runs / (TASKS_PER_THREAD * max(1, n_threads)))))
+def chunk_sizes(n_runs: int, n_threads: int, chunk: int | None = None) -> list[int]:
+    """Runs per task, in submission order (they add up to ``n_runs``).
+
+    ``chunk`` given: that many each (the last task takes the rest). Otherwise guided
+    self-scheduling: each task takes the runs left over ``GUIDED_FACTOR`` times the
+    threads, 1 … ``MAX_CHUNK``; large tasks first (few tasks, Dask's cost per task is
+    several ms of scheduler, client and worker CPU, as much as a short run), small
+    ones last, so that no thread waits at the end for another's long last task. The
+    scheduler hands out tasks in the order they were submitted.
+    """
+    if chunk is not None:
+        return [min(chunk, n_runs - i) for i in range(0, n_runs, chunk)]
+    sizes: list[int] = []
+    left = n_runs
+    while left > 0:
+        size = max(1, min(MAX_CHUNK, math.ceil(left / (GUIDED_FACTOR * max(1, n_threads)))))
+        sizes.append(size)
+        left -= size
+    return sizes
 
 
 def lost_record(spec: RunSpec, reason: str) -> RunRecord:
@@ -160,7 +186,7 @@ def run_campaign(
     resume:
         Skip runs the journal holds; ``False`` deletes the previous results first.
     chunk:
-        Runs per Dask task (default: ``execution.chunk``, else :func:`auto_chunk`).
+        Runs per Dask task (default: ``execution.chunk``, else guided, :func:`chunk_sizes`).
     progress:
         Called as ``progress(done, total)`` (skipped runs count as done).
     on_record:
@@ -186,20 +212,26 @@ def run_campaign(
     if progress is not None:
         progress(skipped, total)
 
-    def deliver(rec: RunRecord) -> None:
-        entry = rec.to_json()
-        if rec.timeseries is not None:
-            ts_dir.mkdir(parents=True, exist_ok=True)
-            f = ts_dir / f"{rec.run_id}.parquet"
-            f.write_bytes(rec.timeseries)
-            entry["timeseries_file"] = str(f.relative_to(out))
-        journal.append(entry)
-        entries[rec.run_id] = entry
-        state["done"] += 1
+    def deliver(records: list[RunRecord]) -> None:
+        # the records of one task together: one journal write and flush, one progress call
+        batch = []
+        for rec in records:
+            entry = rec.to_json()
+            if rec.timeseries is not None:
+                ts_dir.mkdir(parents=True, exist_ok=True)
+                f = ts_dir / f"{rec.run_id}.parquet"
+                f.write_bytes(rec.timeseries)
+                entry["timeseries_file"] = str(f.relative_to(out))
+            batch.append(entry)
+        journal.append(*batch)
+        for rec, entry in zip(records, batch, strict=True):
+            entries[rec.run_id] = entry
+        state["done"] += len(records)
         if progress is not None:
             progress(state["done"], total)
         if on_record is not None:
-            on_record(rec)
+            for rec in records:
+                on_record(rec)
 
     t0 = time.perf_counter()
     stats = ExecutionStats(n_workers=1)
@@ -272,11 +304,11 @@ def _finish(campaign: Campaign, entries: dict[str, dict[str, Any]], *, executed:
         retried_runs=len(stats.retried))
 
 
-def _serial(todo: list[RunSpec], deliver: Callable[[RunRecord], None]) -> None:
+def _serial(todo: list[RunSpec], deliver: Callable[[list[RunRecord]], None]) -> None:
     cache = WorkerCache()
     try:
         for spec in todo:
-            deliver(execute(spec, cache))
+            deliver([execute(spec, cache)])
     finally:
         cache.close()
 
@@ -313,7 +345,7 @@ def start_local_cluster(workers: int | None) -> Any:
 
 
 def _dask(todo: list[RunSpec], *, client: Any, workers: int | None, scheduler: str | None,
-          chunk: int | None, deliver: Callable[[RunRecord], None]) -> ExecutionStats:
+          chunk: int | None, deliver: Callable[[list[RunRecord]], None]) -> ExecutionStats:
     dist = _distributed()
     Client, KilledWorker, as_completed = dist.Client, dist.KilledWorker, dist.as_completed
     cluster = None
@@ -338,7 +370,6 @@ def _dask(todo: list[RunSpec], *, client: Any, workers: int | None, scheduler: s
         stats = ExecutionStats(n_workers=(workers or os.cpu_count() or 1)
                                if cluster is not None else len(connected))
         n_threads = sum(connected.values())
-        size = chunk or auto_chunk(len(todo), n_threads)
         ordered = sorted(todo, key=lambda r: (r.backend_key, r.index))
         token = uuid.uuid4().hex[:8]
         watchdog = _Watchdog(client)
@@ -350,8 +381,10 @@ def _dask(todo: list[RunSpec], *, client: Any, workers: int | None, scheduler: s
             watchdog.watch(fut, hang_budget(specs))
             return fut
 
-        futures = [submit(ordered[i:i + size], f"armcosim-sweep-{token}-{i}")
-                   for i in range(0, len(ordered), size)]
+        futures, i = [], 0
+        for size in chunk_sizes(len(ordered), n_threads, chunk):
+            futures.append(submit(ordered[i:i + size], f"armcosim-sweep-{token}-{i}"))
+            i += size
         watchdog.start()
         queue = as_completed(futures)
         for fut in queue:
@@ -383,8 +416,7 @@ def _dask(todo: list[RunSpec], *, client: Any, workers: int | None, scheduler: s
                 records = [lost_record(s, f"{type(err).__name__}: {err}") for s in specs]
             finally:
                 fut.release()
-            for rec in records:
-                deliver(rec)
+            deliver(records)
         watchdog.stop()
         stats.restarted_workers = sorted(set(stats.restarted_workers) |
                                          {w for w, _ in watchdog.hung.values()})

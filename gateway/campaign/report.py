@@ -82,13 +82,19 @@ def _figure(campaign: Campaign, rows: list[dict[str, Any]], metric: str,
         ax.grid(True, alpha=0.3)
     axes[0][0].set_ylabel(metric, fontsize=8)
     axes[0][-1].legend(fontsize=7, loc="best")
+    return _png_img(fig, f"{metric} against the inputs")
+
+
+def _png_img(fig: Any, alt: str) -> str:
+    """``fig`` laid out, closed and inlined as an ``<img>`` (PNG, 90 dpi) with ``alt``."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90)
     plt.close(fig)
     data = base64.b64encode(buf.getvalue()).decode("ascii")
-    alt = html.escape(f"{metric} against the inputs")
-    return f'<img alt="{alt}" src="data:image/png;base64,{data}">'
+    return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
 
 
 def _cell(v: Any) -> str:
@@ -128,12 +134,7 @@ def _sensitivity_figure(result: dict[str, Any], metrics: list[str]) -> str:
     axes[0][0].set_yticks(y, names, fontsize=7)
     axes[0][0].invert_yaxis()
     axes[0][-1].legend(fontsize=6, loc="lower right")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=90)
-    plt.close(fig)
-    data = base64.b64encode(buf.getvalue()).decode("ascii")
-    return f'<img alt="sensitivity indices per input" src="data:image/png;base64,{data}">'
+    return _png_img(fig, "sensitivity indices per input")
 
 
 def _sensitivity_section(result: dict[str, Any], campaign: Campaign) -> list[str]:

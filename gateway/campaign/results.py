@@ -79,12 +79,13 @@ class Journal:
                 out[entry["run_id"]] = entry
         return out
 
-    def append(self, entry: dict[str, Any]) -> None:
-        """Write one entry and flush it (fsync at most once a second)."""
+    def append(self, *entries: dict[str, Any]) -> None:
+        """Write entries (one line each) and flush them (fsync at most once a second)."""
         if self._fh is None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._fh = self.path.open("a", encoding="utf-8")
-        self._fh.write(jsonio.dumps(entry, compact=True) + "\n")
+        self._fh.write("".join(jsonio.dumps(_journal_entry(e), compact=True) + "\n"
+                               for e in entries))
         self._fh.flush()
         now = time.monotonic()
         if now - self._synced > 1.0:
@@ -98,6 +99,20 @@ class Journal:
             os.fsync(self._fh.fileno())
             self._fh.close()
             self._fh = None
+
+
+def _journal_entry(entry: dict[str, Any]) -> dict[str, Any]:
+    """``entry`` with its non-finite metrics as None, as the JSON writer writes them.
+
+    Done here, on the one flat dict of floats, so that ``jsonio.dumps`` takes its
+    C-encoder path (a settling time of inf sent it through its general conversion:
+    0.34 ms a record, the client's largest cost per result).
+    """
+    metrics = entry.get("metrics")
+    if not isinstance(metrics, dict):
+        return entry
+    return entry | {"metrics": {k: v if not isinstance(v, float) or math.isfinite(v) else None
+                                for k, v in metrics.items()}}
 
 
 def _input_value(v: Any) -> Any:

@@ -34,7 +34,7 @@ import time
 import traceback
 from collections import OrderedDict
 from collections.abc import Callable, Iterator
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -87,14 +87,19 @@ class RunRecord:
 
     def to_json(self) -> dict[str, Any]:
         """The record as JSON data, without the time series."""
-        out = asdict(self)
-        out.pop("timeseries")
+        # field by field, not dataclasses.asdict: that deep-copies every metric, which
+        # made this the client's largest cost per result (0.5 of 1.2 ms under cProfile)
+        out = {name: getattr(self, name) for name in _RECORD_FIELDS}
+        out["metrics"] = dict(self.metrics)
         return out
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> RunRecord:
         """The inverse of :meth:`to_json`."""
         return cls(**{k: v for k, v in data.items() if k in cls.__dataclass_fields__})
+
+
+_RECORD_FIELDS = tuple(f.name for f in fields(RunRecord) if f.name != "timeseries")
 
 
 def nan_metrics() -> dict[str, float]:

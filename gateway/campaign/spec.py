@@ -96,7 +96,7 @@ import numpy as np
 
 from armcosim.models.errors import RobotFileError
 from armcosim.models.params import param_table, robot_params
-from armcosim.models.robot import N_JOINTS, load_robot_spec
+from armcosim.models.robot import N_JOINTS, RobotSpec, load_robot_spec
 
 from .. import config as run_config
 from ..checks import Checker, parse_toml, read_config_text
@@ -684,6 +684,7 @@ def _expand(name: str, base: dict[str, Any], params: tuple[Parameter, ...], plan
     runs: list[RunSpec] = []
     seen: dict[str, int] = {}
     parsed: dict[str, run_config.RunConfig] = {}  # runs that differ only in plant values
+    robots: dict[RobotSpec, RobotSpec] = {}  # equal robots -> the first (shared)
     resettable: set[str] = set()
     width = max(4, len(str(max(n, 1) - 1)))
     for index, xs in enumerate(plan.values):
@@ -731,6 +732,11 @@ def _expand(name: str, base: dict[str, Any], params: tuple[Parameter, ...], plan
                 cfg = run_config.parse_run_config(copy.deepcopy(run), default_name=run_name)
             except ConfigError as err:
                 raise ConfigError(f"run {run_name} ({where}): {err}") from err
+            # one RobotSpec object for the runs of one robot: pickle writes a shared
+            # object once per Dask task, and the robot is 2/3 of a run's pickled size
+            shared = robots.setdefault(cfg.robot, cfg.robot)
+            if shared is not cfg.robot:
+                cfg = replace(cfg, robot=shared)
             parsed[key] = cfg
         cfg = replace(cfg, name=run_name)
         if cfg.backend not in resettable:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import math
+import pickle
 from pathlib import Path
 from typing import Any
 
@@ -382,6 +383,19 @@ def test_run_ids_hash_the_inputs() -> None:
     assert len(set(ids)) == len(ids)
     assert ids == [r.run_id for r in b.runs] == [r.run_id for r in c.runs]  # not inputs
     assert set(ids).isdisjoint(r.run_id for r in d.runs)  # the metric definition is
+
+
+def test_runs_of_one_robot_share_its_spec_and_pickle_small() -> None:
+    c = make(short_sweep())  # kd varies: each run's configuration is parsed on its own
+    assert len({id(r.config) for r in c.runs}) == len(c.runs)
+    assert all(r.config.robot is c.runs[0].config.robot for r in c.runs)
+    assert c.runs[0].config.robot == load_robot_spec(c.runs[0].run["robot"])
+    # a Dask task of several runs carries the robot once
+    one, six = len(pickle.dumps(c.runs[:1])), len(pickle.dumps(c.runs))
+    robot = len(pickle.dumps(c.runs[0].config.robot))
+    assert six < 6 * one - 4 * robot
+    back = pickle.loads(pickle.dumps(c.runs))
+    assert [r.config for r in back] == [r.config for r in c.runs]
 
 
 def test_repeated_discrete_draws_are_distinct_runs() -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import signal
@@ -20,6 +21,7 @@ import pytest
 
 from armcosim.gateway.backends.sim import SimBackend
 from armcosim.gateway.campaign import CampaignSummary, metric_columns, run_campaign
+from armcosim.gateway.campaign.results import Journal
 from armcosim.gateway.cli import main
 from armcosim.gateway.errors import BackendInitError
 from tests.gateway.test_campaign_config import make, short_sweep
@@ -235,3 +237,27 @@ def test_ctrl_c_stops_the_command_and_the_rerun_finishes_the_rest(tmp_path: Path
     rows = pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()
     assert [r["index"] for r in rows] == list(range(n))
     assert all(r["status"] == "completed" for r in rows)  # the interrupted run was not kept
+
+
+def test_journal_writes_a_batch_as_strict_json_lines_and_reads_it_back(tmp_path: Path) -> None:
+    journal = Journal(tmp_path / "journal.jsonl")
+    entries: list[dict[str, Any]] = [{"run_id": f"r{i}", "status": "completed",
+                "metrics": {"max_error": 1e-3 * (i + 1), "settling_time": math.inf,
+                            "energy": math.nan}} for i in range(3)]
+    journal.append(*entries)
+    journal.append({"run_id": "r3", "status": "error", "metrics": {"max_error": -math.inf}})
+    journal.close()
+    lines = (tmp_path / "journal.jsonl").read_text().splitlines()
+    assert len(lines) == 4  # one line per entry
+
+    def refuse(name: str) -> None:
+        raise ValueError(name)
+
+    parsed = [json.loads(line, parse_constant=refuse) for line in lines]  # strict JSON
+    assert parsed[0]["metrics"] == {"max_error": 1e-3, "settling_time": None, "energy": None}
+    assert parsed[3]["metrics"] == {"max_error": None}
+    assert entries[0]["metrics"]["settling_time"] == math.inf  # the caller's data unchanged
+    back = journal.load()
+    assert list(back) == ["r0", "r1", "r2", "r3"]
+    assert back["r2"]["metrics"]["max_error"] == 3e-3  # floats round-trip exactly
+    assert math.isnan(back["r1"]["metrics"]["settling_time"])

@@ -13,6 +13,7 @@ import pytest
 
 from armcosim.gateway.backends.sim import SimBackend
 from armcosim.gateway.campaign import WorkerCache, compute_metrics, execute
+from armcosim.gateway.campaign.executor import GUIDED_FACTOR, MAX_CHUNK, chunk_sizes
 from armcosim.gateway.campaign.metrics import Criterion, reproducible_columns, verdict
 from armcosim.gateway.campaign.spec import RunSpec
 from armcosim.gateway.errors import ConfigError
@@ -325,3 +326,29 @@ def test_a_run_that_does_not_end_in_time_ends_as_timeout(
     assert sim_time(auto.config) == pytest.approx(sim_time(auto.config, make_path(auto.config)))
     assert sim_time(auto.config) == pytest.approx(0.3)
     assert sim_time(campaign.runs[0].config) == 20.0  # a fixed duration
+
+
+@pytest.mark.parametrize(("n", "threads"), [(1, 1), (3, 2), (40, 2), (100, 1), (100, 2),
+                                            (1000, 8), (5000, 4)])
+def test_guided_chunks_cover_every_run_large_first_single_runs_last(n: int,
+                                                                     threads: int) -> None:
+    sizes = chunk_sizes(n, threads)
+    assert sum(sizes) == n and all(1 <= s <= MAX_CHUNK for s in sizes)
+    assert sizes == sorted(sizes, reverse=True)  # the scheduler hands them out in order
+    # each takes its share of what is left: no thread waits at the end for a long task
+    left = n
+    for s in sizes:
+        assert s == min(MAX_CHUNK, max(1, math.ceil(left / (GUIDED_FACTOR * threads))))
+        left -= s
+    assert sizes[-1] == 1
+
+
+def test_guided_chunks_make_fewer_tasks_for_a_small_campaign() -> None:
+    # bench.sweep's 100 runs: 25 tasks of 4 under the former 16 tasks per thread
+    assert chunk_sizes(100, 2) == [25, 19, 14, 11, 8, 6, 5, 3, 3, 2, 1, 1, 1, 1]
+
+
+def test_a_fixed_chunk_size_is_kept() -> None:
+    assert chunk_sizes(10, 2, chunk=4) == [4, 4, 2]
+    assert chunk_sizes(3, 2, chunk=8) == [3]
+    assert chunk_sizes(5, 2, chunk=1) == [1] * 5
