@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import copy
 import inspect
-import subprocess
-import sys
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -21,6 +19,8 @@ from armcosim.gateway.backends import BACKEND_OPTIONS, BACKENDS, CANOPEN_OPTIONS
 from armcosim.gateway.checks import MAX_CONFIG_BYTES, ConfigFileError
 from armcosim.gateway.config import load_run_config, parse_run_config
 from armcosim.gateway.errors import ConfigError
+from tests.gateway.cliutil import assert_refused, cli
+from tests.gateway.cliutil import write_toml as _write
 
 
 def _demo() -> dict[str, Any]:
@@ -36,42 +36,6 @@ def _sim(**top: Any) -> dict[str, Any]:
     data["settle"] = 0.0
     data.update(top)
     return data
-
-
-def _toml(value: Any) -> str:
-    if isinstance(value, str):
-        return f'"{value}"'
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, list):
-        return "[" + ", ".join(_toml(v) for v in value) + "]"
-    if isinstance(value, float) and value != value:
-        return "nan"
-    if value == float("inf"):
-        return "inf"
-    return repr(value)
-
-
-def _write(path: Path, data: dict[str, Any]) -> Path:
-    lines = [f"{k} = {_toml(v)}" for k, v in data.items() if not isinstance(v, dict)]
-    for k, v in data.items():
-        if isinstance(v, dict):
-            lines.append(f"[{k}]")
-            lines += [f"{kk} = {_toml(vv)}" for kk, vv in v.items()]
-    path.write_text("\n".join(lines) + "\n")
-    return path
-
-
-def cli(*args: str, timeout: float = 180) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "armcosim.gateway", *args],
-                          capture_output=True, text=True, timeout=timeout, check=False)
-
-
-def assert_refused(res: subprocess.CompletedProcess[str], *fragments: str) -> None:
-    assert res.returncode == 2, (res.returncode, res.stderr)
-    assert "Traceback" not in res.stderr, res.stderr
-    for f in fragments:
-        assert f in res.stderr, (f, res.stderr)
 
 
 @pytest.mark.parametrize("key", ["duration", "settle"])
@@ -133,6 +97,19 @@ def test_a_misspelt_backend_option_is_named_with_its_nearest_option(tmp_path: Pa
     ("canopen-sim", {"mdoe": "cst"}, "(did you mean 'mode'?)"),
     ("canopen-sim", {"mode": "csx"}, "backend_options.mode = 'csx': expected one of cst"),
     ("canopen-sim", {"inner_steps": 0}, "backend_options.inner_steps = 0"),
+    ("canopen-sim", {"drive": {"bandwidht": 20.0}},
+     "backend_options.drive.bandwidht = (unknown key): expected one of axes, bandwidth"),
+    ("canopen-sim", {"drive": {"sync_watchdog": -1}},
+     "backend_options.drive.sync_watchdog = -1: expected an integer in 0..100000"),
+    ("canopen-sim", {"drive": {"qd0": [0, 0, 0, 0, 0, "fast"]}}, "backend_options.drive.qd0[6]"),
+    ("canopen-sim", {"drive": {"trace": "drives.txt"}},
+     "backend_options.drive.trace = 'drives.txt': expected an .asc or .blf file name"),
+    ("canopen-sim", {"plant": "fmu", "plant_options": {"fmii": 3}},
+     "backend_options.plant_options.fmii = (unknown key)"),
+    ("canopen-sim", {"plant": "fmu", "plant_options": {"fmi": 4}},
+     "backend_options.plant_options.fmi = 4: expected one of 2, 3"),
+    ("canopen-sim", {"plant_options": {"qd0": [0.0] * 6}},
+     "backend_options.plant_options.qd0 = (unknown key): expected one of h_internal"),
 ])
 def test_backend_options_are_checked_at_parse_time(backend: str, options: dict[str, Any],
                                                    fragment: str) -> None:
@@ -140,6 +117,15 @@ def test_backend_options_are_checked_at_parse_time(backend: str, options: dict[s
     with pytest.raises(ConfigError) as info:
         parse_run_config(data)
     assert fragment in str(info.value)
+    assert "__init__" not in str(info.value) and "argument" not in str(info.value)
+
+
+def test_the_simulated_drives_declare_their_options() -> None:
+    from armcosim.gateway.backends import SIM_DRIVE_OPTIONS
+    from armcosim.gateway.drives.sim_drive import SimulatedDrive
+
+    accepted = set(inspect.signature(SimulatedDrive.__init__).parameters)
+    assert set(SIM_DRIVE_OPTIONS) <= accepted  # every declared key is taken
 
 
 def test_every_registered_backend_declares_its_options() -> None:
