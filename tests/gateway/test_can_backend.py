@@ -296,8 +296,11 @@ def test_five_percent_loss_and_two_percent_duplicates_do_not_stop_the_arm() -> N
     # 10 s of simulated time at 50 Hz (500 cycles). With 5 % loss each way an axis misses
     # its feedback in ~10 % of the cycles (the SYNC or its TPDO lost), so 3 misses in a row
     # happen about once per 1000 axis-cycles: the watchdog here tolerates 6.
+    # The heartbeat consumer time must outlast a stall of this process that is not the
+    # fault under test (0.51 s was seen late in a full test session, at load 1.3); losing
+    # 1 s of heartbeats to 5 % loss alone would take ten in a row.
     be = _backend(period=0.02, watchdog_cycles=6, fault_seed=11, feedback_timeout=0.02,
-                  heartbeat_timeout=0.5)
+                  heartbeat_timeout=1.0)
     drive = be.drive
     fb = be.fault_bus
     assert fb is not None
