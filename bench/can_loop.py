@@ -47,8 +47,6 @@ import argparse
 import logging
 import math
 import os
-import socket
-import struct
 import subprocess
 import sys
 import time
@@ -94,19 +92,17 @@ def pin_to_loopback(bus: Any, group: str) -> Any:
     """Move an IPv4 ``udp_multicast`` bus's group membership and sends to 127.0.0.1.
 
     python-can has no option for it: this sets IP_MULTICAST_IF and the membership on
-    its (private) socket. Every participant must be pinned the same way.
+    its (private) socket, as the reference drive model's bus does (its helper, shared:
+    the bench may use the test model, never the other way). Every participant must be
+    pinned the same way.
     """
     from can.interfaces.udp_multicast import UdpMulticastBus
 
+    from tests.reference.cia402_drive import pin_group_to_loopback
+
     if not isinstance(bus, UdpMulticastBus):
         return bus
-    sock = bus._multicast._socket
-    membership = socket.inet_aton(group)
-    any_if = struct.pack("@I", socket.INADDR_ANY)
-    lo = socket.inet_aton("127.0.0.1")
-    sock.setsockopt(socket.IPPROTO_IP, socket.IP_DROP_MEMBERSHIP, membership + any_if)
-    sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, membership + lo)
-    sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, lo)
+    pin_group_to_loopback(bus._multicast._socket, group)
     return bus
 
 

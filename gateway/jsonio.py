@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path, PurePath
 from typing import Any
 
@@ -28,13 +28,17 @@ class JsonError(GatewayError, ValueError):
     """A value cannot be written as JSON, or a text is not strict JSON."""
 
 
-def jsonable(x: Any) -> Any:
+def jsonable(x: Any, *, other: Callable[[Any], Any] | None = None) -> Any:
     """A copy of ``x`` made only of JSON types; non-finite floats become ``None``.
+
+    ``other``: what a value of a type JSON cannot hold becomes (e.g. ``str``, for a
+    display that shows whatever a backend reports); by default such a value is an error.
 
     Raises
     ------
     JsonError
-        For a value of a type JSON cannot hold (a set, an object, bytes, ...).
+        For a value of a type JSON cannot hold (a set, an object, bytes, ...), unless
+        ``other`` is given.
     """
     if x is None or isinstance(x, bool | str):
         return x
@@ -43,22 +47,26 @@ def jsonable(x: Any) -> Any:
     if isinstance(x, float):
         return x if math.isfinite(x) else None
     if isinstance(x, Mapping):
-        return {_key(k): jsonable(v) for k, v in x.items()}
+        return {_key(k, other): jsonable(v, other=other) for k, v in x.items()}
     if isinstance(x, list | tuple):
-        return [jsonable(v) for v in x]
+        return [jsonable(v, other=other) for v in x]
     if type(x).__module__ == "numpy" and hasattr(x, "tolist"):
         # an ndarray or a NumPy scalar (numpy is not imported here: the CLI stays light)
-        return jsonable(x.tolist())
+        return jsonable(x.tolist(), other=other)
     if isinstance(x, PurePath):
         return str(x)
+    if other is not None:
+        return other(x)
     raise JsonError(f"{type(x).__name__} value {x!r:.80}: JSON cannot hold it")
 
 
-def _key(k: Any) -> str:
+def _key(k: Any, other: Callable[[Any], Any] | None = None) -> str:
     if isinstance(k, str):
         return k
     if isinstance(k, int | float | bool) or k is None:
         return json.dumps(k)
+    if other is not None:
+        return str(other(k))
     raise JsonError(f"key {k!r:.80}: a JSON object's keys are strings")
 
 

@@ -12,14 +12,12 @@ few array copies and comparisons: tens of microseconds per tick.
 
 from __future__ import annotations
 
-import math
 from typing import Any
-
-import numpy as np
 
 from armcosim.models.robot import RobotSpec
 
 from ..events import Event
+from ..jsonio import jsonable
 from ..report import SEVERE_EVENTS
 from .kinematics import reach
 from .session import Run, RunManager
@@ -43,20 +41,9 @@ def severity(kind: str) -> str:
 
 
 def clean(x: Any) -> Any:
-    """A JSON-safe copy: non-finite floats become ``None``, numpy values become Python ones."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {str(k): clean(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [clean(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return clean(x.tolist())
-    if isinstance(x, np.generic):
-        return clean(x.item())
-    if x is None or isinstance(x, bool | int | str):
-        return x
-    return str(x)
+    """A JSON-safe copy: non-finite floats become ``None``, numpy values Python ones, and
+    anything else JSON cannot hold its ``str()`` (a backend's status may hold any value)."""
+    return jsonable(x, other=str)
 
 
 def event_dict(i: int, ev: Event) -> dict[str, Any]:

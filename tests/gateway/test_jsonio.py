@@ -60,6 +60,17 @@ def test_values_json_cannot_hold_are_refused_not_stringified() -> None:
         jsonio.dumps({(1, 2): 0})
 
 
+def test_the_monitor_shows_what_json_cannot_hold_as_text() -> None:
+    # a backend's status may hold any value: the monitor's display names it, the writer
+    # (without ``other``) refuses it
+    status = {"state": {1, 2}, "load": np.float32(0.5), "bad": math.nan, 3: [np.int64(4)]}
+    shown = jsonio.jsonable(status, other=str)
+    assert json.loads(json.dumps(shown, allow_nan=False)) == {
+        "state": "{1, 2}", "load": 0.5, "bad": None, "3": [4]}
+    with pytest.raises(jsonio.JsonError, match="set value"):
+        jsonio.jsonable(status)
+
+
 def test_the_reader_refuses_nan_and_names_line_and_column() -> None:
     with pytest.raises(jsonio.JsonError, match="NaN is not JSON"):
         jsonio.loads('{"x": NaN}')

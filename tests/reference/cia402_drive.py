@@ -776,14 +776,18 @@ def open_bus(interface: str, channel: str, port: int = DEFAULT_UDP_PORT,
         return can.Bus(interface=interface, channel=channel)
     bus: Any = can.Bus(interface="udp_multicast", channel=channel, port=port)
     if loopback and ":" not in channel:
-        sock = bus._multicast._socket
-        group = socket.inet_aton(channel)
-        any_if = struct.pack("@I", socket.INADDR_ANY)
-        lo = socket.inet_aton("127.0.0.1")
-        sock.setsockopt(socket.IPPROTO_IP, socket.IP_DROP_MEMBERSHIP, group + any_if)
-        sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, group + lo)
-        sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, lo)
+        pin_group_to_loopback(bus._multicast._socket, channel)
     return bus
+
+
+def pin_group_to_loopback(sock: socket.socket, group: str) -> None:
+    """Move an IPv4 multicast socket's membership of ``group`` and its sends to 127.0.0.1."""
+    membership = socket.inet_aton(group)
+    any_if = struct.pack("@I", socket.INADDR_ANY)
+    lo = socket.inet_aton("127.0.0.1")
+    sock.setsockopt(socket.IPPROTO_IP, socket.IP_DROP_MEMBERSHIP, membership + any_if)
+    sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, membership + lo)
+    sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, lo)
 
 
 def serve(interface: str, channel: str, node_ids: Iterable[int], eds: Path,
