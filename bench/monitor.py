@@ -33,7 +33,9 @@ rounds, which other load on the machine disturbs least) are reported, and
 ``paired_slowdown_pct``: the median over the monitored rounds of each one's rate
 against the bare rounds either side of it (the machine's speed drifts over seconds;
 a pair sees nearly the same drift). Target:
-``steps_per_s_with`` within 5 % of ``steps_per_s_without``.
+``steps_per_s_with`` within 2 % of ``steps_per_s_without`` (:data:`TARGET_PCT`; issue 20,
+the medians). ``watch_cpu_pct``: the CPU the web server and the tabs used during the
+monitored rounds (% of one core, median): what a quiet machine's other core must absorb.
 """
 
 from __future__ import annotations
@@ -75,6 +77,7 @@ SETTLE_WINDOW = 0.25  # s over which the tabs' CPU use is measured while they se
 SETTLE_BELOW = 0.10  # CPU seconds per second (all the browser's processes): settled
 SETTLE_TIMEOUT = 15.0  # s
 SETTLED: list[float] = []  # s each round waited for the tabs to settle
+TARGET_PCT = 2.0  # slowdown of the medians with two tabs, %
 
 
 def config(duration: float) -> dict[str, Any]:
@@ -192,17 +195,25 @@ def chromium_tabs(url: str, n: int) -> Iterator[list[Any]]:
 
 
 WS_TAB = """
-import json, sys
+import json, struct, sys
+import numpy as np
 from websockets.sync.client import connect
 frames = samples = 0
 with connect(sys.argv[1], open_timeout=5, close_timeout=2, max_size=None) as ws:
     try:
         while True:
-            msg = json.loads(ws.recv())
-            if msg.get("type") == "data":
-                frames += 1
-                samples += len(msg.get("samples", {}).get("t", []))
-                print(frames, samples, flush=True)
+            msg = ws.recv()
+            if isinstance(msg, str):  # hello, replies
+                json.loads(msg)
+                continue
+            # a data frame (gateway/monitor/frames.py): read it all, as a tab does
+            _, _, flags, run, n, j, p, f, size = struct.unpack_from("<4sHHIIIIII", msg)
+            if size:
+                json.loads(msg[32:32 + size])
+            np.frombuffer(msg, "<f8", offset=32 + size + -size % 8)
+            frames += 1
+            samples += n
+            print(frames, samples, flush=True)
     except Exception:
         pass
 """
@@ -370,6 +381,7 @@ def session_rounds(data: dict[str, Any], cfg: RunConfig, repeats: int, out: Path
     without: list[float] = []
     with_: list[float] = []
     idle: list[float] = []
+    watch: list[float] = []  # CPU of the web server and the tabs while a run is watched
     try:
         with chromium_tabs(server.url, 2) as pages:
             _wait(lambda: server.clients == 2)
@@ -387,14 +399,19 @@ def session_rounds(data: dict[str, Any], cfg: RunConfig, repeats: int, out: Path
             for _ in range(repeats):
                 bare()
                 SETTLED.append(settle_tabs())
+                c0, t0 = _children_cpu(), time.monotonic()
                 with_.append(run_watched(manager)[1])
+                c1 = _children_cpu()
+                if c0 is not None and c1 is not None:
+                    watch.append(100.0 * (c1 - c0) / (time.monotonic() - t0))
             bare()
             seen = [p.evaluate(TAB_COUNTS) for p in pages]
     finally:
         manager.shutdown()
         server.close()
     return without, with_, {"tabs": seen, "idle_cpu_pct": statistics.median(idle)
-                            if idle else None}
+                            if idle else None,
+                            "watch_cpu_pct": statistics.median(watch) if watch else None}
 
 
 def burner_rate(cfg: RunConfig, *, pinned: bool) -> float:
@@ -456,7 +473,7 @@ def pool(paths: list[Path]) -> dict[str, Any]:
             "paired_slowdown_ci95_pct": [100.0 * (1.0 - hi), 100.0 * (1.0 - lo)],
             "control_slowdown_pct": 100.0 * (1.0 - statistics.median(control)),
             "control_slowdown_ci95_pct": [100.0 * (1.0 - chi), 100.0 * (1.0 - clo)],
-            "target_pct": 5.0, "conditions": sorted(str(x) for x in modes)}
+            "target_pct": TARGET_PCT, "conditions": sorted(str(x) for x in modes)}
 
 
 def _wait(cond: Any, timeout: float = 30.0) -> None:
@@ -507,11 +524,11 @@ def main(argv: list[str] | None = None) -> int:
             clo, chi = pooled["control_slowdown_ci95_pct"]
             print(f"{pooled['runs']} runs, {pooled['pairs']} monitored rounds, each against "
                   f"its bare neighbours: slowdown {pooled['paired_slowdown_pct']:.2f} % "
-                  f"(95 % interval {lo:.2f} … {hi:.2f} %; target <= 5 %)")
+                  f"(95 % interval {lo:.2f} … {hi:.2f} %; target <= {TARGET_PCT:g} %)")
             print(f"  control, bare rounds against theirs: {pooled['control_slowdown_pct']:.2f} "
                   f"% ({clo:.2f} … {chi:.2f} %)")
             print("  conditions: " + "; ".join(pooled["conditions"]))
-        return 0 if pooled["paired_slowdown_ci95_pct"][1] <= 5.0 else 1
+        return 0 if pooled["paired_slowdown_ci95_pct"][1] <= TARGET_PCT else 1
     args.session = args.tabs == "chromium" and not args.fresh
     if args.session and (args.reference or args.no_settle):
         p.error("--reference and --no-settle apply to rounds with a fresh browser or "
@@ -554,7 +571,7 @@ def main(argv: list[str] | None = None) -> int:
     plo, phi = median_ci95(paired)
     result = {
         "steps_per_s_without": w0, "steps_per_s_with": w1, "ratio": w1 / w0,
-        "slowdown_pct": 100.0 * (1.0 - w1 / w0), "target_pct": 5.0,
+        "slowdown_pct": 100.0 * (1.0 - w1 / w0), "target_pct": TARGET_PCT,
         "best_without": b0, "best_with": b1, "best_slowdown_pct": 100.0 * (1.0 - b1 / b0),
         "paired_slowdown_pct": 100.0 * (1.0 - statistics.median(paired)),
         "paired_slowdown_iqr_pct": [100.0 * (1.0 - pq[2]), 100.0 * (1.0 - pq[0])],
@@ -567,6 +584,7 @@ def main(argv: list[str] | None = None) -> int:
         "mode": "session" if args.session else "fresh per round",
         "sched": SCHED_GOT[-1] if SCHED_GOT else "default (as started)",
         "idle_cpu_pct": extra.get("idle_cpu_pct"),
+        "watch_cpu_pct": extra.get("watch_cpu_pct"),
         "settle_s": statistics.median(SETTLED) if SETTLED else None,
         "cpus": os.cpu_count(),
         "steps_per_s_cpu_neighbour": statistics.median(burner) if burner else None,
@@ -585,7 +603,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  with monitor + 2 {args.tabs:8s}{w1:10.0f} steps/s   rounds: "
               + ", ".join(f"{x:.0f}" for x in with_))
         print(f"  slowdown {result['slowdown_pct']:.1f} % of the medians, "
-              f"{result['best_slowdown_pct']:.1f} % of the best rounds (target <= 5 %)")
+              f"{result['best_slowdown_pct']:.1f} % of the best rounds "
+              f"(target <= {TARGET_PCT:g} %)")
         print(f"  paired (each monitored round against the bare rounds either side): "
               f"{result['paired_slowdown_pct']:.1f} % (quartiles "
               + ", ".join(f"{x:.1f}" for x in result["paired_slowdown_iqr_pct"])
@@ -599,6 +618,9 @@ def main(argv: list[str] | None = None) -> int:
         if SETTLED:
             print(f"  each monitored run started once the browser had settled "
                   f"({statistics.median(SETTLED):.1f} s after the tabs connected)")
+        if result["watch_cpu_pct"] is not None:
+            print(f"  the web server and both tabs while a run is watched: "
+                  f"{result['watch_cpu_pct']:.1f} % of a core")
         if result["idle_cpu_pct"] is not None:
             print(f"  the idle tabs and web server during the bare rounds: "
                   f"{result['idle_cpu_pct']:.1f} % of a core")
@@ -608,7 +630,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"({100 * (1 - nb / w0):.1f} % slower)")
         print("  tabs saw "
               + "; ".join(json.dumps(t) for t in extra.get("tabs", [])))
-    return 0 if result["slowdown_pct"] <= 5.0 else 1
+    return 0 if result["slowdown_pct"] <= TARGET_PCT else 1
 
 
 if __name__ == "__main__":

@@ -4,8 +4,9 @@ The web server runs in its own process (:mod:`.worker`) so that its work — pos
 tool paths, JSON for every tab, the event loop — never takes the control loop's
 GIL. What stays here is :class:`Collector`: a few times per frame period the
 bridge thread of :class:`~armcosim.gateway.monitor.server.MonitorServer` asks it
-for the samples the loop published since the last call (copied out of the
-:class:`~armcosim.gateway.monitor.tap.LoopTap`, bounded), the supervisor's new
+for the samples the loop published since the last call (gathered from the
+recording's rows straight into one array of the data frame's sample records,
+:meth:`~armcosim.gateway.monitor.tap.LoopTap.read_records`, bounded), the supervisor's new
 events, and the status, settings and backend status when they changed. That is a
 few array copies and comparisons: tens of microseconds per tick.
 """
@@ -19,6 +20,7 @@ from armcosim.models.robot import RobotSpec
 from ..events import Event
 from ..jsonio import jsonable
 from ..report import SEVERE_EVENTS
+from .frames import VERSION as FRAME_VERSION
 from .kinematics import reach
 from .session import Run, RunManager
 
@@ -60,7 +62,7 @@ def hello_base(manager: RunManager) -> dict[str, Any]:
     joints = [{"type": j.type, "qlim": list(j.qlim), "tau_max": cfg.limits.tau_max[i],
                "qd_max": cfg.limits.qd_max[i]} for i, j in enumerate(spec.joints)]
     out: dict[str, Any] = clean({
-        "type": "hello", "protocol": 1,
+        "type": "hello", "protocol": 1, "frame_version": FRAME_VERSION,
         "robot": {"name": spec.name, "arm_type": spec.arm_type, "joints": joints,
                   "reach": reach(spec), "source": spec.path},
         "config": {"name": cfg.name, "backend": cfg.backend, "source": cfg.source},
@@ -99,7 +101,7 @@ class Collector:
                 self.viewers)
 
     def collect(self) -> dict[str, Any]:
-        """The update for this tick: ``run``, maybe ``reset``, ``block``, ``events``,
+        """The update for this tick: ``run``, maybe ``reset``, ``records``, ``events``,
         ``status``, ``settings``, ``backend``."""
         m = self.manager
         run = m.current
@@ -111,10 +113,10 @@ class Collector:
             self._backend_obj = None
             update.update(run=run.number, reset=True, spec=run.config.robot, backend=None)
         if run is not None:
-            block = run.tap.read_since(self._next_seq, limit=self.per_tick)
-            if block.n:
-                self._next_seq = int(block.seq[-1]) + 1
-                update["block"] = block
+            records, _ = run.tap.read_records(self._next_seq, limit=self.per_tick)
+            if records.shape[0]:
+                self._next_seq = int(records[-1, 0]) + 1
+                update["records"] = records  # one array: one buffer to pickle
             sup = run.supervisor
             if sup is not None and len(sup.events) > self._n_events:
                 events = sup.events

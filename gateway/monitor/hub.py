@@ -10,30 +10,29 @@ backend status when they changed. Each tab has a :class:`Cursor`;
 the history, a slow tab gets everything when it catches up (or the newest
 ``history`` samples if it fell further behind), and a closed tab costs nothing.
 
-Data frame (JSON object, ``type = "data"``): ``run`` (number), ``reset`` (a new
-run: drop what you have), ``samples`` (columns ``seq, k, t, q, q_ref, e, tau,
-sat, stop, tool, tool_ref``; vectors per sample; SI units; ``tool`` and
-``tool_ref`` are ``null`` for samples a fast run thinned out), ``pose``
-(``points`` (14, 3), ``frames`` (8, 12): origin, x, y, z per frame; ``seq``,
-``k``, ``t`` of its sample), ``events`` (new supervisor events, each with ``i``
-its index in the run), ``status``, ``settings`` and ``backend`` (each when it
-changed).
+What a tab gets is one binary data frame per update (:mod:`.frames`, version 1):
+the new sample records (``seq, k, t, q, q_ref, e, tau, tool, tool_ref, sat, stop``;
+SI units; ``tool`` and ``tool_ref`` NaN for samples a fast run thinned out), the
+latest pose (stick-figure points and joint frames, with ``seq``, ``k``, ``t`` of its
+sample), ``reset`` for a new run, and a JSON section with the new supervisor events
+and the status, settings and backend status when they changed. The history is a
+ring of those records (numpy), so a frame is the ring's rows as they are: no
+per-sample Python objects, no text.
 """
 
 from __future__ import annotations
 
-import collections
+import bisect
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from armcosim.models.robot import RobotSpec
+from armcosim.models.robot import N_JOINTS, RobotSpec
 
-from .bridge import clean
-from .kinematics import pose_message, tool_positions
-from .tap import SampleBlock
+from . import frames
+from .kinematics import pose_arrays, tool_positions
 
 #: updates (and frames to every tab) per second: twice the page's drawing rate (it
 #: draws at most every 200 ms), so what it draws is at most 100 ms old; a frame that
@@ -42,8 +41,7 @@ from .tap import SampleBlock
 FRAME_HZ = 10.0
 MAX_TRAIL_PER_UPDATE = 12  # tool-path points computed per update
 MAX_EVENTS = 1000  # kept per run for new tabs (the recording has them all)
-SAMPLE_COLUMNS = ("seq", "k", "t", "q", "q_ref", "e", "tau", "sat", "stop", "tool",
-                  "tool_ref")
+COLUMNS = frames.columns(N_JOINTS)
 
 
 @dataclass
@@ -56,15 +54,6 @@ class Cursor:
     status: int = -1
     settings: int = -1
     backend: int = -1
-
-
-def _rows(a: NDArray[np.float64]) -> list[Any]:
-    """``a.tolist()``, with non-finite values as None (rare: only a failing run has them)."""
-    if np.isfinite(a).all():
-        out: list[Any] = a.tolist()
-        return out
-    cleaned: list[Any] = clean(a.tolist())
-    return cleaned
 
 
 class Hub:
@@ -81,11 +70,14 @@ class Hub:
     def __init__(self, spec: RobotSpec, *, history: int = 1200) -> None:
         self.spec = spec
         self.history = history
-        self.samples: collections.deque[tuple[Any, ...]] = collections.deque(maxlen=history)
+        self.width = frames.record_width(N_JOINTS)
+        self.ring = np.full((history, self.width), np.nan)  # sample records, see .frames
+        self.stored = 0  # records stored in this run; the newest is ring[(stored-1) % history]
         self.events: list[dict[str, Any]] = []
         self.event_offset = 0  # run index of events[0]
         self.run_number = 0
-        self.pose: dict[str, Any] | None = None
+        self.pose: NDArray[np.float64] | None = None  # the frame's pose section
+        self.pose_shape = (0, 0)
         self.status: dict[str, Any] = {}
         self.status_version = 0
         self.settings: dict[str, Any] | None = None
@@ -101,13 +93,13 @@ class Hub:
         if update.get("reset"):
             self.run_number = int(update["run"])
             self.spec = update.get("spec") or self.spec
-            self.samples.clear()
+            self.stored = 0
             self.events = []
             self.event_offset = 0
             self.pose = None
-        block = update.get("block")
-        if block is not None:
-            self._take_samples(block)
+        records = update.get("records")
+        if records is not None and records.shape[0]:
+            self._take_samples(records)
         events = update.get("events")
         if events:
             self.events.extend(events)
@@ -125,64 +117,72 @@ class Hub:
             self.backend = update["backend"]
             self.backend_version += 1
 
-    def _take_samples(self, block: SampleBlock) -> None:
-        d = block.data
-        n = block.n
+    def _take_samples(self, records: NDArray[np.float64]) -> None:
+        """Add (n, W) sample records (tool points NaN) to the ring, with tool points."""
+        records = records[-self.history:]
+        n = records.shape[0]
+        q, q_ref = records[:, COLUMNS["q"]], records[:, COLUMNS["q_ref"]]
         # tool positions for at most MAX_TRAIL_PER_UPDATE samples (the last one always):
         # all of them in a paced run, a thinned path when a run goes faster than real time
         pick = np.unique(np.linspace(n - 1, 0, min(n, MAX_TRAIL_PER_UPDATE)).round()
                          .astype(np.intp))
-        both = np.concatenate([d["q"][pick], d["q_ref"][pick]])
+        both = np.concatenate([q[pick], q_ref[pick]])
         finite = np.isfinite(both).all(axis=1)
         tools = np.full((2 * pick.size, 3), np.nan)
         if finite.any():
             tools[finite] = tool_positions(self.spec, both[finite])
-        tool: list[Any] = [None] * n
-        tool_ref: list[Any] = [None] * n
-        for i, j in enumerate(pick.tolist()):
-            tool[j] = _rows(tools[i]) if finite[i] else None
-            tool_ref[j] = _rows(tools[pick.size + i]) if finite[pick.size + i] else None
-        cols = [block.seq.tolist(), block.k.tolist(), _rows(block.t), _rows(d["q"]),
-                _rows(d["q_ref"]), _rows(d["e"]), _rows(d["tau"]), block.saturated.tolist(),
-                block.stopping.tolist(), tool, tool_ref]
-        self.samples.extend(zip(*cols, strict=True))
-        q_last = d["q"][-1]
+        records = records.copy()
+        records[pick, COLUMNS["tool"]] = tools[:pick.size]
+        records[pick, COLUMNS["tool_ref"]] = tools[pick.size:]
+        at = self.stored % self.history
+        first = min(n, self.history - at)
+        self.ring[at:at + first] = records[:first]
+        self.ring[:n - first] = records[first:]
+        self.stored += n
+        q_last = q[-1]
         if np.isfinite(q_last).all():
-            pose: dict[str, Any] = dict(pose_message(self.spec, q_last))
-            pose.update(seq=int(block.seq[-1]), k=int(block.k[-1]), t=float(block.t[-1]))
-            self.pose = pose
+            points, rows = pose_arrays(self.spec, q_last)
+            self.pose = np.concatenate([records[-1, :3], points.ravel(), rows.ravel()])
+            self.pose_shape = (points.shape[0], rows.shape[0])
+
+    def _records_since(self, seq: int) -> list[NDArray[np.float64]]:
+        """The ring's records with sequence numbers >= ``seq``, oldest first (views)."""
+        kept = min(self.stored, self.history)
+        base = self.stored - kept
+        ring, hist = self.ring, self.history
+        first = bisect.bisect_left(range(kept), seq, key=lambda i: ring[(base + i) % hist, 0])
+        if first >= kept:
+            return []
+        a, b = (base + first) % hist, (base + kept - 1) % hist + 1
+        return [ring[a:b]] if a < b else [ring[a:], ring[:b]]
 
     # ---- per tab
-    def frame_for(self, cur: Cursor) -> dict[str, Any] | None:
-        """What the tab with cursor ``cur`` has not seen (``None``: nothing); advances it."""
-        msg: dict[str, Any] = {"type": "data", "run": self.run_number}
-        if cur.run != self.run_number:
-            msg["reset"] = True
+    def frame_for(self, cur: Cursor) -> bytes | None:
+        """The data frame (:mod:`.frames`) of what the tab with cursor ``cur`` has not
+        seen (``None``: nothing); advances the cursor."""
+        reset = cur.run != self.run_number
+        if reset:
             cur.run, cur.seq, cur.event, cur.backend = self.run_number, 0, 0, -1
-        new: list[tuple[Any, ...]] = []
-        for s in reversed(self.samples):
-            if s[0] < cur.seq:
-                break
-            new.append(s)
-        if new:
-            new.reverse()
-            msg["samples"] = {name: list(col) for name, col in
-                              zip(SAMPLE_COLUMNS, zip(*new, strict=True), strict=True)}
-            cur.seq = new[-1][0] + 1
-            if self.pose is not None:
-                msg["pose"] = self.pose
+        blocks = self._records_since(cur.seq)
+        extra: dict[str, Any] = {}
+        if blocks:
+            cur.seq = int(blocks[-1][-1, 0]) + 1
         start = max(cur.event, self.event_offset)
         total = self.event_offset + len(self.events)
         if start < total:
-            msg["events"] = self.events[start - self.event_offset:]
+            extra["events"] = self.events[start - self.event_offset:]
             cur.event = total
         if cur.status != self.status_version:
-            msg["status"] = self.status
+            extra["status"] = self.status
             cur.status = self.status_version
         if cur.settings != self.settings_version and self.settings is not None:
-            msg["settings"] = self.settings
+            extra["settings"] = self.settings
             cur.settings = self.settings_version
         if cur.backend != self.backend_version:
-            msg["backend"] = self.backend
+            extra["backend"] = self.backend
             cur.backend = self.backend_version
-        return msg if len(msg) > 2 else None
+        if not (reset or blocks or extra):
+            return None
+        pose = self.pose if blocks else None
+        return frames.encode(self.run_number, blocks, N_JOINTS, reset=reset, pose=pose,
+                             pose_shape=self.pose_shape, extra=extra)

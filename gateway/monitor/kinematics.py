@@ -21,7 +21,8 @@ def arm_frames(spec: RobotSpec, q: NDArray[np.float64]) -> NDArray[np.float64]:
     return cached_arm(spec).frames(q).reshape(-1, 8, 4, 4)
 
 
-def pose_message(spec: RobotSpec, q: NDArray[np.float64]) -> dict[str, list[list[float]]]:
+def pose_arrays(spec: RobotSpec, q: NDArray[np.float64]
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """One pose for the page: stick-figure ``points`` (14, 3) and ``frames`` (8, 12).
 
     Each frame row is ``origin, x axis, y axis, z axis`` (unit vectors), m.
@@ -30,7 +31,13 @@ def pose_message(spec: RobotSpec, q: NDArray[np.float64]) -> dict[str, list[list
     points, _ = stick_figure(frames)
     f = frames[0]
     rows = np.concatenate([f[:, :3, 3], f[:, :3, 0], f[:, :3, 1], f[:, :3, 2]], axis=1)
-    return {"points": points[0].tolist(), "frames": rows.tolist()}
+    return np.asarray(points[0], dtype=float), rows
+
+
+def pose_message(spec: RobotSpec, q: NDArray[np.float64]) -> dict[str, list[list[float]]]:
+    """:func:`pose_arrays` as lists: ``points`` (14, 3) and ``frames`` (8, 12)."""
+    points, rows = pose_arrays(spec, q)
+    return {"points": points.tolist(), "frames": rows.tolist()}
 
 
 def tool_positions(spec: RobotSpec, q: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -31,10 +31,12 @@ from armcosim.models.robot import N_JOINTS
 from ..errors import GatewayError
 from ..loop import LoopCommand
 from ..record import Recorder
+from .frames import columns, record_width
 
 #: per-joint channels the tap keeps, in this order
 CHANNELS = ("q", "qd", "q_ref", "qd_ref", "e", "tau", "tau_raw")
 _NO_COMMANDS: tuple[LoopCommand, ...] = ()
+_COLUMNS = columns(N_JOINTS)
 
 
 @dataclass(frozen=True)
@@ -131,15 +133,17 @@ class LoopTap:
         """Commands queued and not yet taken by the loop."""
         return len(self._commands)
 
-    def read_since(self, seq: int, limit: int | None = None) -> SampleBlock:
-        """Samples with sequence numbers ``>= seq`` (at most the newest ``limit``)."""
+    def _published(self, seq: int, limit: int | None
+                   ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_], int]:
+        """Sequence numbers, steps and stop flags of the samples ``>= seq`` still in the
+        ring (at most the newest ``limit``), and the sequence number reading ended at."""
         end = self.seq
         start = max(seq, end - self.capacity + 1, 0)
         if limit is not None:
             start = max(start, end - max(0, limit))
-        rec = self._rec
-        if rec is None or start >= end:
-            return self._empty(end, seq)
+        if self._rec is None or start >= end:
+            z = np.zeros(0, dtype=np.int64)
+            return z, z, np.zeros(0, dtype=np.bool_), end
         cap = self.capacity
         slots = [s % cap for s in range(start, end)]
         ks, stop = self._k, self._stopping
@@ -151,12 +155,39 @@ class LoopTap:
         keep = idx >= safe
         if not keep.all():
             idx, k, stopping = idx[keep], k[keep], stopping[keep]
+        return idx, k, stopping, end
+
+    def read_since(self, seq: int, limit: int | None = None) -> SampleBlock:
+        """Samples with sequence numbers ``>= seq`` (at most the newest ``limit``)."""
+        idx, k, stopping, end = self._published(seq, limit)
+        rec = self._rec
+        if rec is None or not idx.size:
+            return self._empty(end, seq)
         # rows of published steps are complete and never written again
         data = {c: rec.data[c][k] for c in CHANNELS}
-        first = int(idx[0]) if idx.size else end
         return SampleBlock(seq=idx, k=k, t=rec.t[k], data=data,
                            saturated=rec.saturated[k].astype(np.int64), stopping=stopping,
-                           gap=max(0, first - seq))
+                           gap=max(0, int(idx[0]) - seq))
+
+    def read_records(self, seq: int, limit: int | None = None
+                     ) -> tuple[NDArray[np.float64], int]:
+        """The samples ``>= seq`` (at most the newest ``limit``) as the data frame's
+        sample records (:mod:`.frames`; tool points NaN), gathered from the recording's
+        rows straight into one array; and the gap (samples missed since ``seq``)."""
+        idx, k, stopping, end = self._published(seq, limit)
+        rec = self._rec
+        out = np.full((idx.size, record_width(N_JOINTS)), np.nan)
+        if rec is None or not idx.size:
+            return out, max(0, end - seq)
+        col = _COLUMNS
+        out[:, 0] = idx
+        out[:, 1] = k
+        np.take(rec.t, k, out=out[:, 2], mode="clip")
+        for name in ("q", "q_ref", "e", "tau"):
+            np.take(rec.data[name], k, axis=0, out=out[:, col[name]], mode="clip")
+        out[:, col["sat"].start] = rec.saturated[k]
+        out[:, col["stop"].start] = stopping
+        return out, max(0, int(idx[0]) - seq)
 
     @staticmethod
     def _empty(end: int, seq: int) -> SampleBlock:

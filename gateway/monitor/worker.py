@@ -11,7 +11,8 @@ this process closes every connection and exits.
 
 One asyncio event loop serves HTTP ``GET`` for the page (all assets are files of
 this package: nothing is loaded from elsewhere) and the WebSocket ``/ws``; each
-tab has a sender task that sends what it has not seen after every update, so a
+tab has a sender task that sends what it has not seen after every update (one
+binary data frame, :mod:`.frames`; the hello and the replies are JSON text), so a
 slow tab only slows itself and a closed one costs nothing.
 
 Security: it answers only requests whose ``Host`` is its own address (DNS
@@ -85,9 +86,9 @@ class _Client:
     lock: asyncio.Lock = field(default_factory=asyncio.Lock)
     wake: asyncio.Event = field(default_factory=asyncio.Event)
 
-    async def send(self, text: str) -> None:
+    async def send(self, message: str | bytes) -> None:
         async with self.lock:
-            await self.ws.send(text)
+            await self.ws.send(message)
 
 
 class Worker:
@@ -116,7 +117,7 @@ class Worker:
         self.rejected = 0
         self._allowed_hosts: set[str] = set()
         self._pending: dict[int, asyncio.Future[dict[str, Any]]] = {}
-        self._frames: dict[tuple[Any, ...], tuple[str | None, tuple[Any, ...]]] = {}
+        self._frames: dict[tuple[Any, ...], tuple[bytes | None, tuple[Any, ...]]] = {}
         self._next_id = 0
         self._send_lock = threading.Lock()
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -253,14 +254,14 @@ class Worker:
                 with contextlib.suppress(asyncio.CancelledError, ConnectionClosed):
                     await sender
 
-    def _frame(self, cursor: Cursor) -> str | None:
-        """The next frame for a tab at ``cursor`` (advanced); encoded once per update for
-        all tabs that have seen the same (the usual case: every tab is up to date)."""
+    def _frame(self, cursor: Cursor) -> bytes | None:
+        """The next data frame (:mod:`.frames`) for a tab at ``cursor`` (advanced); encoded
+        once per update for all tabs that have seen the same (the usual case: every tab is
+        up to date)."""
         key = dataclasses.astuple(cursor)
         hit = self._frames.get(key)
         if hit is None:
-            msg = self.hub.frame_for(cursor)
-            hit = (_json(msg) if msg is not None else None, dataclasses.astuple(cursor))
+            hit = (self.hub.frame_for(cursor), dataclasses.astuple(cursor))
             self._frames[key] = hit
         else:
             for name, value in zip(CURSOR_FIELDS, hit[1], strict=True):
@@ -271,9 +272,9 @@ class Worker:
         while True:
             await client.wake.wait()
             client.wake.clear()
-            text = self._frame(client.cursor)
-            if text is not None:
-                await client.send(text)
+            frame = self._frame(client.cursor)
+            if frame is not None:
+                await client.send(frame)  # a binary message
 
     async def _handle(self, message: str | bytes) -> dict[str, Any]:
         """Check one client message; forward it to the loop's process if it is valid."""

@@ -43,6 +43,7 @@ from armcosim.gateway.record import Recorder, read_run
 from armcosim.gateway.report import arm_points
 from armcosim.gateway.supervisor import Supervisor
 from armcosim.models.robot import load_robot_spec
+from tests.gateway import frame_reader
 
 REPO = Path(__file__).resolve().parents[2]
 POINTS = [[0.0] * 6, [0.4, -0.3, 0.3, 0.5, -0.4, 0.6], [0.0] * 6]
@@ -103,7 +104,9 @@ def recv_until(ws: ClientConnection, kind: str, timeout: float = TIMEOUT) -> dic
         left = deadline - time.monotonic()
         if left <= 0:
             pytest.fail(f"no {kind!r} message within {timeout} s")
-        msg: dict[str, Any] = json.loads(ws.recv(timeout=left))
+        raw = ws.recv(timeout=left)
+        msg: dict[str, Any] = json.loads(raw) if isinstance(raw, str) \
+            else frame_reader.decode(raw) | {"type": "data"}
         if msg.get("type") == kind:
             return msg
 
@@ -503,28 +506,71 @@ def test_collector_and_hub_cut_deltas_per_tab(tmp_path: Path) -> None:
     hub = Hub(m.base.robot)
     a, b = Cursor(), Cursor()
     hub.ingest(col.collect())
-    first = hub.frame_for(a)
-    assert first is not None and first["reset"] and first["status"]["state"] == "idle"
+    raw = hub.frame_for(a)
+    assert raw is not None
+    first = frame_reader.decode(raw)  # the documented layout, read independently
+    assert first["reset"] and first["status"]["state"] == "idle"
     assert "settings" in first and hub.frame_for(a) is None
+    assert "pose" not in first and first["samples"]["t"].shape == (0,)
     quiet = col.collect()
     assert set(quiet) == {"kind", "run"}  # nothing changed: nothing to send
     run = m.start()
     assert m.wait(TIMEOUT)
     hub.ingest(col.collect())
-    msg = hub.frame_for(a)
-    assert msg is not None and msg["reset"] and msg["run"] == run.number
+    raw = hub.frame_for(a)
+    assert raw is not None
+    msg = frame_reader.decode(raw)
+    assert msg["reset"] and msg["run"] == run.number
     assert msg["status"]["state"] == "completed"
     s = msg["samples"]
     n = len(s["t"])
     assert n == 64
-    assert s["seq"] == list(range(run.tap.seq - n, run.tap.seq))
+    assert s["seq"].tolist() == list(range(run.tap.seq - n, run.tap.seq))
     rec = read_run(run.directory)[0]
-    k = s["k"][-1]
-    assert s["t"][-1] == rec["t"][k] and s["q"][-1] == [rec[f"q_{j}"][k] for j in range(1, 7)]
-    assert msg["pose"]["k"] == k
+    k = s["k"].astype(int)
+    # every field of every sample is the recording's row, bit for bit
+    assert np.array_equal(s["t"], rec["t"][k])
+    for name, col_name in (("q", "q"), ("q_ref", "q_ref"), ("e", "e"), ("tau", "tau")):
+        want = np.column_stack([rec[f"{col_name}_{j}"][k] for j in range(1, 7)])
+        assert np.array_equal(s[name], want), name
+    assert np.array_equal(s["sat"], rec["saturated"][k]) and set(s["stop"]) <= {0.0, 1.0}
+    assert np.array_equal(k, np.arange(k[0], k[0] + n * run.tap.every, run.tap.every))
+    # tool points: the report's stick figure's last point, for the thinned samples
+    has = np.isfinite(s["tool"]).all(axis=1)
+    assert has[-1] and 1 <= has.sum() <= 12 and np.isnan(s["tool"][~has]).all()
+    spec = run.config.robot
+    points, _ = arm_points(spec, s["q"][has])
+    assert np.allclose(s["tool"][has], points[:, -1], rtol=0, atol=1e-12)
+    pose = msg["pose"]
+    assert pose["k"] == k[-1] and pose["t"] == s["t"][-1]
+    assert np.allclose(pose["points"], arm_points(spec, s["q"][-1:])[0][0], rtol=0, atol=1e-12)
+    assert pose["frames"].shape == (8, 12)
     assert hub.frame_for(a) is None  # nothing new
     late = hub.frame_for(b)
-    assert late is not None and late["samples"]["seq"] == s["seq"]
+    assert late is not None
+    assert np.array_equal(frame_reader.decode(late)["samples"]["seq"], s["seq"])
+
+
+def test_the_hub_history_wraps_and_a_slow_tab_gets_the_newest(tmp_path: Path) -> None:
+    spec = load_robot_spec("puma560")
+    hub = Hub(spec, history=50)
+    width = 3 + 4 * 6 + 8
+    cur = Cursor()
+    for block in range(7):  # 7 x 20 records through a ring of 50
+        rec = np.full((20, width), np.nan)
+        seq = np.arange(20 * block, 20 * block + 20)
+        rec[:, 0], rec[:, 1], rec[:, 2] = seq, 10 * seq, 0.01 * seq
+        rec[:, 3:27] = np.sin(seq)[:, None] * np.arange(1, 25)
+        rec[:, 33], rec[:, 34] = seq % 3, 0.0
+        hub.ingest({"kind": "tick", "run": 1, "reset": block == 0, "records": rec})
+        if block == 2:
+            got = frame_reader.decode(hub.frame_for(cur) or b"")
+            assert got["samples"]["seq"].tolist() == list(range(10, 60))
+    got = frame_reader.decode(hub.frame_for(cur) or b"")
+    seq = got["samples"]["seq"]
+    assert seq.tolist() == list(range(90, 140))  # the newest 50, across the ring's end
+    assert np.array_equal(got["samples"]["q"], np.sin(seq)[:, None] * np.arange(1, 7))
+    assert np.array_equal(got["samples"]["sat"], seq % 3)
 
 
 def test_event_severity() -> None:

@@ -60,7 +60,7 @@ def _columns(directory: Path) -> tuple[dict[str, Any], list[dict[str, Any]], dic
 
 
 def test_live_run_matches_the_recording_gains_edit_and_controlled_stop(tmp_path: Path) -> None:
-    data = sim_config(durations=(1.5, 1.5), settle=0.3)
+    data = sim_config(durations=(2.5, 2.5), settle=0.3)  # the budget may space drawings
     with serving(tmp_path, data) as srv, open_page(srv.url, width=1400, height=900) as s:
         page = s.page
         _wait(s, "window.armcosim.hello !== null && window.armcosim.status !== null")
@@ -250,3 +250,35 @@ def test_settings_between_runs_drive_panel_and_fault_reset(tmp_path: Path) -> No
     assert meta["path_hz"] == 50.0
     kinds = [e["kind"] for e in events]
     assert kinds.count("settings_changed") >= 3 and "fault_reset" in kinds
+
+
+def test_the_page_decodes_data_frames_as_documented_and_refuses_others(tmp_path: Path) -> None:
+    from armcosim.gateway.monitor import frames
+    from tests.gateway import frame_reader
+
+    rng = np.random.default_rng(7)
+    width = frames.record_width(6)
+    rec = rng.normal(size=(5, width))
+    rec[:, 0], rec[:, 1] = np.arange(5), 10 * np.arange(5)
+    rec[1, 3] = np.nan  # a failing run's value travels as NaN
+    pose = rng.normal(size=3 + 3 * 14 + 12 * 8)
+    raw = frames.encode(3, rec, 6, reset=True, pose=pose, pose_shape=(14, 8),
+                        extra={"status": {"state": "running", "x": None}})
+    ref = frame_reader.decode(raw)  # the documented layout, read independently
+    assert np.array_equal(ref["samples"]["q"], rec[:, 3:9], equal_nan=True)
+    bad_version = raw[:4] + (2).to_bytes(2, "little") + raw[6:]
+    with serving(tmp_path, sim_config()) as srv, open_page(srv.url) as s:
+        _wait(s, "window.armcosim.hello !== null")
+        got = s.page.evaluate("(b) => window.armcosim.decode(b)", list(raw))
+        assert got["run"] == 3 and got["reset"] is True and got["status"] == ref["status"]
+        v = np.array([np.nan if x is None else x for x in got["samples"]["v"]])
+        assert got["samples"]["n"] == 5 and got["samples"]["W"] == width
+        assert np.array_equal(v.reshape(5, width), rec, equal_nan=True)
+        assert np.array_equal(got["pose"]["points"], ref["pose"]["points"])
+        assert np.array_equal(got["pose"]["frames"], ref["pose"]["frames"])
+        assert got["pose"]["k"] == pose[1]
+        for broken in (bad_version, raw[:-8], raw + bytes(8), b"XXXX" + raw[4:]):
+            err = s.page.evaluate("(b) => { try { window.armcosim.decode(b); return ''; }"
+                                  " catch (e) { return String(e.message); } }", list(broken))
+            assert err, broken[:8]
+        assert not s.errors, s.errors

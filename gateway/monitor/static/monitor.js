@@ -29,10 +29,17 @@
     hello: null, connected: false, control: false, run: 0, status: null, settings: null,
     latest: null, pose: null, drawnPose: null, backend: null, events: [], replies: [],
     frames: 0, samples: 0, drawn3d: 0, drawnPlots: 0, drawnText: 0, plotT: null, connects: 0,
-    renders: 0, readout: "",
+    renders: 0, readout: "", badFrames: 0, lastFrameError: "", decode: decodeFrameForTests,
     ms3d: 0, msPlots: 0,  // time spent drawing, ms (script side)
+    drawMs: 200,          // the drawing budget's current interval between frames, ms
     request: null,
   };
+
+  function decodeFrameForTests(bytes) {             // tests: decode a frame given as numbers
+    const m = decodeFrame(new Uint8Array(bytes).buffer);
+    if (m.samples) m.samples = { n: m.samples.n, W: m.samples.W, v: Array.from(m.samples.v) };
+    return m;
+  }
 
   // ------------------------------------------------------------------ small helpers
   function el(tag, cls, text) {
@@ -78,14 +85,50 @@
     hideBanner();
     dirty3d = dirtyPlots = true;
   }
+  // One binary data frame (gateway/monitor/frames.py, version 1: header, JSON section,
+  // float64 sample records, pose). The samples stay in the message's buffer: what the
+  // charts keep per sample are typed-array views of it, never copies.
+  const FRAME_MAGIC = 0x464d4341, FRAME_VERSION = 1;  // "ACMF", little-endian
+  const utf8 = new TextDecoder("utf-8", { fatal: true });
+  function rows(v, at, count, width) {
+    const out = [];
+    for (let i = 0; i < count; i++) out.push(Array.from(v.subarray(at + i * width, at + (i + 1) * width)));
+    return out;
+  }
+  function decodeFrame(buf) {
+    if (buf.byteLength < 32) throw new Error("data frame of " + buf.byteLength + " bytes");
+    const dv = new DataView(buf);
+    if (dv.getUint32(0, true) !== FRAME_MAGIC) throw new Error("not a data frame");
+    const version = dv.getUint16(4, true);
+    if (version !== FRAME_VERSION) throw new Error("data frame version " + version + ": this page reads " + FRAME_VERSION);
+    const flags = dv.getUint16(6, true), run = dv.getUint32(8, true), n = dv.getUint32(12, true);
+    const J = dv.getUint32(16, true), P = dv.getUint32(20, true), F = dv.getUint32(24, true);
+    const L = dv.getUint32(28, true);
+    const W = 3 + 4 * J + 8, off = 32 + L + (8 - L % 8) % 8;
+    const poseLen = flags & 2 ? 3 + 3 * P + 12 * F : 0;
+    if ((flags & ~3) || J !== N || buf.byteLength !== off + 8 * (n * W + poseLen)) {
+      throw new Error("malformed data frame (" + buf.byteLength + " bytes, flags " + flags + ", " + J + " joints)");
+    }
+    const msg = L ? JSON.parse(utf8.decode(new Uint8Array(buf, 32, L))) : {};
+    msg.type = "data"; msg.run = run;
+    if (flags & 1) msg.reset = true;
+    if (n) msg.samples = { n: n, W: W, v: new Float64Array(buf, off, n * W) };
+    if (poseLen) {
+      const p = new Float64Array(buf, off + 8 * n * W, poseLen);
+      msg.pose = { seq: p[0], k: p[1], t: p[2], points: rows(p, 3, P, 3), frames: rows(p, 3 + 3 * P, F, 12) };
+    }
+    return msg;
+  }
   function addSamples(s) {
-    const n = s.t.length;
-    for (let i = 0; i < n; i++) {
-      D.seq.push(s.seq[i]); D.k.push(s.k[i]); D.t.push(s.t[i]); D.q.push(s.q[i]);
-      D.qref.push(s.q_ref[i]); D.e.push(s.e[i]); D.tau.push(s.tau[i]); D.sat.push(s.sat[i]);
-      D.stop.push(s.stop[i]);
-      if (s.tool[i]) D.trail.push(s.tool[i]);
-      if (s.tool_ref[i]) D.trailRef.push(s.tool_ref[i]);
+    const n = s.n, W = s.W, v = s.v;
+    const Q = 3, QR = 3 + N, E = 3 + 2 * N, TAU = 3 + 3 * N, TOOL = 3 + 4 * N, TREF = TOOL + 3, SAT = TREF + 3;
+    for (let i = 0, b = 0; i < n; i++, b += W) {
+      D.seq.push(v[b]); D.k.push(v[b + 1]); D.t.push(v[b + 2]);
+      D.q.push(v.subarray(b + Q, b + Q + N)); D.qref.push(v.subarray(b + QR, b + QR + N));
+      D.e.push(v.subarray(b + E, b + E + N)); D.tau.push(v.subarray(b + TAU, b + TAU + N));
+      D.sat.push(v[b + SAT]); D.stop.push(v[b + SAT + 1]);
+      if (!Number.isNaN(v[b + TOOL])) D.trail.push(v.subarray(b + TOOL, b + TOOL + 3));
+      if (!Number.isNaN(v[b + TREF])) D.trailRef.push(v.subarray(b + TREF, b + TREF + 3));
     }
     if (D.t.length > MAX_SAMPLES + 500) {
       const drop = D.t.length - MAX_SAMPLES;
@@ -96,14 +139,14 @@
       D.trail.splice(0, drop); D.trailRef.splice(0, drop);
       D.trailVersion++;
     }
-    const i = n - 1;
+    const i = D.t.length - 1;
     M.samples += n;
-    M.latest = { seq: s.seq[i], k: s.k[i], t: s.t[i], q: s.q[i], q_ref: s.q_ref[i], e: s.e[i],
-      tau: s.tau[i], sat: s.sat[i] };
+    M.latest = { seq: D.seq[i], k: D.k[i], t: D.t[i], q: Array.from(D.q[i]), q_ref: Array.from(D.qref[i]),
+      e: Array.from(D.e[i]), tau: Array.from(D.tau[i]), sat: D.sat[i] };
     const now = $("now");
-    now.dataset.t = String(s.t[i]);
-    now.dataset.k = String(s.k[i]);
-    now.dataset.q = JSON.stringify(s.q[i]);
+    now.dataset.t = String(M.latest.t);
+    now.dataset.k = String(M.latest.k);
+    now.dataset.q = JSON.stringify(M.latest.q);
     dirtyPlots = dirtyText = true;
   }
 
@@ -122,9 +165,11 @@
       retry = Math.min(5000, retry * 2);
     };
     ws.onerror = () => { /* onclose follows and reconnects */ };
+    ws.binaryType = "arraybuffer";
     ws.onmessage = (ev) => {
       let msg;
-      try { msg = JSON.parse(ev.data); } catch (err) { return; }
+      try { msg = typeof ev.data === "string" ? JSON.parse(ev.data) : decodeFrame(ev.data); }
+      catch (err) { M.badFrames++; M.lastFrameError = String(err.message || err); return; }
       if (msg.type === "hello") onHello(msg);
       else if (msg.type === "data") onData(msg);
       else if (msg.type === "reply") onReply(msg);
@@ -976,7 +1021,34 @@
   // 10 and 5 Hz, 12 % after). Nothing is drawn while nothing changed (no animation loop),
   // while the tab is hidden or where a part is scrolled away. Dragging the camera
   // redraws the arm at once: it is what the operator watches move under the mouse.
+  //
+  // The drawing budget: the arm's and the plots' drawing together may take at most
+  // BUDGET of the tab's time (measured around the drawing calls). When a drawing costs more than BUDGET of DRAW_MS (a slow or busy
+  // machine, a large window), the frames move further apart, up to MAX_DRAW_MS, the
+  // plots staying at every other frame; the page then draws less often, never more.
   const DRAW_MS = 200, PLOT_MS = 400, TEXT_MS = 1000, SLACK_MS = 20;  // SLACK: timer, frame
+  // A part's cost is the median of its last COSTS drawings: a one-off (the first
+  // drawing, a scene rebuilt after a resize or a camera move) does not stretch the
+  // intervals for long.
+  const BUDGET = 0.02, MAX_DRAW_MS = 500, COSTS = 5;
+  let drawMs = DRAW_MS, plotMs = PLOT_MS;
+  const costs = { arm: [], plots: [] };
+  function cost(key, ms) {
+    const c = costs[key];
+    c.push(ms);
+    if (c.length > COSTS) c.shift();
+  }
+  function median(c) {
+    if (!c.length) return 0;
+    const s = c.slice().sort((a, b) => a - b);
+    return s[(s.length - 1) >> 1];
+  }
+  function budget() {                                // after a drawing: the next intervals
+    const perFrame = median(costs.arm) + median(costs.plots) / 2;  // plots: every other frame
+    drawMs = Math.min(MAX_DRAW_MS, Math.max(DRAW_MS, perFrame / BUDGET));
+    plotMs = 2 * drawMs;
+    M.drawMs = drawMs;
+  }
   let dirty3d = true, dirtyPlots = true, dirtyDrives = false, lastDraw = -1e9, lastPlot = -1e9;
   let dirtyText = true, urgentText = false, lastText = -1e9;
   let scheduled = false, timer = 0, timerAt = 0, urgent3d = false, urgentPlots = false;
@@ -992,9 +1064,9 @@
   }
   function kick() {                                  // new data: draw when due
     if (scheduled) return;
-    const frame = lastDraw + DRAW_MS;
+    const frame = lastDraw + drawMs;
     let at = (dirty3d && armInView) || dirtyPlots || dirtyDrives ? frame : Infinity;
-    if (dirtyText) at = Math.min(at, Math.max(frame, lastText + TEXT_MS - DRAW_MS / 2));
+    if (dirtyText) at = Math.min(at, Math.max(frame, lastText + TEXT_MS - drawMs / 2));
     if (at === Infinity || (timer && timerAt <= at)) return;  // nothing new, or timed
     if (timer) clearTimeout(timer);                  // something is due sooner now
     timer = 0;
@@ -1007,23 +1079,28 @@
     scheduled = false;
     if (document.hidden) return;                     // visibilitychange draws on return
     const now = performance.now();                   // the clock kick() waited on
-    const due = now - lastDraw >= DRAW_MS - SLACK_MS;
+    const due = now - lastDraw >= drawMs - SLACK_MS;
     const arm3d = dirty3d && armInView && (urgent3d || due);
-    // plots: in a drawing frame once PLOT_MS are nearly over (every other one), or at
+    // plots: in a drawing frame once plotMs are nearly over (every other one), or at
     // once in a frame without the arm (scrolled away: it would not draw anyway)
     const plots = dirtyPlots && (urgentPlots || (due &&
-      (now - lastPlot >= PLOT_MS - DRAW_MS / 2 || !(dirty3d && armInView))));
+      (now - lastPlot >= plotMs - drawMs / 2 || !(dirty3d && armInView))));
     const text = dirtyText &&
-      (urgentText || (due && now - lastText >= TEXT_MS - DRAW_MS / 2 - SLACK_MS));
+      (urgentText || (due && now - lastText >= TEXT_MS - drawMs / 2 - SLACK_MS));
     if (due && (arm3d || plots || dirtyDrives || text)) lastDraw = now;
     if (arm3d) {
       dirty3d = urgent3d = false;
-      const t0 = performance.now(); arm.draw(); M.ms3d += performance.now() - t0;
+      const t0 = performance.now(); arm.draw();
+      const ms = performance.now() - t0;
+      M.ms3d += ms; cost("arm", ms);
     }
     if (plots) {
       dirtyPlots = urgentPlots = false; lastPlot = now;
-      const t0 = performance.now(); drawPlots(); M.msPlots += performance.now() - t0;
+      const t0 = performance.now(); drawPlots();
+      const ms = performance.now() - t0;
+      M.msPlots += ms; cost("plots", ms);
     }
+    if (arm3d || plots) budget();
     if (dirtyDrives && due) { dirtyDrives = false; drawBackend(); }
     if (text) { dirtyText = urgentText = false; lastText = now; drawText(); }
     M.renders++;
