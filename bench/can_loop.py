@@ -59,7 +59,7 @@ import numpy as np
 from armcosim.gateway import jsonio
 from armcosim.gateway.backends import open_backend
 from armcosim.gateway.backends.canopen import CanopenBackend
-from armcosim.gateway.can.realtime import POLICIES, set_scheduling
+from armcosim.gateway.can.realtime import POLICIES, RealtimeSession, set_scheduling, wait_until
 from armcosim.gateway.control import Gains, Servo, ServoConfig
 from armcosim.gateway.loop import ControlLoop
 from armcosim.gateway.supervisor import Limits, Supervisor
@@ -219,11 +219,13 @@ def judge(run: dict[str, Any], floor: dict[str, Any], fast: bool) -> None:
                         and run["status"] == "completed")
 
 
-def pacing_floor(rate: float, duration: float, spin: float) -> dict[str, Any]:
+def pacing_floor(rate: float, duration: float, spin: float,
+                 switch_interval: float = 1e-4) -> dict[str, Any]:
     """The same pacing with nothing to do: how late a bare loop leaves its deadlines here.
 
-    One thread, no CAN, no threads beside it: sleep until ``spin`` s before each
-    deadline ``t0 + k/rate``, busy-wait the rest, note how late it got away. A cycle is
+    One thread, no CAN, no threads beside it, in the backend's real-time session and with
+    its pacer (:func:`~armcosim.gateway.can.realtime.wait_until`: sleep until ``spin`` s
+    before each deadline ``t0 + k/rate``, busy-wait the rest); note how late it got away. A cycle is
     late as in :func:`run_rate` (more than 0.1 period). Whatever this loop misses, no
     cycle with work in it can hold: it is the machine's floor under this policy.
     """
@@ -231,16 +233,17 @@ def pacing_floor(rate: float, duration: float, spin: float) -> dict[str, Any]:
     n = max(1, round(duration * rate))
     lateness = np.empty(n)
     woke = np.empty(n)
-    t0 = time.perf_counter() + h
-    for k in range(n):
-        deadline = t0 + k * h
-        ahead = deadline - time.perf_counter() - spin
-        if ahead > 0.0:
-            time.sleep(ahead)
-        while (now := time.perf_counter()) < deadline:
-            pass
-        lateness[k] = now - deadline
-        woke[k] = now
+    session = RealtimeSession(switch_interval=switch_interval)  # as the backend's cycle
+    session.start()
+    try:
+        t0 = time.perf_counter() + h
+        for k in range(n):
+            deadline = t0 + k * h
+            now = wait_until(deadline, spin)  # the backend's pacer
+            lateness[k] = now - deadline
+            woke[k] = now
+    finally:
+        session.stop()
     ms = lateness * 1e3
     gaps = np.diff(woke)
     return {"rate_hz": rate, "duration_s": duration, "cycles": n,
@@ -302,7 +305,8 @@ def main(argv: list[str] | None = None) -> int:
     t = time.strftime("%H%M%S")
     layouts = LAYOUTS if args.layout == "both" else (args.layout,)
     # the floor first and between nothing else: the machine as the runs find it
-    floor = pacing_floor(args.rate, args.floor, args.spin) if args.floor > 0 else {}
+    floor = pacing_floor(args.rate, args.floor, args.spin, args.switch_interval) \
+        if args.floor > 0 else {}
     runs: dict[str, dict[str, Any]] = {}
     for n, layout in enumerate(layouts):
         main_run = run_rate(args.rate, args.duration, args.spin, f"bench-{t}-{n}a",

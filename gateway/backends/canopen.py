@@ -78,7 +78,7 @@ from ..can.pdo import (
     static_mapping,
     write_pdo,
 )
-from ..can.realtime import RealtimeSession
+from ..can.realtime import RealtimeSession, wait_until
 from ..can.trace import TracingBus
 from ..drives import cia402 as c
 from ..drives.cia402 import State
@@ -978,10 +978,7 @@ class CanopenBackend(ArmBackend):
             self.stats["skipped_slots"] += slots - self._n_sync
             self._n_sync = slots
             deadline = self._wall0 + slots * self.period
-        if deadline - now > self.pacing.spin:
-            time.sleep(max(0.0, deadline - time.perf_counter() - self.pacing.spin))
-        while time.perf_counter() < deadline:
-            time.sleep(0)  # spin, but let the receive threads have the GIL
+        wait_until(deadline, self.pacing.spin)
 
     def _advance_internal(self) -> None:
         self._in_advance = True

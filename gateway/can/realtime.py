@@ -18,14 +18,28 @@ A paced cycle in CPython has three sources of latency a frame handler cannot fix
 
 Settings are process-wide: sessions nest (the first one in saves, the last one out
 restores).
+
+:func:`wait_until` is the one pacer of a cycle on absolute deadlines (the canopen
+backend's SYNC and ``bench/can_loop.py``'s bare-loop floor use it, so the floor is
+the same pacing with nothing to do): sleep until ``spin`` before the deadline (the
+kernel's wake-up is late by tens of microseconds, more on a busy machine), then
+busy-wait. The busy wait yields the GIL (``time.sleep(0)``) so the bus's receive
+threads run meanwhile, except for the last :data:`HOLD` seconds, in which it keeps
+the GIL: a thread that took it just before the deadline would otherwise hold the
+SYNC back by up to a switch interval. The session also sets the calling thread's
+timer slack to 1 µs (Linux; the default, 50 µs, lets the kernel defer a sleeper's
+wake-up to batch timers).
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import gc
 import os
 import sys
 import threading
+import time
 from dataclasses import dataclass
 
 from ..errors import ConfigError
@@ -33,6 +47,46 @@ from ..errors import ConfigError
 #: gen-2 threshold that never triggers within a run (collections are counted per gen-1 run)
 _NO_FULL_COLLECTION = 2**30
 POLICIES = ("default", "fifo", "rr", "nice")
+#: s before a deadline from which the pacer's busy wait keeps the GIL
+HOLD = 5e-5
+_PR_SET_TIMERSLACK, _PR_GET_TIMERSLACK = 29, 30
+TIMER_SLACK_NS = 1000
+
+
+def wait_until(deadline: float, spin: float) -> float:
+    """Return at ``time.perf_counter() >= deadline`` (s): sleep to ``spin`` s before it,
+    then busy-wait (yielding the GIL until the last :data:`HOLD` s). Returns the time it
+    returned at."""
+    ahead = deadline - time.perf_counter() - spin
+    if ahead > 0.0:
+        time.sleep(ahead)
+    hold = deadline - HOLD
+    while (now := time.perf_counter()) < hold:
+        time.sleep(0)  # let the receive threads have the GIL
+    while now < deadline:
+        now = time.perf_counter()
+    return now
+
+
+def _libc() -> ctypes.CDLL | None:
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        return ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+    except OSError:
+        return None
+
+
+def timer_slack(ns: int | None = None) -> int | None:
+    """The calling thread's timer slack, ns (Linux ``prctl``); set it to ``ns`` first if
+    given. None where there is no such setting."""
+    libc = _libc()
+    if libc is None:
+        return None
+    if ns is not None:
+        libc.prctl(_PR_SET_TIMERSLACK, ctypes.c_ulong(ns), 0, 0, 0)
+    got = int(libc.prctl(_PR_GET_TIMERSLACK, 0, 0, 0, 0))
+    return got if got >= 0 else None
 
 
 @dataclass(frozen=True)
@@ -129,6 +183,7 @@ class RealtimeSession:
         self.switch_interval = switch_interval
         self.freeze_gc = freeze_gc
         self.active = False
+        self._slack: int | None = None
 
     def start(self) -> None:
         """Apply the settings (idempotent per session)."""
@@ -147,6 +202,8 @@ class RealtimeSession:
                 gc.freeze()
                 t0, t1, *_ = gc.get_threshold()
                 gc.set_threshold(t0, t1, _NO_FULL_COLLECTION)
+        self._slack = timer_slack()  # this thread's, restored by stop() in the same thread
+        timer_slack(TIMER_SLACK_NS)
         self.active = True
 
     def stop(self) -> None:
@@ -154,6 +211,8 @@ class RealtimeSession:
         if not self.active:
             return
         self.active = False
+        if self._slack is not None:
+            timer_slack(self._slack)
         cls = RealtimeSession
         with cls._lock:
             cls._depth -= 1
