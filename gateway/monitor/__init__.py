@@ -15,7 +15,7 @@ machine: ``armcosim monitor --config RUN.toml`` or ``--demo``.
 * ``static/`` — the page (HTML, CSS and JavaScript written for it; no CDN).
 
 Drive panel: a backend that has ``backend_status() -> dict`` (JSON-safe) gets a
-"Drives" card, refreshed ten times a second from the loop's thread, e.g.::
+"Drives" card, read ten times a second from the loop's thread (shown at the frame rate), e.g.::
 
     {"bus_load": 0.31,                      # scalars: one tile each ("…load": a bar)
      "drives": [{"node": 1, "state": "OPERATION ENABLED", "mode": "cst",

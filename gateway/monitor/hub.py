@@ -34,11 +34,12 @@ from armcosim.models.robot import N_JOINTS, RobotSpec
 from . import frames
 from .kinematics import pose_arrays, tool_positions
 
-#: updates (and frames to every tab) per second: twice the page's drawing rate (it
-#: draws at most every 200 ms), so what it draws is at most 100 ms old; a frame that
-#: is not drawn costs a tab little (measured: 5 instead of 10 Hz saved nothing there),
-#: the web server and the loop's process (the bridge thread takes the GIL for it) less
-FRAME_HZ = 10.0
+#: updates (and frames to every tab) per second: the page's drawing rate (it draws at
+#: most every 200 ms), so what it draws is at most 200 ms old. Every message costs a tab
+#: a fixed toll beyond its decoding (IPC from the network service, tasks on several of
+#: the renderer's threads): measured with two tabs that drew nothing, 4 % of a core at
+#: 10 Hz, half of the monitor's whole cost then; at 5 Hz no frame goes undrawn.
+FRAME_HZ = 5.0
 MAX_TRAIL_PER_UPDATE = 12  # tool-path points computed per update
 MAX_EVENTS = 1000  # kept per run for new tabs (the recording has them all)
 COLUMNS = frames.columns(N_JOINTS)

@@ -116,8 +116,10 @@ def test_live_run_matches_the_recording_gains_edit_and_controlled_stop(tmp_path:
     rec, events, meta = _columns(run1.directory)
     for snap in seen:
         k = snap["k"]
-        assert rec["t"][k] == snap["t"] and float(snap["dom_t"]) == snap["t"]
-        assert int(snap["dom_k"]) == k
+        assert rec["t"][k] == snap["t"]
+        # the clock's sample (written once a second, with the clock): the recording's too
+        k_dom = int(snap["dom_k"])
+        assert 0 <= k_dom <= k and rec["t"][k_dom] == float(snap["dom_t"])
         assert np.array_equal(rec["q"][k], snap["q"])
         pose = snap["pose"]
         points, _ = arm_points(spec, rec["q"][pose["k"]][None, :])

@@ -143,11 +143,7 @@
     M.samples += n;
     M.latest = { seq: D.seq[i], k: D.k[i], t: D.t[i], q: Array.from(D.q[i]), q_ref: Array.from(D.qref[i]),
       e: Array.from(D.e[i]), tau: Array.from(D.tau[i]), sat: D.sat[i] };
-    const now = $("now");
-    now.dataset.t = String(M.latest.t);
-    now.dataset.k = String(M.latest.k);
-    now.dataset.q = JSON.stringify(M.latest.q);
-    dirtyPlots = dirtyText = true;
+    dirtyPlots = dirtyText = true;                   // the DOM changes in drawing frames only
   }
 
   // ------------------------------------------------------------------ WebSocket
@@ -260,7 +256,13 @@
     const frac = Math.max(0, Math.min(1, (M.latest.t - t0) / Math.max(1e-9, st.t_end)));
     bar.style.width = (ACTIVE.has(st.state) ? frac * 100 : 100).toFixed(1) + "%";
   }
+  let factsKey = "";
   function runFacts(st) {
+    // rebuilt only when what it shows changed: a rebuilt list costs the page a style,
+    // layout and paint pass (and the viewer count or the event count changes it not)
+    const key = JSON.stringify(Object.assign({}, st, { viewers: 0, events: 0 }));
+    if (key === factsKey) return;
+    factsKey = key;
     const dl = $("run-facts");
     dl.textContent = "";
     const add = (k, v) => { dl.append(el("dt", null, k), el("dd", null, v)); };
@@ -300,20 +302,21 @@
 
   // ------------------------------------------------------------------ controls
   const ctl = {};
+  function put(e, prop, value) { if (e[prop] !== value) e[prop] = value; }  // writes only changes
   function updateControls() {
     const st = M.status ? M.status.state : "idle";
     const active = ACTIVE.has(st);
     const can = M.control && M.connected;
-    $("btn-start").disabled = !can || active;
-    $("btn-stop").disabled = !can || !(st === "starting" || st === "running");
-    $("btn-reset").disabled = !can;
-    for (const id of ["law", "servo-hz", "path-hz"]) $(id).disabled = !M.control || active;
-    for (const inp of gainInputs()) inp.disabled = !M.control || st === "stopping";
+    put($("btn-start"), "disabled", !can || active);
+    put($("btn-stop"), "disabled", !can || !(st === "starting" || st === "running"));
+    put($("btn-reset"), "disabled", !can);
+    for (const id of ["law", "servo-hz", "path-hz"]) put($(id), "disabled", !M.control || active);
+    for (const inp of gainInputs()) put(inp, "disabled", !M.control || st === "stopping");
     const dirty = anyDirty();
-    $("btn-apply").disabled = !can || st === "stopping" || !dirty || anyBad();
-    $("btn-apply").textContent = active ? "Apply gains" : "Apply";
-    $("btn-revert").disabled = !dirty;
-    $("pid-mode").textContent = active ? "during the run: gains only, bumpless" : "between runs: controller, rates and gains";
+    put($("btn-apply"), "disabled", !can || st === "stopping" || !dirty || anyBad());
+    put($("btn-apply"), "textContent", active ? "Apply gains" : "Apply");
+    put($("btn-revert"), "disabled", !dirty);
+    put($("pid-mode"), "textContent", active ? "during the run: gains only, bumpless" : "between runs: controller, rates and gains");
   }
   function note(text, kind) {
     const n = $("pid-note");
@@ -884,6 +887,11 @@
       const text = "t = " + M.latest.t.toFixed(3) + " s";
       const now = $("now");
       if (now.textContent !== text) now.textContent = text;
+      // the sample the clock shows (for tests and scripts): written with it, not per frame
+      // (a changed attribute would cost a frame of its own: style, paint, composite)
+      now.dataset.t = String(M.latest.t);
+      now.dataset.k = String(M.latest.k);
+      now.dataset.q = JSON.stringify(M.latest.q);
       updateProgress();
     }
     M.drawnText++;
