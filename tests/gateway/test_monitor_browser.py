@@ -71,7 +71,8 @@ def test_live_run_matches_the_recording_gains_edit_and_controlled_stop(tmp_path:
         _wait(s, "window.armcosim.latest !== null && window.armcosim.latest.t > 0.3")
         assert page.is_enabled("#btn-stop") and page.is_disabled("#btn-start")
         # the plots draw every 400 ms: wait for their first drawing of this run's samples
-        _wait(s, "window.armcosim.plotT !== null && window.armcosim.drawnPose !== null")
+        _wait(s, "window.armcosim.plotT !== null && window.armcosim.drawnPose !== null"
+                 " && document.getElementById('now').dataset.k !== ''")  # the clock: 1 Hz
         seen = [s.evaluate(SNAPSHOT)]
         for _ in range(3):  # the next drawing of both views, a few frames later
             time.sleep(0.15)
