@@ -30,6 +30,10 @@ from armcosim.models.robot import N_JOINTS, RobotSpec
 from ..errors import BackendIOError, BackendNotAvailableError, ConfigError, SafetyLimitError
 from ..events import Event
 
+# ndarray.all() goes through a Python-level helper of numpy's; the ufunc's reduce is the
+# same test in one C call (write_torque runs it every servo step)
+_all = np.logical_and.reduce
+
 
 @dataclass
 class JointState:
@@ -40,6 +44,9 @@ class JointState:
     qd: NDArray[np.float64] = field(default_factory=lambda: np.zeros(N_JOINTS))
     qdd: NDArray[np.float64] = field(default_factory=lambda: np.zeros(N_JOINTS))
     age: int = 0  # servo periods since this feedback was fresh (0: fresh)
+    #: (3, joints) view whose rows are q, qd, qdd, for a backend that keeps them back to
+    #: back in one buffer (the recorder then copies the three in one go); else None
+    stacked: NDArray[np.float64] | None = None
 
 
 def internal_steps(period: float, h_internal: object, what: str = "h_internal") -> int:
@@ -125,7 +132,8 @@ class ArmBackend(ABC):
         Never blocks (waiting is :meth:`advance`'s): ``age`` says how many periods old
         the feedback is (0: fresh this period).
         """
-        self._check_open("read_state")
+        if self._is_shutdown:  # the test inline: a call per step costs more
+            self._check_open("read_state")
         self._read_state_internal()
         return self.state
 
@@ -141,16 +149,17 @@ class ArmBackend(ABC):
         Raises ``SafetyLimitError`` before anything is written if a value is not
         finite or exceeds the joint's ``tau_max``.
         """
-        self._check_open("write_torque")
+        if self._is_shutdown:  # the test inline: a call per step costs more
+            self._check_open("write_torque")
         arr = np.asarray(tau, dtype=np.float64)
         if arr.shape != (N_JOINTS,):
             raise SafetyLimitError(f"tau: expected shape ({N_JOINTS},), got {arr.shape}")
         np.abs(arr, out=self._tau_abs)
-        if not np.less_equal(self._tau_abs, self.tau_limit, out=self._tau_ok).all():
+        if not _all(np.less_equal(self._tau_abs, self.tau_limit, out=self._tau_ok)):
             over = ~self._tau_ok  # also true for NaN
             j = int(np.argmax(over))
             raise SafetyLimitError(
-                f"tau[{j}] = {float(arr[j])!r} N·m exceeds joint {j + 1}'s limit "
+                f"tau[{j + 1}] = {float(arr[j])!r} N·m exceeds joint {j + 1}'s limit "
                 f"±{self.tau_limit[j]:g} N·m; nothing was written"
             )
         self._tau[:] = arr
@@ -184,7 +193,7 @@ class ArmBackend(ABC):
         if out.any():
             j = int(np.argmax(out))
             raise SafetyLimitError(
-                f"q[{j}] = {float(q_arr[j])!r} is outside joint {j + 1}'s range "
+                f"q[{j + 1}] = {float(q_arr[j])!r} is outside joint {j + 1}'s range "
                 f"[{qlim[j, 0]:g}, {qlim[j, 1]:g}]; nothing was written")
         qd_max = np.array([jt.qd_max if jt.qd_max is not None else math.inf
                            for jt in self.spec.joints])
@@ -192,7 +201,7 @@ class ArmBackend(ABC):
         if over.any():
             j = int(np.argmax(over))
             raise SafetyLimitError(
-                f"qd[{j}] = {float(qd_arr[j])!r} exceeds joint {j + 1}'s limit ±{qd_max[j]:g}; "
+                f"qd[{j + 1}] = {float(qd_arr[j])!r} exceeds joint {j + 1}'s limit ±{qd_max[j]:g}; "
                 "nothing was written")
         self._q_cmd[:] = q_arr
         self._qd_cmd[:] = qd_arr
@@ -223,7 +232,8 @@ class ArmBackend(ABC):
         at most ``feedback_timeout`` s; missing feedback ages the state (see the
         module docstring), it does not raise.
         """
-        self._check_open("advance")
+        if self._is_shutdown:  # the test inline: a call per step costs more
+            self._check_open("advance")
         self._advance_internal()
         self.k += 1
 
