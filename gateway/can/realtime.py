@@ -24,9 +24,8 @@ backend's SYNC and ``bench/can_loop.py``'s bare-loop floor use it, so the floor 
 the same pacing with nothing to do): sleep until ``spin`` before the deadline (the
 kernel's wake-up is late by tens of microseconds, more on a busy machine), then
 busy-wait. The busy wait yields the GIL (``time.sleep(0)``) so the bus's receive
-threads run meanwhile, except for the last :data:`HOLD` seconds, in which it keeps
-the GIL: a thread that took it just before the deadline would otherwise hold the
-SYNC back by up to a switch interval. The session also sets the calling thread's
+threads run meanwhile (keeping the GIL for the last 50 µs was tried: no better in
+A/B runs here, worse in two of them). The session also sets the calling thread's
 timer slack to 1 µs (Linux; the default, 50 µs, lets the kernel defer a sleeper's
 wake-up to batch timers).
 """
@@ -47,24 +46,18 @@ from ..errors import ConfigError
 #: gen-2 threshold that never triggers within a run (collections are counted per gen-1 run)
 _NO_FULL_COLLECTION = 2**30
 POLICIES = ("default", "fifo", "rr", "nice")
-#: s before a deadline from which the pacer's busy wait keeps the GIL
-HOLD = 5e-5
 _PR_SET_TIMERSLACK, _PR_GET_TIMERSLACK = 29, 30
 TIMER_SLACK_NS = 1000
 
 
 def wait_until(deadline: float, spin: float) -> float:
     """Return at ``time.perf_counter() >= deadline`` (s): sleep to ``spin`` s before it,
-    then busy-wait (yielding the GIL until the last :data:`HOLD` s). Returns the time it
-    returned at."""
+    then busy-wait, yielding the GIL. Returns the time it returned at."""
     ahead = deadline - time.perf_counter() - spin
     if ahead > 0.0:
         time.sleep(ahead)
-    hold = deadline - HOLD
-    while (now := time.perf_counter()) < hold:
+    while (now := time.perf_counter()) < deadline:
         time.sleep(0)  # let the receive threads have the GIL
-    while now < deadline:
-        now = time.perf_counter()
     return now
 
 
