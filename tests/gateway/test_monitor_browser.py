@@ -77,8 +77,10 @@ def test_live_run_matches_the_recording_gains_edit_and_controlled_stop(tmp_path:
         for _ in range(3):  # the next drawing of both views, a few frames later
             time.sleep(0.15)
             last = seen[-1]
+            # frames come 5 times a second; a drawing may catch up on one already here
             _wait(s, f"window.armcosim.drawnPose.k > {last['pose']['k']}"
-                     f" && window.armcosim.drawnPlots > {last['plots']}")
+                     f" && window.armcosim.drawnPlots > {last['plots']}"
+                     f" && window.armcosim.latest.k > {last['k']}")
             seen.append(s.evaluate(SNAPSHOT))
         # the page progresses with the run: time, 3-D drawings, plots, the canvas itself
         for a, b in itertools.pairwise(seen):
