@@ -47,9 +47,9 @@ def jsonable(x: Any, *, other: Callable[[Any], Any] | None = None) -> Any:
     if isinstance(x, float):
         return x if math.isfinite(x) else None
     if isinstance(x, Mapping):
-        return {_key(k, other): jsonable(v, other=other) for k, v in x.items()}
+        return {_key(k, other): _value(v, other) for k, v in x.items()}
     if isinstance(x, list | tuple):
-        return [jsonable(v, other=other) for v in x]
+        return [_value(v, other) for v in x]
     if type(x).__module__ == "numpy" and hasattr(x, "tolist"):
         # an ndarray or a NumPy scalar (numpy is not imported here: the CLI stays light)
         return jsonable(x.tolist(), other=other)
@@ -58,6 +58,17 @@ def jsonable(x: Any, *, other: Callable[[Any], Any] | None = None) -> Any:
     if other is not None:
         return other(x)
     raise JsonError(f"{type(x).__name__} value {x!r:.80}: JSON cannot hold it")
+
+
+def _value(v: Any, other: Callable[[Any], Any] | None) -> Any:
+    """:func:`jsonable` of a member, with the common scalars inline (no call per number:
+    a campaign journal's record is a flat table of floats)."""
+    t = type(v)
+    if t is float:
+        return v if math.isfinite(v) else None
+    if t is str or t is int or t is bool or v is None:
+        return v
+    return jsonable(v, other=other)
 
 
 def _key(k: Any, other: Callable[[Any], Any] | None = None) -> str:
