@@ -234,8 +234,12 @@ def _robot(c: Checker, data: dict[str, Any]) -> RobotSpec | None:
 
 
 def check_backend_options(c: Checker, backend: str, options: dict[str, Any],
-                          spec: RobotSpec | None, servo_hz: float | None) -> None:
+                          spec: RobotSpec | None, servo_hz: float | None, *,
+                          where: str = "backend_options") -> None:
     """Check ``[backend_options]`` against the options ``backend`` declares.
+
+    ``where``: the table's path in messages (a nested table's, for a plant backend's
+    options inside another backend's).
 
     The keys come from the registry's table (``BACKEND_OPTIONS``), never from a
     constructor's signature; the values are checked here, or by the backend's own
@@ -247,59 +251,59 @@ def check_backend_options(c: Checker, backend: str, options: dict[str, Any],
     declared = BACKEND_OPTIONS.get(backend, {})  # a backend without a table takes none
     unknown = [k for k in options if k not in declared]
     for key in unknown:
-        c.note(f"backend_options.{key}", "(unknown option)",
+        c.note(f"{where}.{key}", "(unknown option)",
                f"an option of the {backend} backend: {', '.join(sorted(declared))}"
                f"{did_you_mean(key, declared)}")
     h: float | None = 1e-3
     if "h_internal" in declared:
-        h = c.number("backend_options.h_internal", options.get("h_internal", 1e-3),
+        h = c.number(f"{where}.h_internal", options.get("h_internal", 1e-3),
                      positive=True, unit="s")
         if h is not None and servo_hz is not None:
             ratio = (1.0 / servo_hz) / h
             if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
                 c.add("rates.servo_hz", servo_hz,
                       f"a servo period (here {1.0 / servo_hz!r} s) that is a whole multiple "
-                      f"of the model step backend_options.h_internal = {h!r} s")
+                      f"of the model step {where}.h_internal = {h!r} s")
     if "qd0" in options and "qd0" in declared:
-        c.six("backend_options.qd0", options["qd0"])
+        c.six(f"{where}.qd0", options["qd0"])
     if backend == "fmu":
         if "fmi" in options:
-            c.choice("backend_options.fmi", options["fmi"], [2, 3])
+            c.choice(f"{where}.fmi", options["fmi"], [2, 3])
         if "fmu" in options:
-            _fmu_file(c, options["fmu"])
+            _fmu_file(c, options["fmu"], f"{where}.fmu")
         if "parameters" in options:
             params = options["parameters"]
             if not isinstance(params, dict):
-                c.add("backend_options.parameters", params, "a table name = value")
+                c.add(f"{where}.parameters", params, "a table name = value")
             else:
                 for key, v in params.items():
-                    c.number(f"backend_options.parameters.{key}", v)
+                    c.number(f"{where}.parameters.{key}", v)
     check = OPTION_CHECKS.get(backend)
     if check is not None and not unknown and spec is not None and servo_hz is not None:
         module, function = check.split(":")
         try:
             getattr(importlib.import_module(module), function)(spec, 1.0 / servo_hz, options)
         except ConfigError as err:
-            c.merge(err, "backend_options")
+            c.merge(err, where)
 
 
-def _fmu_file(c: Checker, raw: Any) -> None:
+def _fmu_file(c: Checker, raw: Any, where: str) -> None:
     if not isinstance(raw, str) or not raw:
-        c.add("backend_options.fmu", raw, "the path of an .fmu file")
+        c.add(where, raw, "the path of an .fmu file")
         return
     path = Path(raw)
     if not path.is_file():
-        c.add("backend_options.fmu", raw, "an existing .fmu file" +
+        c.add(where, raw, "an existing .fmu file" +
               (" (it is a directory)" if path.is_dir() else " (no such file)"))
         return
     try:
         with path.open("rb") as fh:
             magic = fh.read(4)
     except OSError as err:
-        c.add("backend_options.fmu", raw, f"a readable .fmu file ({err.strerror})")
+        c.add(where, raw, f"a readable .fmu file ({err.strerror})")
         return
     if magic != b"PK\x03\x04":
-        c.add("backend_options.fmu", raw, "an FMU (a zip archive); this file is not one")
+        c.add(where, raw, "an FMU (a zip archive); this file is not one")
 
 
 def _check_length(c: Checker, servo_hz: float, duration: float | None, settle: float | None,

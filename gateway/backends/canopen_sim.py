@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Mapping
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -163,10 +162,6 @@ def _check_drive_tables(spec: RobotSpec, plant: str, drive: Mapping[str, Any],
     # the plant's period, step and start state are the drives' (qd0 above)
     declared = {k for k in BACKEND_OPTIONS[plant] if k != "qd0"}
     c.known(f"{KEY}.plant_options", plant_options, declared)
-    sub = Checker()
-    check_backend_options(sub, plant, {k: v for k, v in plant_options.items() if k in declared},
-                          spec, None)
-    for p in sub.problems:
-        c.problems.append(replace(p, path=p.path.replace(f"{KEY}.", f"{KEY}.plant_options.",
-                                                         1)))
+    check_backend_options(c, plant, {k: v for k, v in plant_options.items() if k in declared},
+                          spec, None, where=f"{KEY}.plant_options")
     c.done()
