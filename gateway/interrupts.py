@@ -7,10 +7,17 @@ closed, the server's socket is closed), so they ignore SIGINT rather than each p
 a ``KeyboardInterrupt`` traceback. :func:`ignore_sigint` does that in a process;
 :data:`DASK_PRELOAD` is the Dask setting that makes every worker a ``LocalCluster``
 starts call it (through :func:`dask_setup`, Dask's preload hook).
+
+Those workers' scheduler lives in the command's own process, so when the command
+stops, a worker can find the scheduler gone before its own shutdown reaches it: its
+next heartbeat then fails and Dask logs that at ERROR level, with a traceback. For
+these workers that is always the command ending, never a fault, so the hook drops
+that one record (:class:`_SchedulerGone`); every other message of theirs is kept.
 """
 
 from __future__ import annotations
 
+import logging
 import signal
 import threading
 from typing import Any
@@ -25,6 +32,15 @@ def ignore_sigint() -> None:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+class _SchedulerGone(logging.Filter):
+    """Drops the worker's "Failed to communicate with scheduler during heartbeat"."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not str(record.msg).startswith("Failed to communicate with scheduler during "
+                                              "heartbeat")
+
+
 def dask_setup(worker: Any) -> None:
     """Dask preload hook, run once in each worker process as it starts."""
     ignore_sigint()
+    logging.getLogger("distributed.worker").addFilter(_SchedulerGone())

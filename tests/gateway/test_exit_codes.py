@@ -249,3 +249,24 @@ def test_ctrl_c_ends_drive_sim_with_its_summary_and_130() -> None:
             proc.communicate(timeout=10)
     assert proc.returncode == 130, err
     assert "SYNCs" in out and "Traceback" not in err
+
+
+def test_local_workers_drop_only_the_heartbeat_failure_of_a_gone_scheduler() -> None:
+    import inspect
+    import logging
+
+    import distributed.worker
+
+    from armcosim.gateway.interrupts import _SchedulerGone
+
+    text = "Failed to communicate with scheduler during heartbeat."
+    assert f'logger.exception("{text}")' in inspect.getsource(distributed.worker)  # Dask's own
+    gone = _SchedulerGone()
+
+    def record(msg: str) -> logging.LogRecord:
+        return logging.LogRecord("distributed.worker", logging.ERROR, __file__, 1, msg, None,
+                                 None)
+
+    assert not gone.filter(record(text))
+    assert gone.filter(record("Compute Failed"))
+    assert gone.filter(record("Worker stream died during communication"))
