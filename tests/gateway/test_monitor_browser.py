@@ -236,7 +236,9 @@ def test_settings_between_runs_drive_panel_and_fault_reset(tmp_path: Path) -> No
         page.click("#btn-start")
         _wait(s, "window.armcosim.latest !== null && window.armcosim.latest.t > 0.4")
         assert page.is_disabled("#law") and page.is_disabled("#servo-hz")
-        _wait(s, "window.armcosim.backend !== null")
+        # The drive panel is drawn in a drawing frame after the status arrives: wait for the DOM.
+        _wait(s, "window.armcosim.backend !== null && !document.getElementById('drives').hidden"
+              " && document.querySelectorAll('#drives-table td.state-ok').length === 6")
         assert page.is_visible("#drives")
         assert page.locator("#drives-table tr").count() == 7  # header + six drives
         assert "37.0 %" in (page.text_content("#drives-scalars") or "")
