@@ -10,7 +10,8 @@ names the function. Nothing else in the package declares a ctypes prototype.
 
 C sources of the functions: the generated ``armcosim_gen.c`` (``acs_<name>`` and CasADi's
 ``_n_in``, ``_n_out``, ``_sparsity_in``, ``_sparsity_out``, ``_work`` helpers),
-``models/csrc/acs_eval.c``, ``ik.c``, ``servo.c`` and ``plant.c``.
+``models/csrc/acs_eval.c``, ``ik.c``, ``servo.c`` and ``plant.c``; and, in its own
+arm-independent ``libarmcosim_planner.so`` (:func:`planner_prototypes`), ``planner.c``.
 """
 
 from __future__ import annotations
@@ -75,6 +76,43 @@ def prototypes(casadi_int: CType) -> dict[str, tuple[CType, list[CType]]]:
     }
 
 
+def planner_prototypes() -> dict[str, tuple[CType, list[CType]]]:
+    """``{name: (restype, argtypes)}`` of the path planner (``models/csrc/planner.h``),
+    the entry points of ``libarmcosim_planner.so``. Planning and sampling take a whole
+    path or grid per call; the interpolator's two take addresses (``c_void_p``), one call
+    per path interval and one per servo step (unchecked, prebuilt arguments)."""
+    c_int, c_long, c_double = ctypes.c_int, ctypes.c_long, ctypes.c_double
+    return {
+        "acs_plan_abi": (c_int, []),
+        # int acs_plan_via_velocities(int method, long p, int n, const double *pr,
+        #   const double *h, double *vel, double *work)
+        "acs_plan_via_velocities": (c_int, [c_int, c_long, c_int, _DOUBLE_P, _DOUBLE_P,
+                                            _DOUBLE_P, _DOUBLE_P]),
+        # void acs_plan_via_accelerations(long p, int n, const double *vel, const double *h,
+        #   double *acc)
+        "acs_plan_via_accelerations": (None, [c_long, c_int, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P]),
+        # int acs_plan_pieces(int degree, long p, int n, const double *pr, const double *h,
+        #   const double *vel, const double *acc, double *c)
+        "acs_plan_pieces": (c_int, [c_int, c_long, c_int, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P,
+                                    _DOUBLE_P, _DOUBLE_P]),
+        # void acs_path_eval(long n_pieces, int n_coef, int n, const double *starts,
+        #   const double *c, long n_t, const double *t, double *q, double *qd, double *qdd)
+        "acs_path_eval": (None, [c_long, c_int, c_int, _DOUBLE_P, _DOUBLE_P, c_long,
+                                 _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P]),
+        # double acs_path_grid(double duration, double rate, int *exact)
+        "acs_path_grid": (c_double, [c_double, c_double, _INT_P]),
+        # double acs_path_grid_time(double n_samples, double rate, double duration, double k)
+        "acs_path_grid_time": (c_double, [c_double, c_double, c_double, c_double]),
+        # void acs_path_grid_times(long n_samples, double rate, double duration, double *t)
+        "acs_path_grid_times": (None, [c_long, c_double, c_double, _DOUBLE_P]),
+        # the interpolator's, at the path and the servo rate: addresses as c_void_p
+        # void acs_interp_coeffs(int n, double h, const double *node, double *coef)
+        "acs_interp_coeffs": (None, [c_int, c_double, _VOID_P, _VOID_P]),
+        # void acs_interp_eval(int n, const double *coef, double s, double *out)
+        "acs_interp_eval": (None, [c_int, _VOID_P, c_double, _VOID_P]),
+    }
+
+
 def generated_prototype(helper: str | None, casadi_int: CType) -> tuple[CType, list[CType]]:
     """Prototype of a CasADi-generated ``acs_<name>`` (``helper`` None) or of one of its
     helpers (``"_n_in"``, ``"_n_out"``, ``"_sparsity_in"``, ``"_sparsity_out"``,
@@ -95,31 +133,38 @@ def generated_prototype(helper: str | None, casadi_int: CType) -> tuple[CType, l
 
 
 class Library:
-    """A loaded ``libarmcosim_<T>.so`` with typed entry points.
+    """A loaded ``libarmcosim_<T>.so`` (or, with ``planner=True``, the arm-independent
+    ``libarmcosim_planner.so``) with typed entry points.
 
     Attributes
     ----------
     path:
         The shared library.
     casadi_int:
-        The ctypes type of the library's ``casadi_int`` (read from the library).
+        The ctypes type of the library's ``casadi_int`` (read from the library; ``None``
+        for the planner library, which has no CasADi code).
     """
 
-    def __init__(self, path: Path | str) -> None:
+    def __init__(self, path: Path | str, *, planner: bool = False) -> None:
         self.path = Path(path)
         try:
             self.cdll = ctypes.CDLL(str(self.path))
         except OSError as err:
             raise ModelEvalError(f"cannot load {self.path}: {err}") from err
+        self.planner = planner
+        #: per-library caches of the bindings built on it (e.g. the IK workspace)
+        self.cache: dict[str, Any] = {}
+        if planner:
+            self.casadi_int: CType = None
+            self._table = planner_prototypes()
+            return
         size = self._raw("acs_casadi_int_size")
         size.restype, size.argtypes = ctypes.c_int, []
         n = int(size())
         if n not in _CASADI_INT:
             raise ModelEvalError(f"{self.path}: casadi_int has {n} bytes, expected 4 or 8")
-        self.casadi_int: CType = _CASADI_INT[n]
+        self.casadi_int = _CASADI_INT[n]
         self._table = prototypes(self.casadi_int)
-        #: per-library caches of the bindings built on it (e.g. the IK workspace)
-        self.cache: dict[str, Any] = {}
 
     def _raw(self, name: str) -> Any:
         try:
@@ -165,7 +210,7 @@ class Library:
         if name in self._table:
             return self._table[name]
         m = _HELPER.match(name)
-        if m is None:
+        if m is None or self.planner:
             raise ModelEvalError(f"{name} is not a function of the generated libraries")
         return generated_prototype(m.group(2), self.casadi_int)
 

@@ -154,9 +154,21 @@ def generation_hash(arm_type: str) -> str:
     return _sha256_files(generator_inputs(), extra)
 
 
+PLANNER_SOURCE = CSRC_DIR / "planner.c"
+"""The path planner (``planner.h``): arm-independent, so it is not in the arm libraries but
+in its own ``libarmcosim_planner.so`` (:func:`ensure_planner_library`) and in the
+controller FMU."""
+
+
 def csrc_files() -> list[Path]:
-    """Hand-written C compiled into every arm library."""
-    return sorted(CSRC_DIR.glob("*.c"))
+    """Hand-written C compiled into every arm library (all of ``models/csrc`` but the
+    planner's)."""
+    return sorted(p for p in CSRC_DIR.glob("*.c") if p != PLANNER_SOURCE)
+
+
+def csrc_headers() -> list[Path]:
+    """The headers of :func:`csrc_files`."""
+    return sorted(p for p in CSRC_DIR.glob("*.h") if p != PLANNER_SOURCE.with_suffix(".h"))
 
 
 def generated_flags(cc: str | None = None) -> tuple[str, ...]:
@@ -443,9 +455,8 @@ def ensure_generated(arm_type: str) -> ArmBuild:
 
 def library_hash(info: ArmBuild) -> str:
     """Content hash of everything that goes into an arm library."""
-    headers = sorted(CSRC_DIR.glob("*.h"))
     return _sha256_files(
-        [info.source, info.header, *csrc_files(), *headers],
+        [info.source, info.header, *csrc_files(), *csrc_headers()],
         (GENERATOR_VERSION, compiler_version(), *STRICT_FLAGS, *generated_flags()),
     )
 
@@ -470,6 +481,27 @@ def ensure_library(arm_type: str) -> ArmBuild:
 
     cached_file(f"lib_{arm_type}", info.library, library_hash(info), make)
     return info
+
+
+def planner_library() -> Path:
+    """Compile ``libarmcosim_planner.so`` from ``models/csrc/planner.c`` (if needed): the
+    path planner the gateway's trajectories call (armcosim.gateway.trajectory), with the
+    flags of the arm libraries and the same content-hash cache. Returns its path."""
+    header = PLANNER_SOURCE.with_suffix(".h")
+    target = build_dir() / "lib" / "libarmcosim_planner.so"
+    digest = _sha256_files([PLANNER_SOURCE, header],
+                           (GENERATOR_VERSION, compiler_version(), *STRICT_FLAGS))
+
+    def make(tmp: Path) -> Path:
+        obj = tmp / "planner.o"
+        run([CC, *STRICT_FLAGS, "-I", str(CSRC_DIR), "-c", str(PLANNER_SOURCE), "-o", str(obj)],
+            f"compiling {PLANNER_SOURCE}")
+        out = tmp / target.name
+        run([CC, "-shared", "-o", str(out), str(obj), "-lm"], f"linking {target.name}")
+        return out
+
+    cached_file("lib_planner", target, digest, make)
+    return target
 
 
 def build_all(arm_types: Sequence[str] | None = None, jobs: int = 2) -> dict[str, float]:

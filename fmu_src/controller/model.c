@@ -5,11 +5,11 @@
  * Per communication point t_k = t_start + k * servo_period (never accumulated):
  *   reference  (q_ref, qd_ref, qdd_ref) = the path at t_k: the samples of the
  *              path through the parameters points[i,j] with segment times
- *              durations[i] (planned as gateway/trajectory/multipoint.py does, sampled
- *              at path_hz as Trajectory.sample), interpolated as
- *              gateway/trajectory/interpolator.py does (cubic Hermite for q and qd,
- *              linear for qdd, holds outside), or the stop ramp once a controlled stop
- *              began;
+ *              durations[i] (planned, sampled at path_hz and interpolated at the
+ *              servo rate by models/csrc/planner.c, the C the gateway's
+ *              MultiSegmentPath, Trajectory.sample and PathInterpolator call: cubic
+ *              Hermite for q and qd, linear for qdd, holds outside), or the stop ramp
+ *              once a controlled stop began;
  *   supervise  e = q_ref - q; acs_servo_limits (position, velocity, tracking error):
  *              any violation starts the stop ramp from (q, qd, t_k), and the
  *              reference of this step is the ramp's;
@@ -75,72 +75,21 @@ static FmuStatus ctrl_check_arm(FmuInstance *instance, const ModelData *m, const
 /* ------------------------------------------------------------------------
  * The path: MultiSegmentPath (durations given) and its samples at path_hz
  *
- * The arithmetic is the gateway's, operation for operation where it matters (pow for
- * T**k, the Bartels/de Boor system for spline via velocities, Horner's scheme on
- * precomputed derivative coefficients), so the samples agree with the gateway's to
- * rounding; tests/gateway/test_fmu_loop.py checks the loop against armcosim run.
- * Samples are evaluated when the interpolator needs them, not stored.
+ * The arithmetic is the gateway's own: models/csrc/planner.c (planner_unit.c), which
+ * armcosim.gateway.trajectory calls through libarmcosim_planner.so. Here only the
+ * path's structure (zero-duration segments joining equal points into one knot, end
+ * velocities and accelerations 0) and the storage. Samples are evaluated when the
+ * interpolator needs them, not stored.
  * ------------------------------------------------------------------------ */
 
-#define CTRL_GRID_ABS_TOL 1e-9  /* gateway/trajectory/base.py _GRID_ABS_TOL */
-#define CTRL_GRID_REL_TOL 1e-12 /* _GRID_REL_TOL */
-
 static double ctrl_point(const ModelData *m, int i, int j) { return m->points[i * NJ + j]; }
-
-/* Via velocities of the kept knots pr (n_pieces + 1 of them, segment times hr). */
-static void ctrl_via_velocities(int p, double pr[][NJ], const double hr[], double vel[][NJ]) {
-    memset(vel, 0, (size_t)(p + 1) * sizeof vel[0]); /* end velocities 0 */
-    if (p < 2) {
-        return;
-    }
-    double d[CTRL_N_SEGMENTS][NJ];
-    for (int k = 0; k < p; k++) {
-        for (int j = 0; j < NJ; j++) {
-            d[k][j] = (pr[k + 1][j] - pr[k][j]) / hr[k];
-        }
-    }
-#if CTRL_VIA_SPLINE
-    /* row r (knot r+1): h[r+1] v[r] + 2 (h[r] + h[r+1]) v[r+1] + h[r] v[r+2] = rhs; the
-     * matrix is diagonally dominant, so elimination without pivoting is what LAPACK's
-     * dgtsv (scipy's solve_banded for one band each side) does */
-    const int n = p - 1;
-    double diag[CTRL_N_SEGMENTS], y[CTRL_N_SEGMENTS][NJ];
-    for (int r = 0; r < n; r++) {
-        diag[r] = 2.0 * (hr[r] + hr[r + 1]);
-        for (int j = 0; j < NJ; j++) {
-            y[r][j] = 3.0 * (hr[r + 1] * d[r][j] + hr[r] * d[r + 1][j]);
-        }
-        if (r > 0) {
-            const double l = hr[r + 1] / diag[r - 1];
-            diag[r] -= l * hr[r - 1];
-            for (int j = 0; j < NJ; j++) {
-                y[r][j] -= l * y[r - 1][j];
-            }
-        }
-    }
-    for (int r = n - 1; r >= 0; r--) {
-        for (int j = 0; j < NJ; j++) {
-            const double rest = r + 1 < n ? y[r][j] - vel[r + 2][j] * hr[r] : y[r][j];
-            vel[r + 1][j] = rest / diag[r];
-        }
-    }
-#else
-    for (int k = 1; k < p; k++) { /* Craig's rule */
-        for (int j = 0; j < NJ; j++) {
-            const double a = d[k - 1][j], b = d[k][j];
-            const int same = ((a > 0.0) - (a < 0.0)) * ((b > 0.0) - (b < 0.0)) > 0;
-            vel[k][j] = same ? 0.5 * (a + b) : 0.0;
-        }
-    }
-#endif
-}
 
 /* Plans the path from points, durations (checked by the caller) into m->path. */
 static void ctrl_plan_path(ModelData *m) {
     CtrlPath *path = &m->path;
     double pr[CTRL_N_POINTS][NJ], hr[CTRL_N_SEGMENTS], vel[CTRL_N_POINTS][NJ];
-    double acc[CTRL_N_POINTS][NJ];
-    int p = 0;
+    double acc[CTRL_N_POINTS][NJ], work[CTRL_N_SEGMENTS];
+    long p = 0;
     for (int j = 0; j < NJ; j++) {
         pr[0][j] = ctrl_point(m, 0, j);
     }
@@ -153,98 +102,36 @@ static void ctrl_plan_path(ModelData *m) {
             p++;
         }
     }
-    ctrl_via_velocities(p, pr, hr, vel);
+    memset(vel, 0, sizeof vel); /* end velocities and accelerations 0 */
     memset(acc, 0, sizeof acc);
+    /* p >= 1 (ctrl_check_path): the method and the degree are compiled in, valid */
+    (void)acs_plan_via_velocities(CTRL_VIA_SPLINE ? ACS_VIA_SPLINE : ACS_VIA_HEURISTIC, p, NJ,
+                                  &pr[0][0], hr, &vel[0][0], work);
 #if CTRL_DEGREE == 5
-    for (int k = 1; k < p; k++) {
-        for (int j = 0; j < NJ; j++) {
-            acc[k][j] = (vel[k + 1][j] - vel[k - 1][j]) / (hr[k - 1] + hr[k]);
-        }
-    }
+    acs_plan_via_accelerations(p, NJ, &vel[0][0], hr, &acc[0][0]);
 #endif
     memset(path, 0, sizeof *path);
     path->n_pieces = p;
+    (void)acs_plan_pieces(CTRL_DEGREE, p, NJ, &pr[0][0], hr, &vel[0][0], &acc[0][0],
+                          &path->c[0][0][0]);
     double start = 0.0;
-    for (int k = 0; k < p; k++) {
-        const double T = hr[k];
+    for (long k = 0; k < p; k++) {
         path->starts[k] = start;
-        start += T;
-        for (int j = 0; j < NJ; j++) {
-            double *a = path->c[k][j];
-            const double h = pr[k + 1][j] - pr[k][j], v0 = vel[k][j], v1 = vel[k + 1][j];
-            a[0] = pr[k][j];
-            a[1] = v0;
-#if CTRL_DEGREE == 3
-            a[2] = 3.0 * h / pow(T, 2.0) - (2.0 * v0 + v1) / T;
-            a[3] = -2.0 * h / pow(T, 3.0) + (v0 + v1) / pow(T, 2.0);
-#else
-            const double a0 = acc[k][j], a1 = acc[k + 1][j];
-            a[2] = a0 / 2.0;
-            a[3] = (20.0 * h - (8.0 * v1 + 12.0 * v0) * T - (3.0 * a0 - a1) * pow(T, 2.0)) /
-                   (2.0 * pow(T, 3.0));
-            a[4] = (-30.0 * h + (14.0 * v1 + 16.0 * v0) * T + (3.0 * a0 - 2.0 * a1) *
-                    pow(T, 2.0)) / (2.0 * pow(T, 4.0));
-            a[5] = (12.0 * h - 6.0 * (v1 + v0) * T + (a1 - a0) * pow(T, 2.0)) /
-                   (2.0 * pow(T, 5.0));
-#endif
-            for (int i = 0; i < CTRL_DEGREE; i++) {
-                path->cd[k][j][i] = a[i + 1] * (double)(i + 1);
-            }
-            for (int i = 0; i + 1 < CTRL_DEGREE; i++) {
-                path->cdd[k][j][i] = path->cd[k][j][i + 1] * (double)(i + 1);
-            }
-        }
+        start += hr[k];
     }
-    memcpy(path->q_hold, pr[0], sizeof path->q_hold); /* the one knot of a 0 s path */
     path->duration = start;
-    /* local_grid: k / path_hz for k = 0..n_whole, the last one (or one more) at duration */
-    const double periods = path->duration * m->path_hz;
-    double n_whole = nearbyint(periods); /* round half to even, as Python's round */
-    const double tol = fmax(CTRL_GRID_REL_TOL * fmax(fabs(periods), fabs(n_whole)),
-                            CTRL_GRID_ABS_TOL);
-    path->exact = fabs(periods - n_whole) <= tol;
-    if (!path->exact) {
-        n_whole = floor(periods);
-    }
-    path->n_samples = (long)n_whole + 1 + (path->exact ? 0 : 1);
+    path->n_samples = acs_path_grid(path->duration, m->path_hz, &path->exact);
 }
 
-static double ctrl_sample_time(const CtrlPath *path, double rate, long k) {
-    return k == path->n_samples - 1 ? path->duration : (double)k / rate;
+static double ctrl_sample_time(const CtrlPath *path, double rate, double k) {
+    return acs_path_grid_time(path->n_samples, rate, path->duration, k);
 }
 
-static double ctrl_horner(const double *c, int n, double tau) {
-    if (n == 0) {
-        return 0.0;
-    }
-    double out = c[n - 1];
-    for (int i = n - 2; i >= 0; i--) {
-        out *= tau;
-        out += c[i];
-    }
-    return out;
-}
-
-/* Sample k of the path: q, qd, qdd (MultiSegmentPath._evaluate at its local time). */
-static void ctrl_sample(const CtrlPath *path, double rate, long k, double out[3][NJ]) {
+/* Sample k of the path into node (3, NJ): q, qd, qdd (MultiSegmentPath._evaluate). */
+static void ctrl_sample(const CtrlPath *path, double rate, double k, double *node) {
     const double t = ctrl_sample_time(path, rate, k);
-    if (path->n_pieces == 0) {
-        for (int j = 0; j < NJ; j++) {
-            out[0][j] = path->q_hold[j];
-            out[1][j] = out[2][j] = 0.0;
-        }
-        return;
-    }
-    int idx = 0; /* searchsorted(starts, t, "right") - 1, clipped */
-    while (idx + 1 < path->n_pieces && path->starts[idx + 1] <= t) {
-        idx++;
-    }
-    const double tau = t - path->starts[idx];
-    for (int j = 0; j < NJ; j++) {
-        out[0][j] = ctrl_horner(path->c[idx][j], CTRL_DEGREE + 1, tau);
-        out[1][j] = ctrl_horner(path->cd[idx][j], CTRL_DEGREE, tau);
-        out[2][j] = ctrl_horner(path->cdd[idx][j], CTRL_DEGREE - 1, tau);
-    }
+    acs_path_eval(path->n_pieces, CTRL_DEGREE + 1, NJ, path->starts, &path->c[0][0][0], 1, &t,
+                  node, node + NJ, node + 2 * NJ);
 }
 
 /* The checks MultiSegmentPath and the run file make of points and durations. */
@@ -374,46 +261,39 @@ static void ctrl_path_at(const ModelData *m, double t, double q[NJ], double qd[N
                          double qdd[NJ]) {
     const CtrlPath *path = &m->path;
     const double rate = m->path_hz;
-    const long n = path->n_samples;
-    const double t_last = ctrl_sample_time(path, rate, n - 1);
-    double s0[3][NJ], s1[3][NJ];
+    const double n = path->n_samples;
+    const double t_last = ctrl_sample_time(path, rate, n - 1.0);
+    double node[2][3][NJ], coef[4][3][NJ], out[3][NJ];
     if (t < 0.0 || t >= t_last) {
         const int exact = t == t_last;
-        ctrl_sample(path, rate, t >= t_last ? n - 1 : 0, s0);
+        ctrl_sample(path, rate, t >= t_last ? n - 1.0 : 0.0, &node[0][0][0]);
         for (int j = 0; j < NJ; j++) {
-            q[j] = s0[0][j];
-            qd[j] = exact ? s0[1][j] : 0.0;
-            qdd[j] = exact ? s0[2][j] : 0.0;
+            q[j] = node[0][0][j];
+            qd[j] = exact ? node[0][1][j] : 0.0;
+            qdd[j] = exact ? node[0][2][j] : 0.0;
         }
         return;
     }
-    /* bisect_right(t_samples, t) - 1: the last sample at or before t */
-    long i = (long)floor(t * rate);
-    i = i < 0 ? 0 : i > n - 2 ? n - 2 : i;
-    while (i + 1 < n - 1 && ctrl_sample_time(path, rate, i + 1) <= t) {
-        i++;
+    /* bisect_right(t_samples, t) - 1: the last sample at or before t (in double: an
+     * absurd path_hz must not overflow an integer) */
+    double i = floor(t * rate);
+    i = i < 0.0 ? 0.0 : i > n - 2.0 ? n - 2.0 : i;
+    while (i + 1.0 < n - 1.0 && ctrl_sample_time(path, rate, i + 1.0) <= t) {
+        i += 1.0;
     }
-    while (i > 0 && ctrl_sample_time(path, rate, i) > t) {
-        i--;
+    while (i > 0.0 && ctrl_sample_time(path, rate, i) > t) {
+        i -= 1.0;
     }
     const double t0 = ctrl_sample_time(path, rate, i);
-    const double h = ctrl_sample_time(path, rate, i + 1) - t0;
-    const double s = (t - t0) / h;
-    const double s2 = s * s, s3 = s * s * s;
-    ctrl_sample(path, rate, i, s0);
-    ctrl_sample(path, rate, i + 1, s1);
-    for (int j = 0; j < NJ; j++) {
-        const double q0 = s0[0][j], v0 = s0[1][j], a0 = s0[2][j];
-        const double q1 = s1[0][j], v1 = s1[1][j], a1 = s1[2][j];
-        /* Coefficients per power of s, as the interpolator's basis rows. */
-        const double cq0 = q0, cq1 = h * v0, cq2 = -3.0 * q0 + -2.0 * h * v0 + 3.0 * q1 + -h * v1;
-        const double cq3 = 2.0 * q0 + h * v0 + -2.0 * q1 + h * v1;
-        const double cv0 = v0, cv1 = -6.0 / h * q0 + -4.0 * v0 + 6.0 / h * q1 + -2.0 * v1;
-        const double cv2 = 6.0 / h * q0 + 3.0 * v0 + -6.0 / h * q1 + 3.0 * v1;
-        q[j] = cq0 + s * cq1 + s2 * cq2 + s3 * cq3;
-        qd[j] = cv0 + s * cv1 + s2 * cv2;
-        qdd[j] = a0 + s * (-a0 + a1);
-    }
+    const double h = ctrl_sample_time(path, rate, i + 1.0) - t0;
+    ctrl_sample(path, rate, i, &node[0][0][0]);
+    ctrl_sample(path, rate, i + 1.0, &node[1][0][0]);
+    /* PathInterpolator.at: the same C */
+    acs_interp_coeffs(NJ, h, &node[0][0][0], &coef[0][0][0]);
+    acs_interp_eval(NJ, &coef[0][0][0], (t - t0) / h, &out[0][0]);
+    memcpy(q, out[0], sizeof out[0]);
+    memcpy(qd, out[1], sizeof out[1]);
+    memcpy(qdd, out[2], sizeof out[2]);
 }
 
 static void ctrl_ramp_at(const CtrlDiscrete *d, const double decel[NJ], double t, double q[NJ],

@@ -8,6 +8,7 @@
 #define MODEL_DATA_H
 
 #include "controller_layout.h"
+#include "planner.h"
 #include "servo.h"
 
 #define NJ CTRL_N_JOINTS
@@ -24,18 +25,16 @@ typedef struct {
     double t_start;           /* s, time of step 0 */
 } CtrlDiscrete;
 
-/* The planned path (calculated from points, durations, path_hz when they are set):
- * the polynomial pieces of positive duration and the sample grid. */
+/* The planned path (calculated from points, durations, path_hz when they are set by
+ * models/csrc/planner.c): the polynomial pieces of positive duration and the sample
+ * grid. */
 typedef struct {
-    int n_pieces;                                    /* segments of positive duration */
+    long n_pieces;                                   /* segments of positive duration */
     double starts[CTRL_N_SEGMENTS];                  /* s, local start time of each piece */
-    double c[CTRL_N_SEGMENTS][NJ][CTRL_DEGREE + 1];  /* ascending coefficients of q */
-    double cd[CTRL_N_SEGMENTS][NJ][CTRL_DEGREE];     /* of qd */
-    double cdd[CTRL_N_SEGMENTS][NJ][CTRL_DEGREE - 1]; /* of qdd */
-    double q_hold[NJ];                               /* the start point */
+    double c[CTRL_N_SEGMENTS][CTRL_DEGREE + 1][NJ];  /* ascending coefficients of q */
     double duration;                                 /* s */
     int exact;                                       /* duration * path_hz is whole */
-    long n_samples;                                  /* path samples, both ends included */
+    double n_samples;                                /* path samples, both ends included */
 } CtrlPath;
 
 typedef struct ModelData {

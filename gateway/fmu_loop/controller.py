@@ -8,12 +8,15 @@ as an FMI 2.0 / 3.0 co-simulation unit, built from the same sources:
   :class:`~armcosim.gateway.trajectory.MultiSegmentPath` does (cubic or quintic, spline
   or heuristic via velocities; degree, method and the number of points are structural,
   compiled in), samples it at ``path_hz`` as ``Trajectory.sample`` and interpolates the
-  samples at the servo rate with the arithmetic of
-  :class:`~armcosim.gateway.trajectory.PathInterpolator` (cubic Hermite for q and qd,
-  linear for qdd, holds outside the path). That planner is C written after the
-  gateway's Python (the same formulas, operation for operation), checked against
-  ``armcosim run`` in the tests. A run timed by ``vmax`` gets the durations its path was
-  planned to at build time: changing a point does not re-time it;
+  samples at the servo rate as :class:`~armcosim.gateway.trajectory.PathInterpolator`
+  (cubic Hermite for q and qd, linear for qdd, holds outside the path). All three run
+  one C source, ``models/csrc/planner.c``: the gateway's trajectory classes call it
+  through ``libarmcosim_planner.so``, the FMU compiles it in (``planner_unit.c``). A run
+  timed by ``vmax`` gets the durations its path was planned to at build time (the
+  timing loop is the gateway's, at build time): changing a point does not re-time it.
+  The run file's only trajectory kind is ``multipoint`` (``trajectory.kind``), so the
+  single cubic or quintic is its one-segment case; LSPB and Cartesian lines are
+  library classes a run file cannot name;
 * the servo laws are ``models/csrc/servo.c`` (PID, PID with gravity, computed torque),
   compiled into the FMU with the same CasADi functions (``acs_derive``, ``acs_rne_sim``,
   ``acs_gravload``) as the arm type's ctypes library;
@@ -463,8 +466,10 @@ def build_controller_fmu(plan: ControllerPlan, *, fmi_version: int, output: Path
     inputs.mkdir(parents=True)
     (inputs / "controller_layout.h").write_text(render_layout_h(plan), encoding="utf-8")
     (inputs / "controller_robots.h").write_text(render_robots_h(), encoding="utf-8")
-    # servo.c as an included fragment (see servo_unit.c): compiled once, hidden
+    # servo.c and planner.c as included fragments (see servo_unit.c, planner_unit.c):
+    # compiled once, hidden
     shutil.copyfile(codegen.CSRC_DIR / "servo.c", inputs / "servo.inc")
+    shutil.copyfile(codegen.PLANNER_SOURCE, inputs / "planner.inc")
     table = controller_variable_table(plan)
     info = controller_model_info(plan)
     doc = inputs / "index.html"
@@ -473,11 +478,13 @@ def build_controller_fmu(plan: ControllerPlan, *, fmi_version: int, output: Path
         table=table, info=info,
         model_sources=(SourceFile(GLUE_DIR / "model.c"),
                        SourceFile(GLUE_DIR / "servo_unit.c"),
+                       SourceFile(GLUE_DIR / "planner_unit.c"),
                        SourceFile(GLUE_DIR / "controller_casadi_unit.c",
                                   (*codegen.generated_flags(),))),
         model_headers=(GLUE_DIR / "model_data.h", inputs / "controller_layout.h",
                        inputs / "controller_robots.h",
                        inputs / "servo.inc", codegen.CSRC_DIR / "servo.h",
+                       inputs / "planner.inc", codegen.CSRC_DIR / "planner.h",
                        gen / f"{GEN_NAME}.inc", gen / f"{GEN_NAME}.h"),
         documentation=doc,
     )

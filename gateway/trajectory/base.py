@@ -12,13 +12,13 @@ the servo rate.
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
+from . import _planner
 from ._validate import (
     FloatArray,
     as_float_array,
@@ -32,10 +32,6 @@ from ._validate import (
 DEFAULT_MAX_SAMPLES = 10_000_000
 """Default cap on the number of samples one :meth:`Trajectory.sample` call may produce."""
 
-# duration*rate this close to an integer N counts as "exactly N periods": the product is
-# rounded, so e.g. 0.3 s at 10 Hz must not grow an extra sample a rounding error away.
-_GRID_ABS_TOL = 1e-9
-_GRID_REL_TOL = 1e-12
 
 
 def as_times(t: npt.ArrayLike) -> FloatArray:
@@ -92,12 +88,8 @@ def local_grid(
     """
     duration = nonneg_scalar("duration", duration, "s")
     rate_hz = positive_scalar("rate_hz", rate_hz, "Hz")
-    periods = duration * rate_hz
-    n_whole = round(periods)
-    exact = math.isclose(periods, n_whole, rel_tol=_GRID_REL_TOL, abs_tol=_GRID_ABS_TOL)
-    if not exact:
-        n_whole = math.floor(periods)
-    n_samples = n_whole + 1 + (0 if exact else 1)
+    # the grid rule is the planner's C (acs_path_grid), the controller FMU's too
+    n_samples, _ = _planner.grid_size(duration, rate_hz)
     if n_samples > max_samples:
         raise config_error(
             "rate_hz",
@@ -105,13 +97,7 @@ def local_grid(
             f"at most {max_samples} samples over duration {duration!r} s, "
             f"got {n_samples} (lower the rate or raise max_samples)",
         )
-    k = np.arange(n_whole + 1, dtype=np.float64)
-    tau = k / rate_hz
-    if exact:
-        tau[-1] = duration
-    else:
-        tau = np.append(tau, duration)
-    return tau
+    return _planner.grid_times(n_samples, duration, rate_hz)
 
 
 def sample_times(

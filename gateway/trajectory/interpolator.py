@@ -20,15 +20,23 @@ Interpolation on the interval ``[t_i, t_i+1]``, with ``h = t_i+1 - t_i`` and
 
 Before the first sample the first position is held and after the last the last
 position, with zero velocity and acceleration (as :meth:`Trajectory.evaluate` does).
+
+The interpolation is the planner's C (``models/csrc/planner.c``: ``acs_interp_coeffs``
+once per path interval, ``acs_interp_eval`` per call), which the controller FMU runs
+too; this class finds the interval and holds the ends.
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
 from bisect import bisect_right
 
 import numpy as np
 
+from armcosim.models import clib
+
+from . import _planner
 from ._validate import FloatArray, config_error
 from .base import Samples
 
@@ -37,9 +45,10 @@ class PathInterpolator:
     """Evaluate sampled path set-points at arbitrary (servo) times, without allocating.
 
     The returned arrays are pre-allocated, read-only views that every call overwrites:
-    copy them if they must outlive the next call. Per call, the only numpy work is one
-    4-element dot product into the output buffer; the interval's coefficient matrix is
-    rebuilt only when the time moves to another path interval, i.e. at the path rate.
+    copy them if they must outlive the next call. Per call, the only work is one C call
+    (``acs_interp_eval``) into the output buffer; the interval's coefficients are
+    rebuilt (``acs_interp_coeffs``) only when the time moves to another path interval,
+    i.e. at the path rate.
 
     Parameters
     ----------
@@ -75,11 +84,18 @@ class PathInterpolator:
         #: (3, joints) read-only view whose rows are the arrays :meth:`at` returns
         #: (q, qd, qdd), for a caller that copies the three at once
         self.stacked = stacked
-        self._powers = np.ones(4)
-        self._basis = np.zeros((12, 6))  # rows (power p, output r), columns node values
+        # (power p of s, output r, joint) per row 3 p + r: acs_interp_coeffs' layout
         self._coef = np.zeros((12, n))
-        self._coef_flat = self._coef.reshape(4, 3 * n)
-        self._basis_h = math.nan
+        lib = _planner.library()
+        self._coeffs_fn = lib.function("acs_interp_coeffs")
+        # per call: prebuilt arguments, no argtypes conversion (clib.Library.function)
+        self._eval_fn = lib.function("acs_interp_eval", checked=False)
+        self._eval_n = ctypes.c_int(n)
+        self._coef_addr = self._coef.ctypes.data
+        self._eval_coef = clib.pointer_arg(self._coef_addr)
+        self._eval_out = clib.pointer_arg(self._buf.ctypes.data)
+        self._data_addr = self._data.ctypes.data
+        self._node_bytes = 3 * n * self._data.itemsize
         self._h = 1.0
         self._i = -1
         self._t_lo = math.inf
@@ -108,33 +124,11 @@ class PathInterpolator:
         """Time of the last path sample (s)."""
         return self._t_last
 
-    def _set_basis(self, h: float) -> None:
-        """Hermite (q, qd) and linear (qdd) weights per power of s for interval length h."""
-        b = self._basis
-        b.fill(0.0)
-        # columns: 0 q_i, 1 qd_i, 2 qdd_i, 3 q_i+1, 4 qd_i+1, 5 qdd_i+1; row = 3 p + r
-        # q = (1-3s²+2s³) q_i + h(s-2s²+s³) qd_i + (3s²-2s³) q_i+1 + h(s³-s²) qd_i+1
-        b[0, 0] = 1.0
-        b[3, 1] = h
-        b[6, 0], b[6, 1], b[6, 3], b[6, 4] = -3.0, -2.0 * h, 3.0, -h
-        b[9, 0], b[9, 1], b[9, 3], b[9, 4] = 2.0, h, -2.0, h
-        # qd = d/dt of the above = (1/h) d/ds
-        b[1, 1] = 1.0
-        b[4, 0], b[4, 1], b[4, 3], b[4, 4] = -6.0 / h, -4.0, 6.0 / h, -2.0
-        b[7, 0], b[7, 1], b[7, 3], b[7, 4] = 6.0 / h, 3.0, -6.0 / h, 3.0
-        # qdd = (1-s) qdd_i + s qdd_i+1
-        b[2, 2] = 1.0
-        b[5, 2], b[5, 5] = -1.0, 1.0
-        self._basis_h = h
-
     def _enter(self, i: int) -> None:
         """Make interval i current: coefficients of (q, qd, qdd) as polynomials in s."""
         lo, hi = self._t[i], self._t[i + 1]
         h = hi - lo
-        if h != self._basis_h:
-            self._set_basis(h)
-        nodes = self._data[i : i + 2].reshape(6, self._n)
-        np.dot(self._basis, nodes, out=self._coef)
+        self._coeffs_fn(self._n, h, self._data_addr + i * self._node_bytes, self._coef_addr)
         self._i, self._t_lo, self._t_hi, self._h = i, lo, hi, h
 
     def at(
@@ -177,10 +171,6 @@ class PathInterpolator:
                 self._buf[:] = self._exact_last if t == self._t_last else self._hold_last
                 return self._result
             self._enter(bisect_right(self._t, t) - 1)
-        p = self._powers
-        s = (t - self._t_lo) / self._h
-        p[1] = s
-        p[2] = s * s
-        p[3] = s * s * s
-        np.dot(p, self._coef_flat, out=self._buf)
+        self._eval_fn(self._eval_n, self._eval_coef, ctypes.c_double((t - self._t_lo) / self._h),
+                      self._eval_out)
         return self._result

@@ -25,6 +25,11 @@ touches it.
 
 A zero-duration segment is allowed only between two equal points; it is dropped from
 the piecewise polynomial (the two points become one knot), so nothing divides by it.
+
+The arithmetic (via velocities and accelerations, the pieces' coefficients, the
+evaluation) is the planner's C, ``models/csrc/planner.c``, which the controller FMU
+compiles in too: this module checks the arguments, times the path (``vmax``), and keeps
+the results.
 """
 
 from __future__ import annotations
@@ -32,8 +37,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-import scipy.linalg
 
+from . import _planner
 from ._validate import (
     FloatArray,
     as_float_array,
@@ -43,12 +48,7 @@ from ._validate import (
     positive_vector,
 )
 from .base import Trajectory
-from .polynomial import (
-    CubicSegment,
-    PolynomialSegment,
-    QuinticSegment,
-    derivative_coefficients,
-)
+from .polynomial import PolynomialSegment
 
 _SCALE_ITERATIONS = 60
 # scale a hair beyond the measured ratio, so rounding in the peak cannot leave a joint
@@ -75,48 +75,6 @@ def _positive_durations(durations: object, m: int) -> FloatArray:
         i = int(np.argmax(h <= 0.0))
         raise config_error(f"durations[{i}]", float(h[i]), "a segment time > 0 (s)")
     return h
-
-
-def _slopes(points: FloatArray, durations: FloatArray) -> FloatArray:
-    out: FloatArray = np.diff(points, axis=0) / durations[:, None]
-    return out
-
-
-def _spline(points: FloatArray, h: FloatArray, v0: FloatArray, vf: FloatArray) -> FloatArray:
-    """Clamped-spline via velocities; all checks done by the caller."""
-    p = h.size
-    vel = np.empty_like(points)
-    vel[0], vel[-1] = v0, vf
-    if p == 1:
-        return vel
-    d = _slopes(points, h)
-    # continuity of qdd at interior knot j (Bartels/de Boor form):
-    # h[j] v[j-1] + 2 (h[j-1] + h[j]) v[j] + h[j-1] v[j+1] = 3 (h[j] d[j-1] + h[j-1] d[j])
-    rhs = 3.0 * (h[1:, None] * d[:-1] + h[:-1, None] * d[1:])
-    rhs[0] -= h[1] * v0
-    rhs[-1] -= h[p - 2] * vf
-    ab = np.zeros((3, p - 1))
-    ab[0, 1:] = h[:-2]
-    ab[1] = 2.0 * (h[:-1] + h[1:])
-    ab[2, :-1] = h[2:]
-    vel[1:-1] = scipy.linalg.solve_banded((1, 1), ab, rhs)
-    return vel
-
-
-def _heuristic(points: FloatArray, h: FloatArray, v0: FloatArray, vf: FloatArray) -> FloatArray:
-    vel = np.empty_like(points)
-    vel[0], vel[-1] = v0, vf
-    d = _slopes(points, h)
-    same_sign = np.sign(d[:-1]) * np.sign(d[1:]) > 0.0
-    vel[1:-1] = np.where(same_sign, 0.5 * (d[:-1] + d[1:]), 0.0)
-    return vel
-
-
-def _heuristic_acc(vel: FloatArray, h: FloatArray, a0: FloatArray, af: FloatArray) -> FloatArray:
-    acc = np.empty_like(vel)
-    acc[0], acc[-1] = a0, af
-    acc[1:-1] = (vel[2:] - vel[:-2]) / (h[:-1] + h[1:])[:, None]
-    return acc
 
 
 def _ends(
@@ -156,7 +114,7 @@ def spline_via_velocities(
     pts = _points(points)
     h = _positive_durations(durations, pts.shape[0] - 1)
     v0, vf = _ends("qd_start", qd_start, "qd_end", qd_end, pts.shape[1])
-    return _spline(pts, h, v0, vf)
+    return _planner.via_velocities("spline", pts, h, v0, vf)
 
 
 def heuristic_via_velocities(
@@ -186,7 +144,7 @@ def heuristic_via_velocities(
     pts = _points(points)
     h = _positive_durations(durations, pts.shape[0] - 1)
     v0, vf = _ends("qd_start", qd_start, "qd_end", qd_end, pts.shape[1])
-    return _heuristic(pts, h, v0, vf)
+    return _planner.via_velocities("heuristic", pts, h, v0, vf)
 
 
 class MultiSegmentPath(Trajectory):
@@ -374,51 +332,34 @@ class MultiSegmentPath(Trajectory):
         else:
             if self._vel_given is not None:
                 vel_r = self._vel_given[keep]
-            elif self._vel_method == "spline":
-                vel_r = _spline(pr, hr, self._v0, self._vf)
             else:
-                vel_r = _heuristic(pr, hr, self._v0, self._vf)
+                vel_r = _planner.via_velocities(self._vel_method, pr, hr, self._v0, self._vf)
             if self._degree == 5:
                 if self._acc_given is not None:
                     acc_r = self._acc_given[keep]
                 else:
-                    acc_r = _heuristic_acc(vel_r, hr, self._a0, self._af)
+                    acc_r = _planner.via_accelerations(vel_r, hr, self._a0, self._af)
             else:
                 acc_r = np.zeros_like(vel_r)
 
-        pieces: list[PolynomialSegment] = []
-        for k in range(p):
-            if self._degree == 3:
-                pieces.append(
-                    CubicSegment(pr[k], pr[k + 1], float(hr[k]), qd0=vel_r[k], qdf=vel_r[k + 1])
-                )
-            else:
-                pieces.append(
-                    QuinticSegment(
-                        pr[k],
-                        pr[k + 1],
-                        float(hr[k]),
-                        qd0=vel_r[k],
-                        qdf=vel_r[k + 1],
-                        qdd0=acc_r[k],
-                        qddf=acc_r[k + 1],
-                    )
-                )
+        # every piece in one call of the planner's C (the controller FMU's too)
+        coeffs = _planner.pieces(self._degree, pr, hr, vel_r, acc_r) if p else None
+        pieces = [PolynomialSegment(coeffs[k], float(hr[k]))
+                  for k in range(p)] if coeffs is not None else []
 
         self._durations = h.copy()
         self._knots = np.concatenate([[0.0], np.cumsum(h)])
         starts = np.concatenate([[0.0], np.cumsum(hr)])
-        self._starts = starts[:-1]
         self._duration = float(starts[-1])
         self._pieces = tuple(pieces)
         self._vel: FloatArray = vel_r[group]
         self._acc: FloatArray | None = acc_r[group] if self._degree == 5 else None
-        if p:
-            self._c = np.stack([s.coefficients for s in pieces])
-        else:
-            self._c = self._points[:1][None, :, :].copy()  # one constant "piece"
-        self._cd = np.stack([derivative_coefficients(c) for c in self._c])
-        self._cdd = np.stack([derivative_coefficients(c) for c in self._cd])
+        if coeffs is not None:
+            self._starts = np.ascontiguousarray(starts[:-1])
+            self._c = coeffs
+        else:  # one constant "piece": the only knot
+            self._starts = np.zeros(1)
+            self._c = np.ascontiguousarray(self._points[:1][None, :, :])
         for arr in (self._durations, self._knots, self._vel, self._points):
             arr.setflags(write=False)
         if self._acc is not None:
@@ -520,23 +461,4 @@ class MultiSegmentPath(Trajectory):
         return out
 
     def _evaluate(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        idx = np.searchsorted(self._starts, t, side="right") - 1
-        np.clip(idx, 0, max(len(self._pieces) - 1, 0), out=idx)
-        tau = t - self._starts[idx] if self._pieces else np.zeros_like(t)
-        return (
-            _horner_stack(self._c[idx], tau),
-            _horner_stack(self._cd[idx], tau),
-            _horner_stack(self._cdd[idx], tau),
-        )
-
-
-def _horner_stack(coeffs: FloatArray, tau: FloatArray) -> FloatArray:
-    """Horner with per-sample coefficients, shape (samples, degree+1, joints)."""
-    if coeffs.shape[1] == 0:
-        return np.zeros((coeffs.shape[0], coeffs.shape[2]))
-    out = coeffs[:, -1, :].copy()
-    tc = tau[:, None]
-    for i in range(coeffs.shape[1] - 2, -1, -1):
-        out *= tc
-        out += coeffs[:, i, :]
-    return out
+        return _planner.evaluate(self._starts, self._c, t)

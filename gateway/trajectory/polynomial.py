@@ -2,13 +2,17 @@
 
 Both are stored as physical-time coefficients ``a_i`` of
 ``q(t) = a0 + a1 t + a2 t^2 + ...`` (one column per joint), the form the paper writes
-(Sobh et al. 2000, section 2.8), and evaluated with Horner's scheme.
+(Sobh et al. 2000, section 2.8), and evaluated with Horner's scheme. The coefficients
+and the evaluation are the planner's C (``models/csrc/planner.c``: ``acs_plan_pieces``,
+``acs_path_eval``), which the controller FMU runs too; this module checks the
+arguments and keeps the results.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from . import _planner
 from ._validate import (
     FloatArray,
     as_float_array,
@@ -19,19 +23,7 @@ from ._validate import (
 )
 from .base import Trajectory
 
-
-def _horner(coeffs: FloatArray, t: FloatArray) -> FloatArray:
-    """Evaluate per-joint polynomials; coeffs (degree+1, joints), t (samples,)."""
-    out = np.empty((t.size, coeffs.shape[1]))
-    if coeffs.shape[0] == 0:
-        out.fill(0.0)
-        return out
-    out[:] = coeffs[-1]
-    tc = t[:, None]
-    for c in coeffs[-2::-1]:
-        out *= tc
-        out += c
-    return out
+_ZERO = np.zeros(1)  # the start of a single piece
 
 
 def derivative_coefficients(coeffs: FloatArray) -> FloatArray:
@@ -123,11 +115,14 @@ class PolynomialSegment(Trajectory):
         return self._a
 
     def _evaluate(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        return _horner(self._a, t), _horner(self._ad, t), _horner(self._add, t)
+        return _planner.evaluate(_ZERO, self._a[None], t)
 
     def _peak_abs(self, coeffs: FloatArray) -> FloatArray:
         """max over [0, duration] of |p_j(t)| per joint, from the critical points."""
-        peaks: FloatArray = np.abs(_horner(coeffs, np.array([0.0, self._duration]))).max(axis=0)
+        if coeffs.shape[0] == 0:  # the derivative of a constant
+            return np.zeros(coeffs.shape[1])
+        ends = np.polynomial.polynomial.polyval(np.array([0.0, self._duration]), coeffs)
+        peaks: FloatArray = np.abs(ends).max(axis=1)
         if self._duration == 0.0 or coeffs.shape[0] < 3:
             # constant or linear: the extremes are at the ends
             return peaks
@@ -199,14 +194,8 @@ class CubicSegment(PolynomialSegment):
         v1 = np.zeros(n) if qdf is None else joint_vector("qdf", qdf, n, allow_scalar=True)
         T = nonneg_scalar("duration", duration, "s")
         _require_rest_if_instant(T, [("qf", qfv, "q0", q0v), ("qdf", v1, "qd0", v0)])
-        a = np.zeros((4, n))
-        a[0] = q0v
-        a[1] = v0
-        if T > 0.0:
-            dq = qfv - q0v
-            a[2] = 3.0 * dq / T**2 - (2.0 * v0 + v1) / T
-            a[3] = -2.0 * dq / T**3 + (v0 + v1) / T**2
-        super().__init__(a, T)
+        a = _planner.pieces(3, np.stack([q0v, qfv]), np.array([T]), np.stack([v0, v1]), None)
+        super().__init__(a[0], T)
         self.q0, self.qf, self.qd0, self.qdf = q0v, qfv, v0, v1
         for arr in (self.q0, self.qf, self.qd0, self.qdf):
             arr.setflags(write=False)
@@ -266,20 +255,9 @@ class QuinticSegment(PolynomialSegment):
         _require_rest_if_instant(
             T, [("qf", qfv, "q0", q0v), ("qdf", v1, "qd0", v0), ("qddf", acc1, "qdd0", acc0)]
         )
-        a = np.zeros((6, n))
-        a[0] = q0v
-        a[1] = v0
-        a[2] = acc0 / 2.0
-        if T > 0.0:
-            h = qfv - q0v
-            a[3] = (20.0 * h - (8.0 * v1 + 12.0 * v0) * T - (3.0 * acc0 - acc1) * T**2) / (
-                2.0 * T**3
-            )
-            a[4] = (-30.0 * h + (14.0 * v1 + 16.0 * v0) * T + (3.0 * acc0 - 2.0 * acc1) * T**2) / (
-                2.0 * T**4
-            )
-            a[5] = (12.0 * h - 6.0 * (v1 + v0) * T + (acc1 - acc0) * T**2) / (2.0 * T**5)
-        super().__init__(a, T)
+        a = _planner.pieces(5, np.stack([q0v, qfv]), np.array([T]), np.stack([v0, v1]),
+                            np.stack([acc0, acc1]))
+        super().__init__(a[0], T)
         self.q0, self.qf, self.qd0, self.qdf = q0v, qfv, v0, v1
         self.qdd0, self.qddf = acc0, acc1
         for arr in (self.q0, self.qf, self.qd0, self.qdf, self.qdd0, self.qddf):
