@@ -208,6 +208,7 @@ def main() -> None:
         figures["gateway"][law]["median_cpu"] = statistics.median(CPU_RATES)
         # the loop package of the same run, stretched to the bench's length
         pkg = build_loop(_config(config, args.seconds))
+        assert pkg.container is not None  # build_loop's default: the FMI 3 container
         figures["ssp"][law] = _stats([ssp_run(pkg.ssp, args.seconds)
                                       for _ in range(args.repeats)])
         figures["container"][law] = _stats([container_run(pkg.container, args.seconds)

@@ -7,9 +7,11 @@ whose inputs did not change is not rebuilt, and an arm type's generated C is
 compiled once for all its robots and both FMI versions. Without ``--robot``, every
 shipped robot is built.
 
-``armcosim build --loop RUN.toml`` builds the closed loop of a run configuration for
-any FMI master instead: ``build/loop/<name>/{controller.fmu, controller_fmi2.fmu,
-<name>.ssp, <name>_loop.fmu}`` (see :mod:`armcosim.gateway.fmu_loop.package`).
+``armcosim build --loop RUN.toml [--fmi 2|3|both]`` builds the closed loop of a run
+configuration for any FMI master instead: ``build/loop/<name>/{controller.fmu,
+controller_fmi2.fmu, <name>.ssp}`` and the container FMU of each asked FMI version,
+``<name>_loop.fmu`` (FMI 3) and ``<name>_loop_fmi2.fmu`` (FMI 2), both by default (see
+:mod:`armcosim.gateway.fmu_loop.package`).
 """
 
 from __future__ import annotations
@@ -31,10 +33,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="robot name from models/robots/ or a path to a .toml file "
                         "(repeatable; default: every shipped robot)")
     p.add_argument("--fmi", choices=("2", "3", "both"), default="both",
-                   help="FMI version to build (default: both)")
+                   help="FMI version to build (default: both); with --loop, of the "
+                        "container FMU")
     p.add_argument("--loop", type=Path, metavar="RUN.toml",
                    help="build the closed loop of a run configuration instead: the controller "
-                        "FMU, the .ssp and the container FMU under build/loop/<name>/")
+                        "FMUs, the .ssp and the container FMU(s) under build/loop/<name>/")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -89,13 +92,17 @@ def _build_loop(args: argparse.Namespace) -> int:
     from armcosim.gateway.errors import ConfigError
     from armcosim.gateway.fmu_loop.package import build_loop
 
-    if args.robot or args.fmi != "both":
-        raise ConfigError("--loop: --robot and --fmi do not apply (the robot and both FMI "
-                          "versions come from the RUN.toml)")
+    if args.robot:
+        raise ConfigError("--loop: --robot does not apply (the robot comes from the RUN.toml)")
     t0 = time.perf_counter()
-    pkg = build_loop(load_run_config(args.loop))
+    versions = (2, 3) if args.fmi == "both" else (int(args.fmi),)
+    pkg = build_loop(load_run_config(args.loop), containers=versions)
     files = {"controller": pkg.controller, "controller_fmi2": pkg.controller_fmi2,
-             "ssp": pkg.ssp, "container": pkg.container}
+             "ssp": pkg.ssp}
+    if pkg.container is not None:
+        files["container"] = pkg.container
+    if pkg.container_fmi2 is not None:
+        files["container_fmi2"] = pkg.container_fmi2
     seconds = time.perf_counter() - t0
     if args.json:
         print(jsonio.dumps({"loop": pkg.plan.name, "directory": str(pkg.directory),

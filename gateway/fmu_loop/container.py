@@ -37,9 +37,9 @@ TRAJECTORY = ("points[", "durations[", "path_hz")
 """Prefixes of the controller's trajectory parameters the container passes on (fixed)."""
 
 
-def container_fmu_path(directory: Path, name: str) -> Path:
-    """``<directory>/<name>_loop.fmu``."""
-    return directory / f"{name}_loop.fmu"
+def container_fmu_path(directory: Path, name: str, fmi_version: int = 3) -> Path:
+    """``<directory>/<name>_loop.fmu`` (FMI 3) or ``<name>_loop_fmi2.fmu`` (FMI 2)."""
+    return directory / (f"{name}_loop.fmu" if fmi_version == 3 else f"{name}_loop_fmi2.fmu")
 
 
 def build_container_fmu(plan: ControllerPlan, controller_fmu: Path, arm_fmu: Path,

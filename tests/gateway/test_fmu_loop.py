@@ -535,12 +535,13 @@ def test_build_loop_and_simulate_commands(tmp_path: Path,
 
     assert main(["build", "--loop", str(CONFIGS / "demo_pid.toml"), "--json"]) == 0
     files = json.loads(capsys.readouterr().out)["files"]
-    for key in ("controller", "controller_fmi2", "ssp", "container"):
+    for key in ("controller", "controller_fmi2", "ssp", "container", "container_fmi2"):
         assert Path(files[key]).is_file(), key
     assert Path(files["ssp"]).name == "pid.ssp"
     assert Path(files["container"]).name == "pid_loop.fmu"
+    assert Path(files["container_fmi2"]).name == "pid_loop_fmi2.fmu"
     ref = gateway_run(_config("pid", backend_options={"fmi": 2, "h_internal": 1e-3}))
-    for target in (files["ssp"], files["container"]):
+    for target in (files["ssp"], files["container"], files["container_fmi2"]):
         out = tmp_path / f"{Path(target).stem}.csv"
         assert main(["simulate", target, "--stop-time", "0.5", "--output", str(out)]) == 0
         with out.open(encoding="utf-8") as fh:
@@ -554,6 +555,27 @@ def test_build_loop_and_simulate_commands(tmp_path: Path,
     with out.open(encoding="utf-8") as fh:
         header = next(csv.reader(fh))
     assert "arm.q[1]" in header and "controller.tau[1]" in header
+
+
+def test_build_loop_fmi_option_selects_the_container_version(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from fmpy import read_model_description
+
+    from armcosim.gateway.cli import main
+
+    run_file = tmp_path / "fmi2only.toml"
+    text = (CONFIGS / "demo_pid.toml").read_text(encoding="utf-8")
+    run_file.write_text(text.replace('name = "pid"', 'name = "fmi2only"'), encoding="utf-8")
+    assert 'name = "fmi2only"' in run_file.read_text(encoding="utf-8")
+    assert main(["build", "--loop", str(run_file), "--fmi", "2", "--json"]) == 0
+    files = json.loads(capsys.readouterr().out)["files"]
+    assert "container" not in files
+    assert not (Path(files["ssp"]).parent / "fmi2only_loop.fmu").exists()
+    assert read_model_description(files["container_fmi2"]).fmiVersion == "2.0"
+    assert main(["build", "--loop", str(run_file), "--robot", "puma560"]) == 2
+    assert "--robot does not apply" in capsys.readouterr().err
 
 
 def test_build_loop_refuses_by_key(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

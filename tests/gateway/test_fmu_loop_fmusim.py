@@ -23,10 +23,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from armcosim.gateway.fmu_loop.container import build_container_fmu
 from armcosim.gateway.fmu_loop.package import LoopPackage, build_loop
 
-from .test_fmu_loop import _config, arm_start, gateway_run
+from .test_fmu_loop import _config, gateway_run
 
 DEMOS = ("pid", "computed_torque")
 
@@ -43,18 +42,15 @@ FMI_SIM = os.environ.get("ARMCOSIM_FMI_SIM") or shutil.which("fmi-sim")
 
 @pytest.fixture(scope="module")
 def containers(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, int], Path]:
-    """The container FMU of each demo: the package's (FMI 3) and an FMI 2 one."""
-    from armcosim.models.fmu_build import ensure_fmu
-
+    """The container FMUs of each demo's package, FMI 3 and FMI 2."""
     out = {}
     for name in DEMOS:
         cfg = _config(name)
-        package: LoopPackage = build_loop(cfg, tmp_path_factory.mktemp(name))
-        out[name, 3] = package.container
-        out[name, 2] = build_container_fmu(
-            package.plan, package.controller_fmi2, ensure_fmu(cfg.robot, fmi_version=2),
-            package.directory / f"{name}_loop_fmi2.fmu", arm_start=arm_start(cfg),
-            fmi_version=2)
+        package: LoopPackage = build_loop(cfg, tmp_path_factory.mktemp(name),
+                                          containers=(2, 3))
+        assert package.container is not None and package.container_fmi2 is not None
+        assert package.container_fmi2.name == f"{name}_loop_fmi2.fmu"
+        out[name, 3], out[name, 2] = package.container, package.container_fmi2
     return out
 
 
