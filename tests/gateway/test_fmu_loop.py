@@ -591,6 +591,15 @@ def test_build_loop_refuses_by_key(tmp_path: Path, capsys: pytest.CaptureFixture
     assert "backend = 'canopen-sim'" in err and "loop package" in err
     assert main(["simulate", str(CONFIGS / "demo_pid.toml")[:-5] + ".ssp"]) == 2
     assert "no such .ssp file" in capsys.readouterr().err
+    # trajectory kinds of the library that a run file (so a controller FMU) cannot name:
+    # refused naming the key, before any build
+    for kind in ("cartesian", "lspb"):
+        other = tmp_path / f"{kind}.toml"
+        other.write_text(text.replace('kind = "multipoint"', f'kind = "{kind}"'),
+                         encoding="utf-8")
+        assert main(["build", "--loop", str(other)]) == 2
+        err = capsys.readouterr().err
+        assert "trajectory.kind" in err and repr(kind) in err and "'multipoint'" in err, err
 
 
 # --------------------------------------------------------------------------
