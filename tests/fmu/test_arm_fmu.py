@@ -35,14 +35,18 @@ from scipy.spatial.transform import Rotation
 from armcosim.models import codegen
 from armcosim.models.arm import arm_from_spec, without_friction
 from armcosim.models.fmu_build import (
+    GLUE_DIR,
+    UNIT_SOURCE,
     ensure_fmu,
+    ensure_fmu_codegen,
     ensure_fmu_object,
     fmu_codegen_hash,
     fmu_path,
     reference_outputs,
+    unit_flags,
 )
 from armcosim.models.fmu_variables import VR_P, arm_variable_table, matrix_to_rpy
-from armcosim.models.params import N_P, param_table
+from armcosim.models.params import N_P, param_table, robot_params
 from armcosim.models.robot import N_JOINTS, load_robot_spec
 from tests.fmu.arm_fmu_support import (
     DISCARD,
@@ -893,3 +897,44 @@ def test_builds_are_cached_by_content_hash(arms: Arms, tmp_path: Path) -> None:
                 leftover.unlink()
         shutil.rmtree(codegen.build_dir() / "fmu_work" / "cache_probe", ignore_errors=True)
 
+
+
+def test_the_kernel_clones_give_the_baseline_bits(tmp_path: Path) -> None:
+    """The FMU's kernels are compiled for AVX-512, AVX and baseline x86-64 and one is
+    picked at load time (codegen.streamline): the one this processor gets computes what
+    the same C compiled for the baseline alone computes, to the last bit (%a), along a
+    2 000-step RK4 trajectory with friction, stops and a changing torque, and for
+    accel_sim, tool and their directional derivatives."""
+    import platform
+
+    spec = load_robot_spec("puma560")
+    gen = ensure_fmu_codegen(spec.arm_type)
+    cloned = ensure_fmu_object(spec.arm_type)
+    symbols = subprocess.run(["nm", str(cloned)], capture_output=True, text=True,
+                             check=True).stdout
+    if platform.machine() == "x86_64" and platform.libc_ver()[0] == "glibc":
+        assert {"arm_casadi_f1.avx512f", "arm_casadi_f1.avx", "arm_casadi_f1.default"} <= {
+            line.split()[-1] for line in symbols.splitlines() if line.strip()}
+    for f in (*gen.files, GLUE_DIR / UNIT_SOURCE):
+        shutil.copyfile(f, tmp_path / f.name)
+    baseline = tmp_path / "baseline.o"
+    subprocess.run([codegen.CC, *unit_flags(), "-DACS_KERNEL=", "-I", str(tmp_path), "-c",
+                    str(tmp_path / UNIT_SOURCE), "-o", str(baseline)], check=True,
+                   capture_output=True, text=True)
+    assert ".avx" not in subprocess.run(["nm", str(baseline)], capture_output=True, text=True,
+                                        check=True).stdout
+    q0 = spec.qlim.mean(axis=1)
+    p_file = tmp_path / "p.txt"
+    p_file.write_text("\n".join(f"{x:.17g}" for x in [*robot_params(spec), *q0]) + "\n")
+    driver = Path(__file__).resolve().parent / "harness" / "kernel_bits.c"
+    outputs = []
+    for name, obj in (("cloned", cloned), ("baseline", baseline)):
+        exe = tmp_path / name
+        subprocess.run([codegen.CC, *codegen.STRICT_FLAGS, "-I", str(tmp_path), str(driver),
+                        str(obj), "-o", str(exe), "-lm"], check=True, capture_output=True,
+                       text=True)
+        outputs.append(subprocess.run([str(exe), str(p_file), "2000"], capture_output=True,
+                                      text=True, check=True).stdout)
+    assert outputs[0].count("\n") == 2000 * 2 + 50 * 4
+    assert "nan" not in outputs[0] and "inf" not in outputs[0]
+    assert outputs[0] == outputs[1]
