@@ -201,7 +201,10 @@ class CanopenBackend(ArmBackend):
         self._hb_state = [-1] * n
         self._hb_lost = [False] * n
         self._last_emcy = [""] * n  # the latest EMCY of each node, named by its stop
+        # per axis: the age, in periods, of the newest feedback taken (0: this cycle's),
+        # and the cycle that feedback answered (its stamp when it was taken)
         self._miss = [0] * n
+        self._taken = [0] * n
         self._q_meas = np.zeros(n)
         self._qd_meas = np.zeros(n)
         self._pos_buf = np.zeros(n)
@@ -224,7 +227,8 @@ class CanopenBackend(ArmBackend):
         self._n_sync = 0
         self._counter = 0
         self.stats: dict[str, int] = dict.fromkeys(
-            ("sync", "rx", "tpdo", "tpdo_extra", "feedback_missed", "cycles_incomplete",
+            ("sync", "rx", "tpdo", "tpdo_extra", "feedback_missed", "feedback_late",
+             "cycles_incomplete",
              "missed_deadlines", "skipped_slots", "unknown", "echoed", "malformed",
              "error_frames", "emcy", "send_errors", "callback_errors",
              "quick_stops"), 0)
@@ -841,6 +845,7 @@ class CanopenBackend(ArmBackend):
                 self._hb_time[j] = max(self._hb_time[j], now)
                 self._hb_lost[j] = False
                 self._miss[j] = 0
+                self._taken[j] = self._stamp[j]
         self._faults_in.clear()
         self._wall0 = None
         self._monitoring = True
@@ -1014,15 +1019,28 @@ class CanopenBackend(ArmBackend):
         self._supervise()
 
     def _update_feedback(self) -> None:
+        """Take the cycle's feedback into the state (after the wait for it).
+
+        An axis whose synchronous TPDO did not come within ``feedback_timeout`` makes the
+        cycle incomplete (a missed cycle, as the drives see it). If its TPDO then comes
+        before the next SYNC (late, but inside the SYNC period, the synchronous window of
+        CiA 301), that measurement is taken in the next cycle as what it is, the position
+        at its own SYNC, ``age`` periods old, predicted forward by its velocity: it is not
+        thrown away. So ``_miss[j]`` is the age of the newest measurement taken, and the
+        feedback watchdog (``watchdog_cycles``) fires when a drive sent nothing for that
+        many periods, not when its answers were merely late for that many cycles (at
+        1 kHz a Python drive twin's answer after 0.6 ms is late, not lost).
+        """
         h, cycle = self.period, self._cycle
         with self._lock:
             self._pos_buf[:] = self._pos_raw
             self._vel_buf[:] = self._vel_raw
             stamps = list(self._stamp)
+        taken = self._taken
         for j in self._vel_diff:  # counts/s from the position change over the span
-            if stamps[j] == cycle:
+            if stamps[j] != taken[j]:
                 self._vel_buf[j] = (self._pos_buf[j] - self._pos_prev[j]) / (
-                    h * (self._miss[j] + 1))
+                    h * max(1, self._miss[j] + 1 - (cycle - stamps[j])))
                 self._pos_prev[j] = self._pos_buf[j]
         q_new = self._pos_buf * self.units.inv_pos_scale
         qd_new = self._vel_buf * self.units.inv_pos_scale
@@ -1043,15 +1061,20 @@ class CanopenBackend(ArmBackend):
                 st.qd[:] = qd_new
                 st.t = self.t + h
                 st.age = 0
+                self._taken[:] = stamps
                 return
         qd_old = st.qd.copy()
         if not complete:
             self.stats["cycles_incomplete"] += 1
         for j in range(N_JOINTS):
-            if stamps[j] == cycle:
-                span = h * (self._miss[j] + 1)
+            s = stamps[j]
+            if s != taken[j]:  # a measurement not taken yet: this cycle's, or a late one
+                age = cycle - s  # periods since the SYNC it answered (0: this cycle's)
+                # the span since the measurement taken before, and the jump allowed in it
+                # (at least a period: the first one after monitoring starts may be late)
+                span = h * max(1, self._miss[j] + 1 - age)
                 jump = abs(q_new[j] - self._q_meas[j])
-                if self._monitoring and (jump > self._speed[j] * span + 1e-6 or
+                if self._monitoring and (jump > self._speed[j] * (span + age * h) + 1e-6 or
                                          abs(qd_new[j]) > self._speed[j]):
                     self._faults_in.append((
                         "can_implausible_feedback", j + 1, float(q_new[j]), float(self._speed[j]),
@@ -1059,20 +1082,25 @@ class CanopenBackend(ArmBackend):
                         f"(moved {jump:.3g} in {span:.3g} s), qd = {qd_new[j]:.6g} (limit "
                         f"{self._speed[j]:.3g})"))
                     continue
-                self._q_meas[j], self._qd_meas[j] = q_new[j], qd_new[j]
+                taken[j] = s
+                # where a late measurement says the axis is now: its velocity over its age
+                self._q_meas[j] = q_new[j] + qd_new[j] * (age * h)
+                self._qd_meas[j] = qd_new[j]
                 st.qdd[j] = (qd_new[j] - qd_old[j]) / span
-                self._miss[j] = 0
-            else:
-                self._miss[j] += 1
-                self.stats["feedback_missed"] += 1
-                self._q_meas[j] += self._qd_meas[j] * h  # predict over the gap
-                if self._monitoring and self._miss[j] == self.watchdog.watchdog_cycles:
-                    self._faults_in.append((
-                        "can_feedback_timeout", j + 1, float(self._miss[j]),
-                        float(self.watchdog.watchdog_cycles),
-                        f"node {self.node_ids[j]}: no feedback ("
-                        + ", ".join(p.name for p in self._tpdos[j] if p.synchronous)
-                        + f") for {self._miss[j]} cycles"))
+                self._miss[j] = age
+                if age:
+                    self.stats["feedback_late"] += 1
+                continue
+            self._miss[j] += 1
+            self.stats["feedback_missed"] += 1
+            self._q_meas[j] += self._qd_meas[j] * h  # predict over the gap
+            if self._monitoring and self._miss[j] == self.watchdog.watchdog_cycles:
+                self._faults_in.append((
+                    "can_feedback_timeout", j + 1, float(self._miss[j]),
+                    float(self.watchdog.watchdog_cycles),
+                    f"node {self.node_ids[j]}: no feedback ("
+                    + ", ".join(p.name for p in self._tpdos[j] if p.synchronous)
+                    + f") for {self._miss[j]} cycles"))
         st.q[:] = self._q_meas
         st.qd[:] = self._qd_meas
         st.t = self.t + h

@@ -448,3 +448,58 @@ def test_a_late_cycle_skips_slots_and_never_bursts() -> None:
     assert timing["intervals_under_0.5T"] <= 2.0, timing
     assert timing["skipped_slots"] >= 3.0 and timing["late_cycles"] >= 1.0, timing
     assert timing["intervals_over_1.5T"] >= 1.0 and timing["missed_cycles"] >= 1.0, timing
+
+
+def _until(done: Callable[[], bool], what: str) -> None:
+    """Wait for the receive thread to get there (a condition, not a time measured)."""
+    deadline = time.monotonic() + 10.0
+    while not done():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"not within 10 s: {what}")
+        time.sleep(1e-3)
+
+
+def test_feedback_late_in_every_cycle_is_taken_with_its_age_and_trips_no_watchdog() -> None:
+    # Node 2 answers every SYNC, but only after the gateway's feedback timeout and before
+    # the next SYNC (inside the SYNC period: CiA 301's synchronous window). Each cycle is
+    # incomplete (a missed cycle, as the acceptance counts it), yet the drive is not
+    # silent: the late measurement is taken one cycle later, one period old, and the
+    # 3-cycle feedback watchdog must not fire. When the node really goes silent, the
+    # watchdog fires after 3 periods without any frame, as before.
+    held: list[can.Message] = []
+    with _backend(feedback_timeout=0.005) as be:  # not paced: SYNC when the test says
+        fb = be.fault_bus
+        assert fb is not None
+        be.enable()
+        hold = np.zeros(6)
+        for _ in range(3):
+            be.write_torque(hold)
+            be.advance()
+        assert be.state.age == 0
+        fb.tamper(0x182, lambda m: held.append(m))
+        inv = be.units.inv_pos_scale[1]
+        n_late = 12
+        for k in range(n_late):
+            be.write_torque(hold)
+            be.advance()  # times out waiting for node 2
+            assert not be.fault, be.fault
+            assert be.state.age == 1, (k, be.state.age)
+            if k:  # the measurement taken now: the last late frame, predicted a period on
+                p, v = struct.unpack("<ii", bytes(held[k - 1].data))
+                assert be.state.q[1] == pytest.approx((p + v * be.period) * inv, abs=1e-12)
+                assert be.state.qd[1] == pytest.approx(v * inv, abs=1e-12)
+            n_held, cycle = k + 1, be._cycle
+            _until(lambda: len(held) == n_held, "the drive's answer to this SYNC")  # noqa: B023
+            fb.inject(held[k])  # delivered after the cycle, before the next SYNC
+            _until(lambda: be._stamp[1] == cycle, "the late frame handled")  # noqa: B023
+        assert be.stats["cycles_incomplete"] == n_late
+        assert be.stats["feedback_late"] == n_late - 1
+        assert be.stats["feedback_missed"] == 1  # the first: nothing had come yet
+        assert not [e for e in be.take_events() if e.kind == "can_feedback_timeout"]
+        ages = []
+        for _ in range(3):  # now silent: the last late frame is taken, then nothing comes
+            be.write_torque(hold)
+            be.advance()
+            ages.append(be.state.age)
+        assert ages == [1, 2, 3], ages
+        assert "node 2: no feedback (TPDO 1 (0x182)) for 3 cycles" in be.fault
