@@ -237,6 +237,12 @@ class ArmBackend(ABC):
         self._advance_internal()
         self.k += 1
 
+    def advance_periods(self, n: int) -> None:
+        """Advance by ``n`` servo periods with the torque last written: the same as ``n``
+        calls of :meth:`advance` (a backend may do it in one call: ``sim`` does)."""
+        for _ in range(n):
+            self.advance()
+
     def shutdown(self) -> None:
         """Stop and release everything. Idempotent; hardware disables drives first."""
         if self._is_shutdown:

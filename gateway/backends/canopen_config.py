@@ -89,8 +89,9 @@ class WatchdogConfig:
 
     ``feedback_timeout``: wait for a cycle's TPDOs (one that comes later, before the
     next SYNC, is late: taken in the next cycle with its age); ``watchdog_cycles``:
-    consecutive periods an axis may send no feedback at all. ``heartbeat_period``/``heartbeat_timeout``: the
-    drives' producer time (0x1017; 0: no node monitoring) and the gateway's timeout.
+    consecutive periods an axis may send no feedback at all.
+    ``heartbeat_period``/``heartbeat_timeout``: the drives' producer time (0x1017; 0: no
+    node monitoring) and the gateway's timeout.
     ``master_heartbeat`` (0: off), ``master_node_id``, ``consumer_timeout``: the
     gateway's own heartbeat and the consumer time written to each drive's 0x1016.
     ``sdo_timeout``, ``state_timeout``: SDO answers, CiA 402 / NMT transitions.

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ctypes
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -92,6 +93,8 @@ class SimBackend(ArmBackend):
         self._qdd_s = self._plant_args(0)  # n = 0: only qdd at the current state
         self._period_p = ctypes.byref(self._period_s)
         self._qdd_p = ctypes.byref(self._qdd_s)
+        self._periods_s: dict[int, _PlantArgs] = {}  # advance_periods(n): n·n_sub steps
+        self._periods_p: dict[int, Any] = {}
         self._update_state()
 
     def reset(self, *, q0: ArrayLike | None = None, qd0: ArrayLike | None = None,
@@ -145,6 +148,27 @@ class SimBackend(ArmBackend):
             check(rc, "acs_plant_period")
         # t0 + (k + 1)·period: ArmBackend.advance increments k next
         self.state.t = self.t0 + (self.k + 1) * self.period
+
+    def advance_periods(self, n: int) -> None:
+        """Advance by ``n`` periods with the torque last written, in one C call: the same
+        bits as ``n`` calls of :meth:`advance` (the same RK4 steps; the acceleration is
+        evaluated once, at the end, instead of after every period)."""
+        if self._is_shutdown:
+            self._check_open("advance_periods")
+        if n < 1:
+            if n == 0:
+                return
+            raise ConfigError(f"advance_periods: n = {n!r}, expected >= 0")
+        args = self._periods_p.get(n)
+        if args is None:  # built once per count (the drives use one or two)
+            struct_ = self._plant_args(n * self.n_sub)
+            self._periods_s[n] = struct_
+            args = self._periods_p[n] = ctypes.byref(struct_)
+        rc = self._period(args)
+        if rc:
+            check(rc, "acs_plant_period")
+        self.k += n
+        self.state.t = self.t0 + self.k * self.period
 
     def _shutdown_internal(self) -> None:
         return None

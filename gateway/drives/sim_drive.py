@@ -676,9 +676,8 @@ class SimulatedDrive:
             np.add(self._target_torque, self._torque_offset, out=tau)
             limit = np.minimum(self._max_torque, self._tau_limit)
             np.clip(tau, -limit, limit, out=tau)
-            for _ in range(n_inner):
-                plant.write_torque(tau)
-                plant.advance()
+            plant.write_torque(tau)
+            plant.advance_periods(n_inner)  # sim: one C call for the whole SYNC period
             self._tau_sum[:] = tau
             self._sample()
             return

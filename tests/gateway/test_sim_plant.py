@@ -13,6 +13,7 @@ import pytest
 from numpy.typing import NDArray
 
 from armcosim.gateway.backends.sim import SimBackend, _PlantArgs
+from armcosim.gateway.errors import ConfigError
 from armcosim.models.arm import Arm, arm_from_spec
 from armcosim.models.clib import check
 from armcosim.models.errors import ModelEvalError
@@ -161,3 +162,25 @@ def test_the_one_pointer_form_is_the_six_argument_step() -> None:
     args.n = -1
     assert period(ctypes.byref(args)) == 1  # ACS_PLANT_BAD_STEPS
     np.testing.assert_array_equal(x_b, x_a)
+
+
+def test_advance_periods_is_that_many_advances_to_the_bit(spec: RobotSpec) -> None:
+    # the drive twin's CST path: a SYNC period of n plant periods in one C call
+    tau = _torques(spec, seed=21)[:40]
+    q0, qd0 = _start(spec)
+    one = SimBackend(spec, period=PERIOD, h_internal=H, q0=q0, qd0=qd0)
+    many = SimBackend(spec, period=PERIOD, h_internal=H, q0=q0, qd0=qd0)
+    for be in (one, many):
+        be.enable()
+    for i, n in enumerate([1, 4, 3, 4, 0, 2] * 5):
+        for be in (one, many):
+            be.write_torque(tau[i])
+        for _ in range(n):
+            one.advance()
+        many.advance_periods(n)
+        assert many.k == one.k and many.t == one.t and many.state.t == one.state.t
+        np.testing.assert_array_equal(many.state.stacked, one.state.stacked)
+    with pytest.raises(ConfigError, match="advance_periods: n = -1"):
+        many.advance_periods(-1)
+    for be in (one, many):
+        be.shutdown()
