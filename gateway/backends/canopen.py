@@ -80,6 +80,7 @@ from ..can.pdo import (
 )
 from ..can.realtime import RealtimeSession, wait_until
 from ..can.trace import TracingBus
+from ..can.udp_echo import drop_frames
 from ..drives import cia402 as c
 from ..drives.cia402 import State
 from ..drives.eds import load_od
@@ -240,6 +241,8 @@ class CanopenBackend(ArmBackend):
         self._n_timed = 0
         self._sync_log = array("d")  # perf_counter of every SYNC sent while enabled
         self.fault_bus: FaultInjectingBus | None = None
+        #: own frames dropped by the bus's socket (udp_multicast), not in Python
+        self.echo_filter = False
         #: what set-up found per node: objects used, skipped, the PDO layout (for run.json)
         self.configuration: dict[int, dict[str, Any]] = {}
         self._rpdos: list[list[Pdo]] = [[] for _ in range(n)]
@@ -732,6 +735,9 @@ class CanopenBackend(ArmBackend):
                 self._need[j] += sync
         self._cyclic, self._cw_msgs = cyclic, cw_msgs
         self._own_ids |= {p.cob_id for rp in self._rpdos for p in rp}
+        # udp_multicast echoes every frame to its sender: drop ours in the kernel, so the
+        # receive thread does not wake (and take the GIL) seven times a cycle for them
+        self.echo_filter = drop_frames(self._bus, self._own_ids)
         self._vel_diff = [j for j in range(N_JOINTS)
                           if not find(self._tpdos[j], c.VELOCITY_ACTUAL)]
         with self._lock:

@@ -307,6 +307,7 @@ def test_drives_in_another_process_over_udp_multicast_on_loopback(
         assert isinstance(be, CanopenBackend)
         with be:
             be.enable()
+            echoed = be.stats["echoed"]  # set-up frames sent before the filter was on
             for _ in range(100):
                 t = be.t + be.period
                 be.write_position(np.full(6, 0.02 * math.sin(2 * math.pi * t)),
@@ -314,8 +315,10 @@ def test_drives_in_another_process_over_udp_multicast_on_loopback(
                 be.advance()
             assert not be.fault, be.fault
             assert np.allclose(be.state.q, 0.02 * math.sin(2 * math.pi * be.t), atol=0.02)
-            # the bus echoes the gateway's own SYNCs and RPDOs: seen, and not "unknown"
-            assert be.stats["echoed"] > 100 and be.stats["unknown"] == 0, be.stats
+            # the bus echoes the gateway's own SYNCs and RPDOs: its socket drops them
+            # (none of the 100 cycles' 700 reaches Python), and none is "unknown"
+            assert be.echo_filter
+            assert be.stats["echoed"] == echoed and be.stats["unknown"] == 0, be.stats
     finally:
         listener.shutdown()
         proc.terminate()

@@ -1,0 +1,116 @@
+"""Drop the frames a ``udp_multicast`` bus echoes back to its sender, in the kernel.
+
+python-can's ``udp_multicast`` interface delivers every frame to every member of the
+group on the host, the sender included (multicast loopback cannot spare the sender:
+it is what reaches the other processes on the host). A gateway cycling at 1 kHz sends
+a SYNC and six RPDOs per cycle, so its receive thread would wake seven times a cycle
+for its own frames, and each wake-up takes the GIL from the cycle (the frame is then
+thrown away as ``echoed``). :func:`drop_frames` attaches a classic BPF socket filter
+(Linux ``SO_ATTACH_FILTER``) to the bus's socket that discards datagrams carrying one
+of the given identifiers before any thread wakes up for them.
+
+The filter reads python-can's encoding of a frame (``pack_message``: a msgpack map
+whose first entries are ``timestamp``, a float64, and ``arbitration_id``): it checks
+the map header and both keys at their fixed offsets and drops only an exact match, so
+a datagram in any other layout passes and is handled (and ignored) in Python as before.
+Use it only for identifiers that no other node sends (the master's own: NMT, SYNC,
+RPDOs, SDO requests, its heartbeat).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import socket
+import struct
+import sys
+from collections.abc import Iterable
+from typing import Any
+
+SO_ATTACH_FILTER = 26
+_UDP_HEADER = 8  # a UDP socket's filter sees the datagram from its UDP header on
+# classic BPF opcodes (linux/filter.h)
+_LD_B_ABS, _LD_H_ABS = 0x30, 0x28
+_JEQ_K, _JGE_K, _JA = 0x15, 0x35, 0x05
+_RET_K = 0x06
+_PASS, _DROP = 0xFFFFFFFF, 0
+# python-can's msgpack layout: fixmap(11), "timestamp", float64, "arbitration_id", id
+_MAP11, _KEY_TS, _FLOAT64, _KEY_ID = 0x8B, 0xA9, 0xCB, 0xAE
+_AT_MAP, _AT_TS, _AT_FLOAT, _AT_KEY_ID, _AT_ID = 0, 1, 11, 20, 35
+_UINT8, _UINT16 = 0xCC, 0xCD
+
+
+def filter_program(ids: Iterable[int]) -> list[tuple[int, int, int, int]]:
+    """The BPF program (code, jt, jf, k) that drops python-can frames with these 11-bit ids."""
+    ids = sorted(set(ids))
+    if not ids or not all(0 <= i <= 0x7FF for i in ids):
+        raise ValueError(f"ids = {ids!r}: expected 11-bit CAN identifiers (0..0x7FF)")
+    small = [i for i in ids if i < 0x80]  # msgpack positive fixint: the byte itself
+    byte = [i for i in ids if 0x80 <= i <= 0xFF]  # 0xCC, then one byte
+    half = [i for i in ids if i > 0xFF]  # 0xCD, then two bytes, big-endian
+    p = _UDP_HEADER
+    head: list[tuple[int, int, int, int]] = []
+    # the layout checks: a mismatch jumps to PASS (resolved below)
+    for at, value in ((_AT_MAP, _MAP11), (_AT_TS, _KEY_TS), (_AT_FLOAT, _FLOAT64),
+                      (_AT_KEY_ID, _KEY_ID)):
+        head += [(_LD_B_ABS, 0, 0, p + at), (_JEQ_K, 0, -1, value)]
+    head.append((_LD_B_ABS, 0, 0, p + _AT_ID))
+    # fixint block (follows the dispatch), uint8 block, uint16 block; each ends in PASS
+    fix = [(_JEQ_K, -2, 0, i) for i in small] + [(_JA, 0, 0, -1)]
+    u8 = [(_LD_B_ABS, 0, 0, p + _AT_ID + 1)] + [(_JEQ_K, -2, 0, i) for i in byte] + \
+        [(_JA, 0, 0, -1)]
+    u16 = [(_LD_H_ABS, 0, 0, p + _AT_ID + 1)] + [(_JEQ_K, -2, 0, i) for i in half] + \
+        [(_JA, 0, 0, -1)]
+    dispatch_len = 3
+    start_fix = len(head) + dispatch_len
+    start_u8 = start_fix + len(fix)
+    start_u16 = start_u8 + len(u8)
+    i_pass = start_u16 + len(u16)
+    i_drop = i_pass + 1
+    dispatch = [(_JEQ_K, -3, 0, _UINT8), (_JEQ_K, -4, 0, _UINT16), (_JGE_K, -1, 0, 0x80)]
+    prog = head + dispatch + fix + u8 + u16
+    out: list[tuple[int, int, int, int]] = []
+    for n, (code, jt, jf, k) in enumerate(prog):
+        def target(mark: int, n: int = n) -> int:
+            to = {-1: i_pass, -2: i_drop, -3: start_u8, -4: start_u16}[mark]
+            return to - n - 1
+
+        if code == _JA:
+            k = target(-1)
+        else:
+            jt = target(jt) if jt < 0 else jt
+            jf = target(jf) if jf < 0 else jf
+        out.append((code, jt, jf, k))
+    out += [(_RET_K, 0, 0, _PASS), (_RET_K, 0, 0, _DROP)]
+    if any(not 0 <= jt <= 255 or not 0 <= jf <= 255 for _, jt, jf, _ in out):
+        raise ValueError(f"{len(ids)} ids: too many for one BPF jump")
+    return out
+
+
+def attach(sock: socket.socket, program: list[tuple[int, int, int, int]]) -> None:
+    """Attach a classic BPF program to ``sock`` (Linux; raises OSError elsewhere)."""
+    if not sys.platform.startswith("linux"):
+        raise OSError("socket filters need Linux")
+    code = b"".join(struct.pack("=HBBI", *ins) for ins in program)
+    buf = ctypes.create_string_buffer(code, len(code))
+    fprog = struct.pack("@HL", len(program), ctypes.addressof(buf))
+    sock.setsockopt(socket.SOL_SOCKET, SO_ATTACH_FILTER, fprog)  # the kernel copies it
+
+
+def drop_frames(bus: Any, ids: Iterable[int]) -> bool:
+    """Make a python-can ``udp_multicast`` bus drop received frames with these ids.
+
+    Returns False (and changes nothing) for any other bus, or where the filter cannot
+    be attached; the frames are then ignored in Python, as without it.
+    """
+    from can.interfaces.udp_multicast import UdpMulticastBus
+
+    if not isinstance(bus, UdpMulticastBus):
+        return False
+    sock = getattr(getattr(bus, "_multicast", None), "_socket", None)
+    if not isinstance(sock, socket.socket):
+        return False
+    try:
+        attach(sock, filter_program(ids))
+    except (OSError, ValueError):
+        return False
+    return True
