@@ -54,6 +54,7 @@ from ..backends.base import ArmBackend
 from ..can.frames import fast_message
 from ..can.listener import SafeListener
 from ..can.trace import TracingBus
+from ..can.udp_echo import drop_frames
 from ..can.units import DriveUnits, axis_scalings
 from ..errors import BackendInitError, ConfigError
 from . import cia402 as c
@@ -270,6 +271,10 @@ class SimulatedDrive:
             node.add_read_callback(self._reader(j))
             node.add_write_callback(self._writer(j))
         self._sync_id = 0x80
+        self._own_ids: set[int] = set()
+        #: the drive's own echoed frames dropped by the bus's socket (udp_multicast)
+        self.echo_filter = False
+        self._drop_own_echoes()
         self.network.notifier = can.Notifier(
             bus, [SafeListener(self._on_frame, self._on_receive_problem)], timeout=0.1)
         self._last_sync = time.monotonic()  # of the last SYNC
@@ -590,6 +595,17 @@ class SimulatedDrive:
                         self._fault(j, EMCY_COMMUNICATION)
         self._rx = {p.cob_id: p for j, node in enumerate(self.nodes)
                     if node.nmt._state == NMT_OPERATIONAL for p in self._rpdos[j]}
+        self._drop_own_echoes()
+
+    def _drop_own_echoes(self) -> None:
+        """On ``udp_multicast`` the drive's own frames come back to it: the bus's socket
+        drops them (its TPDOs, heartbeats, SDO answers, EMCYs: ids only its nodes send),
+        so the receive thread wakes for the master's frames only."""
+        own = {p.cob_id for tx in self._tpdos for p in tx} | {
+            base + nid for nid in self.node_ids for base in (0x80, 0x580, 0x700)}
+        if own != self._own_ids:
+            self._own_ids = own
+            self.echo_filter = drop_frames(self.bus, own)
 
     def _compile_map(self, j: int, comm: int, mapping: int, receive: bool) -> _Pdo | None:
         cob = self._od_int(j, comm, 1)

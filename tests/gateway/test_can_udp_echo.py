@@ -8,9 +8,15 @@ import time
 from typing import Any
 
 import can
+import numpy as np
 import pytest
 
+from armcosim.gateway.backends import open_backend
+from armcosim.gateway.backends.canopen import CanopenBackend
 from armcosim.gateway.can.udp_echo import drop_frames, filter_program
+from armcosim.gateway.drives.sim_drive import SimulatedDrive
+from armcosim.models.arm import cached_arm
+from armcosim.models.robot import load_robot_spec
 from tests.reference.cia402_drive import open_bus
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"),
@@ -63,3 +69,46 @@ def test_other_buses_are_left_alone_and_bad_ids_refused() -> None:
         filter_program([0x800])
     with pytest.raises(ValueError, match="11-bit"):
         filter_program([])
+
+
+def test_drive_twin_and_gateway_over_udp_get_none_of_their_own_frames(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # the bench's process layout, in one process: the drive twin and the canopen backend
+    # on one loopback group; each one's socket drops its own frames, nothing else
+    spec = load_robot_spec("puma560")
+    arm = cached_arm(spec)
+    seen: list[int] = []
+    on_frame = SimulatedDrive._on_frame
+
+    def counting(self: SimulatedDrive, msg: can.Message) -> None:
+        seen.append(msg.arbitration_id)
+        on_frame(self, msg)
+
+    monkeypatch.setattr(SimulatedDrive, "_on_frame", counting)
+    group, port = "239.74.163.22", 45000 + os.getpid() % 1000
+    monkeypatch.setattr(CanopenBackend, "_open_bus",
+                        lambda self, *a, **k: open_bus("udp_multicast", group, port))
+    drive = SimulatedDrive(spec, bus=open_bus("udp_multicast", group, port), period=5e-3,
+                           q0=np.zeros(6))
+    try:
+        be = open_backend("canopen", spec=spec, period=5e-3, q0=np.zeros(6),
+                          interface="udp_multicast", channel=group, pace=False,
+                          feedback_timeout=0.1)
+        assert isinstance(be, CanopenBackend)
+        with be:
+            be.enable()
+            echoed, n_seen = be.stats["echoed"], len(seen)
+            for _ in range(50):
+                be.write_torque(arm.gravload(be.state.q))
+                be.advance()
+            assert not be.fault, be.fault
+            assert be.state.age == 0 and be.stats["cycles_incomplete"] == 0
+            assert be.echo_filter and drive.echo_filter
+            assert be.stats["echoed"] == echoed  # none of its 350 SYNCs and RPDOs came back
+        cyclic = seen[n_seen:]
+        assert cyclic.count(0x80) >= 50  # the master's frames reach the drive ...
+        own = {0x180 + n for n in drive.node_ids} | {0x700 + n for n in drive.node_ids}
+        assert not own & set(cyclic)  # ... its own TPDOs and heartbeats do not
+    finally:
+        drive.shutdown()
+        drive.bus.shutdown()
