@@ -204,6 +204,7 @@ def _closed_loop(be: Any, spec: Any, period: float, path: Any, duration: float, 
         "echo_filter": bool(getattr(be, "echo_filter", False)),
         "feedback_late": stats.get("feedback_late", 0),
         "feedback_missed": stats.get("feedback_missed", 0),
+        "drained": stats.get("drained", 0),
         "spin_s": spin, "switch_interval_s": switch_interval,
         "load_average": list(os.getloadavg()),
     }

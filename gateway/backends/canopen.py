@@ -49,7 +49,7 @@ from array import array
 from collections.abc import Mapping
 from fractions import Fraction
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import can
 import canopen
@@ -62,7 +62,7 @@ from armcosim.models.robot import N_JOINTS, RobotSpec
 from ..can.busload import BusLoad, check_bus_load, cia402_layout
 from ..can.faults import FaultInjectingBus
 from ..can.frames import fast_message
-from ..can.listener import SafeListener
+from ..can.listener import SafeListener, SharedReceive
 from ..can.pdo import (
     ABORT_READ_ONLY,
     ObjectMissingError,
@@ -159,6 +159,7 @@ class CanopenBackend(ArmBackend):
         super().__init__(spec, period=period, t0=t0)
         self._bus: can.BusABC | None = None
         self._notifier: can.Notifier | None = None
+        self._shared_rx: SharedReceive | None = None
         self._realtime: RealtimeSession | None = None
         self._heartbeat: _HeartbeatProducer | None = None
         # ---- options: every one checked before anything is opened
@@ -229,7 +230,7 @@ class CanopenBackend(ArmBackend):
         self._counter = 0
         self.stats: dict[str, int] = dict.fromkeys(
             ("sync", "rx", "tpdo", "tpdo_extra", "feedback_missed", "feedback_late",
-             "cycles_incomplete",
+             "cycles_incomplete", "drained",
              "missed_deadlines", "skipped_slots", "unknown", "echoed", "malformed",
              "error_frames", "emcy", "send_errors", "callback_errors",
              "quick_stops"), 0)
@@ -283,8 +284,14 @@ class CanopenBackend(ArmBackend):
                 self.network.add_node(node)
                 self.nodes.append(node)
             self.ports = [SdoPort(node, self.watchdog.sdo_timeout) for node in self.nodes]
-            self._notifier = can.Notifier(
-                self._bus, [SafeListener(self._on_frame, self._on_receive_problem)], timeout=0.1)
+            # on a bus with a descriptor the cycle can take waiting frames itself (drain)
+            self._shared_rx = SharedReceive.of(self._bus)
+            rx = self._shared_rx
+            self._listener = SafeListener(self._on_frame, self._on_receive_problem,
+                                          after=rx.done if rx is not None else None)
+            # (SharedReceive is not a BusABC: the Notifier only calls its recv)
+            self._notifier = can.Notifier(cast(can.BusABC, rx) if rx is not None else self._bus,
+                                          [self._listener], timeout=0.1)
             self.network.notifier = self._notifier
             if self.watchdog.master_heartbeat:
                 self._heartbeat = _HeartbeatProducer(self, self.watchdog.master_heartbeat)
@@ -1016,7 +1023,13 @@ class CanopenBackend(ArmBackend):
             self._sync_log.append(t_sync)
         self._n_sync += 1
         self.stats["sync"] += 1
-        self._fresh.wait(self.watchdog.feedback_timeout)
+        if not self._fresh.wait(self.watchdog.feedback_timeout) and self._shared_rx is not None:
+            # the feedback may be waiting on the socket for a receive thread that has not
+            # had a CPU yet: this thread is running, so it takes those frames itself
+            try:
+                self.stats["drained"] += self._shared_rx.drain(self._listener.on_message_received)
+            except (can.CanError, OSError) as err:
+                self._on_receive_problem(None, err)
         if self._n_timed < self._timing_cap:
             self._sync_times[self._n_timed] = t_sync
             self._latency[self._n_timed] = time.perf_counter() - t_sync

@@ -5,15 +5,22 @@ A python-can ``Notifier`` runs its listeners in its own thread, and an exception
 :class:`SafeListener` calls the owner's frame handler, and hands any exception (and
 any receive error the Notifier reports) to the owner's error callback, which decides
 how to report it (the gateway latches a fault, the drive simulator logs).
+
+:class:`SharedReceive` lets a second thread (the gateway's cycle) take the frames that
+are already waiting on a bus whose receive thread has not run yet; see there.
 """
 
 from __future__ import annotations
 
+import select
+import threading
+import time
 from collections.abc import Callable
+from typing import Any
 
 import can
 
-__all__ = ["SafeListener"]
+__all__ = ["SafeListener", "SharedReceive"]
 
 
 class SafeListener(can.Listener):
@@ -30,9 +37,11 @@ class SafeListener(can.Listener):
     """
 
     def __init__(self, on_frame: Callable[[can.Message], None],
-                 on_problem: Callable[[can.Message | None, Exception], None]) -> None:
+                 on_problem: Callable[[can.Message | None, Exception], None],
+                 after: Callable[[], None] | None = None) -> None:
         self._on_frame = on_frame
         self._on_problem = on_problem
+        self._after = after  # called once a frame is handled (SharedReceive.done)
         #: problems the error callback itself failed to report (it raised)
         self.unreported = 0
 
@@ -41,6 +50,9 @@ class SafeListener(can.Listener):
             self._on_frame(msg)
         except Exception as err:  # report and keep receiving
             self._report(msg, err)
+        finally:
+            if self._after is not None:
+                self._after()
 
     def on_error(self, exc: Exception) -> None:
         self._report(None, exc)
@@ -53,3 +65,86 @@ class SafeListener(can.Listener):
 
     def stop(self) -> None:
         return None
+
+
+class SharedReceive:
+    """The receive side of a bus with a file descriptor, for its Notifier *and* a cycle.
+
+    A paced cycle waits for its feedback while the bus's receive thread takes the frames
+    off the socket. On a busy machine that thread may not get a CPU for milliseconds
+    although the frames are there (a 1 kHz run: 107 of 173 incomplete cycles had
+    datagrams waiting in the gateway's socket when the cycle gave up). :meth:`drain`
+    lets the cycle's own thread, which is running, take and handle them instead.
+
+    Give this object to ``can.Notifier`` in place of the bus. A frame is read and
+    handled by one thread at a time, in the order it was received: the receive thread
+    holds a lock from reading a frame until its listener has handled it (the listener
+    calls :meth:`done`: ``SafeListener(..., after=shared.done)``), and :meth:`drain`
+    runs only while no frame is in the receive thread's hands. The receive thread waits
+    for the descriptor (``select``) without the lock, so it never holds up a drain.
+    """
+
+    def __init__(self, bus: Any) -> None:
+        self.bus = bus
+        self._fd = int(bus.fileno())
+        if self._fd < 0:
+            raise ValueError(f"{bus!r}: no file descriptor to wait on")
+        self.channel_info = f"{bus.channel_info} (shared receive)"
+        self._lock = threading.Lock()
+        self._held = False  # a frame read by the receive thread, not yet handled
+
+    @classmethod
+    def of(cls, bus: Any) -> SharedReceive | None:
+        """One for ``bus``, or None where it has no file descriptor (python-can's
+        ``virtual`` bus, the fault and trace wrappers): those keep the plain Notifier."""
+        try:
+            fd = int(bus.fileno())
+        except (NotImplementedError, AttributeError, OSError, ValueError):
+            return None
+        return cls(bus) if fd >= 0 else None
+
+    def fileno(self) -> int:
+        """Not offered: the Notifier must read in a thread (it waits in :meth:`recv`)."""
+        raise NotImplementedError
+
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        """The next frame, with the lock held until :meth:`done` (receive thread only)."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            self._lock.acquire()
+            try:
+                msg: can.Message | None = self.bus.recv(0)
+            except BaseException:
+                self._lock.release()
+                raise
+            if msg is not None:
+                self._held = True
+                return msg  # the listener handles it, then done() releases the lock
+            self._lock.release()
+            left = None if deadline is None else deadline - time.monotonic()
+            if left is not None and left <= 0:
+                return None
+            select.select([self._fd], [], [], left)  # a frame is waiting, or the timeout
+
+    def done(self) -> None:
+        """The frame :meth:`recv` returned has been handled (by its listener)."""
+        if self._held:
+            self._held = False
+            self._lock.release()
+
+    def drain(self, handle: Callable[[can.Message], None], limit: int = 64) -> int:
+        """Handle up to ``limit`` frames that are waiting now, in this thread; how many.
+
+        Returns 0 at once if the receive thread is handling a frame (it is running, and
+        takes the rest itself).
+        """
+        if not self._lock.acquire(blocking=False):
+            return 0
+        n = 0
+        try:
+            while n < limit and (msg := self.bus.recv(0)) is not None:
+                handle(msg)
+                n += 1
+        finally:
+            self._lock.release()
+        return n

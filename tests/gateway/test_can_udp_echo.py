@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
 import time
 from typing import Any
 
@@ -13,6 +14,7 @@ import pytest
 
 from armcosim.gateway.backends import open_backend
 from armcosim.gateway.backends.canopen import CanopenBackend
+from armcosim.gateway.can.listener import SharedReceive
 from armcosim.gateway.can.udp_echo import drop_frames, filter_program
 from armcosim.gateway.drives.sim_drive import SimulatedDrive
 from armcosim.models.arm import cached_arm
@@ -109,6 +111,84 @@ def test_drive_twin_and_gateway_over_udp_get_none_of_their_own_frames(
         assert cyclic.count(0x80) >= 50  # the master's frames reach the drive ...
         own = {0x180 + n for n in drive.node_ids} | {0x700 + n for n in drive.node_ids}
         assert not own & set(cyclic)  # ... its own TPDOs and heartbeats do not
+    finally:
+        drive.shutdown()
+        drive.bus.shutdown()
+
+
+def test_shared_receive_hands_waiting_frames_to_the_cycle_in_order() -> None:
+    group, port = "239.74.163.23", 46000 + os.getpid() % 1000
+    gw, other = open_bus("udp_multicast", group, port), open_bus("udp_multicast", group, port)
+    try:
+        shared = SharedReceive.of(gw)
+        assert shared is not None and SharedReceive.of(can.Bus(
+            interface="virtual", channel="shared-rx-test")) is None
+        for i in range(10):
+            other.send(can.Message(arbitration_id=0x181, data=bytes([i]), is_extended_id=False))
+        # no receive thread ran: the first frame as the thread would take it ...
+        first = None
+        deadline = time.monotonic() + 5.0
+        while first is None and time.monotonic() < deadline:
+            first = shared.recv(0.05)
+        assert first is not None and first.data[0] == 0
+        got: list[int] = []
+        # ... and while it holds that frame (not handled yet) the cycle takes none
+        assert shared.drain(lambda m: got.append(m.data[0])) == 0
+        shared.done()
+        time.sleep(0.05)  # let the remaining datagrams reach the socket (loopback)
+        assert shared.drain(lambda m: got.append(m.data[0])) == 9
+        assert got == list(range(1, 10))
+        assert shared.drain(lambda m: got.append(m.data[0])) == 0  # nothing waiting
+    finally:
+        gw.shutdown()
+        other.shutdown()
+
+
+def test_feedback_reaches_the_cycle_with_no_receive_thread_at_all(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # the worst case of a starved receive thread: after enabling it reads nothing (as if
+    # it never got a CPU); every frame reaches the backend through the cycle's drain
+    spec = load_robot_spec("puma560")
+    arm = cached_arm(spec)
+    group, port = "239.74.163.24", 47000 + os.getpid() % 1000
+    monkeypatch.setattr(CanopenBackend, "_open_bus",
+                        lambda self, *a, **k: open_bus("udp_multicast", group, port))
+    drive = SimulatedDrive(spec, bus=open_bus("udp_multicast", group, port), period=5e-3,
+                           q0=np.zeros(6))
+    try:
+        be = open_backend("canopen", spec=spec, period=5e-3, q0=np.zeros(6),
+                          interface="udp_multicast", channel=group, pace=False,
+                          feedback_timeout=0.02)
+        assert isinstance(be, CanopenBackend)
+        with be:
+            be.enable()
+            shared = be._shared_rx
+            assert shared is not None
+            read = shared.recv
+            starved = True
+            entered = threading.Event()
+
+            def starving(timeout: float | None = None) -> can.Message | None:
+                if starved:
+                    entered.set()
+                    time.sleep(0.005)
+                    return None
+                return read(timeout)
+
+            shared.recv = starving  # type: ignore[method-assign]
+            assert entered.wait(5.0)  # the thread's current wait has ended: it reads no more
+            n = 20
+            for _ in range(n):
+                be.write_torque(arm.gravload(be.state.q))
+                be.advance()
+                assert not be.fault, be.fault
+            # every cycle's wait timed out (no thread sets the event), then the cycle took
+            # the frames waiting on the socket: complete cycles, unless the drive answered
+            # later than the timeout (then taken a cycle later, age 1)
+            assert be.stats["drained"] >= 6 * (n - 2), be.stats
+            assert be.stats["cycles_incomplete"] <= 2, be.stats
+            assert be.state.age <= 1
+            starved = False  # the shutdown's SDO answers come through the thread again
     finally:
         drive.shutdown()
         drive.bus.shutdown()
