@@ -24,7 +24,11 @@ Reported per layout and rate: missed cycles as the drives see them (a SYNC inter
 longer than 1.5 periods, or a cycle in which some axis's feedback did not arrive
 within the timeout: the backend's ``cycle_timing()``), the SYNCs sent more than 0.1
 period late, the cycle-period jitter ``|T_n − T|`` of the SYNC send instants (p50,
-p99, max, ms), the SYNC → all-feedback latency, and how the run ended. In the same
+p99, max, ms), the SYNC → all-feedback latency, and how the run ended; also
+``feedback_late`` (axis-cycles whose answer came after the wait, before the next SYNC:
+taken a cycle later), ``feedback_missed`` (axis-cycles with no new answer), ``drained``
+(frames the cycle's thread took off the socket itself because the receive thread had
+not run yet) and ``echo_filter`` (own echoed frames dropped by the socket). In the same
 run, the floor: a bare loop paced the same way with no work (``floor.late_cycles``,
 ``floor.intervals_over_1.5T``, ``floor.duration_s``). Acceptance: at 500 Hz missed
 ≤ 2 × the floor's rate + 2 and p99 ≤ 0.1 ms; at 1 kHz p99 ≤ 0.2 ms and missed ≤ 3 ×
