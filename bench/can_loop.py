@@ -24,7 +24,11 @@ Reported per layout and rate: missed cycles as the drives see them (a SYNC inter
 longer than 1.5 periods, or a cycle in which some axis's feedback did not arrive
 within the timeout: the backend's ``cycle_timing()``), the SYNCs sent more than 0.1
 period late, the cycle-period jitter ``|T_n − T|`` of the SYNC send instants (p50,
-p99, max, ms), the SYNC → all-feedback latency, and how the run ended. In the same
+p99, max, ms), the SYNC → all-feedback latency, and how the run ended; also
+``feedback_late`` (axis-cycles whose answer came after the wait, before the next SYNC:
+taken a cycle later), ``feedback_missed`` (axis-cycles with no new answer), ``drained``
+(frames the cycle's thread took off the socket itself because the receive thread had
+not run yet) and ``echo_filter`` (own echoed frames dropped by the socket). In the same
 run, the floor: a bare loop paced the same way with no work (``floor.late_cycles``,
 ``floor.intervals_over_1.5T``, ``floor.duration_s``). Acceptance: at 500 Hz missed
 ≤ 2 × the floor's rate + 2 and p99 ≤ 0.1 ms; at 1 kHz p99 ≤ 0.2 ms and missed ≤ 3 ×
@@ -201,6 +205,10 @@ def _closed_loop(be: Any, spec: Any, period: float, path: Any, duration: float, 
         "rms_error_rad": [float(x) for x in r.rms_error],
         "drive_syncs": drive_stats.get("syncs"), "drive_sync_lost": drive_stats.get("sync_lost"),
         "echoed": stats.get("echoed", 0), "unknown": stats.get("unknown", 0),
+        "echo_filter": bool(getattr(be, "echo_filter", False)),
+        "feedback_late": stats.get("feedback_late", 0),
+        "feedback_missed": stats.get("feedback_missed", 0),
+        "drained": stats.get("drained", 0),
         "spin_s": spin, "switch_interval_s": switch_interval,
         "load_average": list(os.getloadavg()),
     }

@@ -49,7 +49,7 @@ from array import array
 from collections.abc import Mapping
 from fractions import Fraction
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import can
 import canopen
@@ -62,7 +62,7 @@ from armcosim.models.robot import N_JOINTS, RobotSpec
 from ..can.busload import BusLoad, check_bus_load, cia402_layout
 from ..can.faults import FaultInjectingBus
 from ..can.frames import fast_message
-from ..can.listener import SafeListener
+from ..can.listener import SafeListener, SharedReceive
 from ..can.pdo import (
     ABORT_READ_ONLY,
     ObjectMissingError,
@@ -80,6 +80,7 @@ from ..can.pdo import (
 )
 from ..can.realtime import RealtimeSession, wait_until
 from ..can.trace import TracingBus
+from ..can.udp_echo import drop_frames
 from ..drives import cia402 as c
 from ..drives.cia402 import State
 from ..drives.eds import load_od
@@ -158,6 +159,7 @@ class CanopenBackend(ArmBackend):
         super().__init__(spec, period=period, t0=t0)
         self._bus: can.BusABC | None = None
         self._notifier: can.Notifier | None = None
+        self._shared_rx: SharedReceive | None = None
         self._realtime: RealtimeSession | None = None
         self._heartbeat: _HeartbeatProducer | None = None
         # ---- options: every one checked before anything is opened
@@ -201,7 +203,10 @@ class CanopenBackend(ArmBackend):
         self._hb_state = [-1] * n
         self._hb_lost = [False] * n
         self._last_emcy = [""] * n  # the latest EMCY of each node, named by its stop
+        # per axis: the age, in periods, of the newest feedback taken (0: this cycle's),
+        # and the cycle that feedback answered (its stamp when it was taken)
         self._miss = [0] * n
+        self._taken = [0] * n
         self._q_meas = np.zeros(n)
         self._qd_meas = np.zeros(n)
         self._pos_buf = np.zeros(n)
@@ -224,7 +229,8 @@ class CanopenBackend(ArmBackend):
         self._n_sync = 0
         self._counter = 0
         self.stats: dict[str, int] = dict.fromkeys(
-            ("sync", "rx", "tpdo", "tpdo_extra", "feedback_missed", "cycles_incomplete",
+            ("sync", "rx", "tpdo", "tpdo_extra", "feedback_missed", "feedback_late",
+             "cycles_incomplete", "drained",
              "missed_deadlines", "skipped_slots", "unknown", "echoed", "malformed",
              "error_frames", "emcy", "send_errors", "callback_errors",
              "quick_stops"), 0)
@@ -236,6 +242,8 @@ class CanopenBackend(ArmBackend):
         self._n_timed = 0
         self._sync_log = array("d")  # perf_counter of every SYNC sent while enabled
         self.fault_bus: FaultInjectingBus | None = None
+        #: own frames dropped by the bus's socket (udp_multicast), not in Python
+        self.echo_filter = False
         #: what set-up found per node: objects used, skipped, the PDO layout (for run.json)
         self.configuration: dict[int, dict[str, Any]] = {}
         self._rpdos: list[list[Pdo]] = [[] for _ in range(n)]
@@ -276,8 +284,14 @@ class CanopenBackend(ArmBackend):
                 self.network.add_node(node)
                 self.nodes.append(node)
             self.ports = [SdoPort(node, self.watchdog.sdo_timeout) for node in self.nodes]
-            self._notifier = can.Notifier(
-                self._bus, [SafeListener(self._on_frame, self._on_receive_problem)], timeout=0.1)
+            # on a bus with a descriptor the cycle can take waiting frames itself (drain)
+            self._shared_rx = SharedReceive.of(self._bus)
+            rx = self._shared_rx
+            self._listener = SafeListener(self._on_frame, self._on_receive_problem,
+                                          after=rx.done if rx is not None else None)
+            # (SharedReceive is not a BusABC: the Notifier only calls its recv)
+            self._notifier = can.Notifier(cast(can.BusABC, rx) if rx is not None else self._bus,
+                                          [self._listener], timeout=0.1)
             self.network.notifier = self._notifier
             if self.watchdog.master_heartbeat:
                 self._heartbeat = _HeartbeatProducer(self, self.watchdog.master_heartbeat)
@@ -728,6 +742,9 @@ class CanopenBackend(ArmBackend):
                 self._need[j] += sync
         self._cyclic, self._cw_msgs = cyclic, cw_msgs
         self._own_ids |= {p.cob_id for rp in self._rpdos for p in rp}
+        # udp_multicast echoes every frame to its sender: drop ours in the kernel, so the
+        # receive thread does not wake (and take the GIL) seven times a cycle for them
+        self.echo_filter = drop_frames(self._bus, self._own_ids)
         self._vel_diff = [j for j in range(N_JOINTS)
                           if not find(self._tpdos[j], c.VELOCITY_ACTUAL)]
         with self._lock:
@@ -841,6 +858,7 @@ class CanopenBackend(ArmBackend):
                 self._hb_time[j] = max(self._hb_time[j], now)
                 self._hb_lost[j] = False
                 self._miss[j] = 0
+                self._taken[j] = self._stamp[j]
         self._faults_in.clear()
         self._wall0 = None
         self._monitoring = True
@@ -1005,7 +1023,13 @@ class CanopenBackend(ArmBackend):
             self._sync_log.append(t_sync)
         self._n_sync += 1
         self.stats["sync"] += 1
-        self._fresh.wait(self.watchdog.feedback_timeout)
+        if not self._fresh.wait(self.watchdog.feedback_timeout) and self._shared_rx is not None:
+            # the feedback may be waiting on the socket for a receive thread that has not
+            # had a CPU yet: this thread is running, so it takes those frames itself
+            try:
+                self.stats["drained"] += self._shared_rx.drain(self._listener.on_message_received)
+            except (can.CanError, OSError) as err:
+                self._on_receive_problem(None, err)
         if self._n_timed < self._timing_cap:
             self._sync_times[self._n_timed] = t_sync
             self._latency[self._n_timed] = time.perf_counter() - t_sync
@@ -1014,15 +1038,28 @@ class CanopenBackend(ArmBackend):
         self._supervise()
 
     def _update_feedback(self) -> None:
+        """Take the cycle's feedback into the state (after the wait for it).
+
+        An axis whose synchronous TPDO did not come within ``feedback_timeout`` makes the
+        cycle incomplete (a missed cycle, as the drives see it). If its TPDO then comes
+        before the next SYNC (late, but inside the SYNC period, the synchronous window of
+        CiA 301), that measurement is taken in the next cycle as what it is, the position
+        at its own SYNC, ``age`` periods old, predicted forward by its velocity: it is not
+        thrown away. So ``_miss[j]`` is the age of the newest measurement taken, and the
+        feedback watchdog (``watchdog_cycles``) fires when a drive sent nothing for that
+        many periods, not when its answers were merely late for that many cycles (at
+        1 kHz a Python drive twin's answer after 0.6 ms is late, not lost).
+        """
         h, cycle = self.period, self._cycle
         with self._lock:
             self._pos_buf[:] = self._pos_raw
             self._vel_buf[:] = self._vel_raw
             stamps = list(self._stamp)
+        taken = self._taken
         for j in self._vel_diff:  # counts/s from the position change over the span
-            if stamps[j] == cycle:
+            if stamps[j] != taken[j]:
                 self._vel_buf[j] = (self._pos_buf[j] - self._pos_prev[j]) / (
-                    h * (self._miss[j] + 1))
+                    h * max(1, self._miss[j] + 1 - (cycle - stamps[j])))
                 self._pos_prev[j] = self._pos_buf[j]
         q_new = self._pos_buf * self.units.inv_pos_scale
         qd_new = self._vel_buf * self.units.inv_pos_scale
@@ -1043,15 +1080,20 @@ class CanopenBackend(ArmBackend):
                 st.qd[:] = qd_new
                 st.t = self.t + h
                 st.age = 0
+                self._taken[:] = stamps
                 return
         qd_old = st.qd.copy()
         if not complete:
             self.stats["cycles_incomplete"] += 1
         for j in range(N_JOINTS):
-            if stamps[j] == cycle:
-                span = h * (self._miss[j] + 1)
+            s = stamps[j]
+            if s != taken[j]:  # a measurement not taken yet: this cycle's, or a late one
+                age = cycle - s  # periods since the SYNC it answered (0: this cycle's)
+                # the span since the measurement taken before, and the jump allowed in it
+                # (at least a period: the first one after monitoring starts may be late)
+                span = h * max(1, self._miss[j] + 1 - age)
                 jump = abs(q_new[j] - self._q_meas[j])
-                if self._monitoring and (jump > self._speed[j] * span + 1e-6 or
+                if self._monitoring and (jump > self._speed[j] * (span + age * h) + 1e-6 or
                                          abs(qd_new[j]) > self._speed[j]):
                     self._faults_in.append((
                         "can_implausible_feedback", j + 1, float(q_new[j]), float(self._speed[j]),
@@ -1059,20 +1101,25 @@ class CanopenBackend(ArmBackend):
                         f"(moved {jump:.3g} in {span:.3g} s), qd = {qd_new[j]:.6g} (limit "
                         f"{self._speed[j]:.3g})"))
                     continue
-                self._q_meas[j], self._qd_meas[j] = q_new[j], qd_new[j]
+                taken[j] = s
+                # where a late measurement says the axis is now: its velocity over its age
+                self._q_meas[j] = q_new[j] + qd_new[j] * (age * h)
+                self._qd_meas[j] = qd_new[j]
                 st.qdd[j] = (qd_new[j] - qd_old[j]) / span
-                self._miss[j] = 0
-            else:
-                self._miss[j] += 1
-                self.stats["feedback_missed"] += 1
-                self._q_meas[j] += self._qd_meas[j] * h  # predict over the gap
-                if self._monitoring and self._miss[j] == self.watchdog.watchdog_cycles:
-                    self._faults_in.append((
-                        "can_feedback_timeout", j + 1, float(self._miss[j]),
-                        float(self.watchdog.watchdog_cycles),
-                        f"node {self.node_ids[j]}: no feedback ("
-                        + ", ".join(p.name for p in self._tpdos[j] if p.synchronous)
-                        + f") for {self._miss[j]} cycles"))
+                self._miss[j] = age
+                if age:
+                    self.stats["feedback_late"] += 1
+                continue
+            self._miss[j] += 1
+            self.stats["feedback_missed"] += 1
+            self._q_meas[j] += self._qd_meas[j] * h  # predict over the gap
+            if self._monitoring and self._miss[j] == self.watchdog.watchdog_cycles:
+                self._faults_in.append((
+                    "can_feedback_timeout", j + 1, float(self._miss[j]),
+                    float(self.watchdog.watchdog_cycles),
+                    f"node {self.node_ids[j]}: no feedback ("
+                    + ", ".join(p.name for p in self._tpdos[j] if p.synchronous)
+                    + f") for {self._miss[j]} cycles"))
         st.q[:] = self._q_meas
         st.qd[:] = self._qd_meas
         st.t = self.t + h
