@@ -54,7 +54,6 @@ from typing import Any, cast
 import can
 import canopen
 import numpy as np
-from canopen.emcy import EmcyError
 from numpy.typing import ArrayLike, NDArray
 
 from armcosim.models.robot import N_JOINTS, RobotSpec
@@ -335,6 +334,17 @@ class CanopenBackend(ArmBackend):
 
     def _sdo_write(self, j: int, index: int, value: int, sub: int = 0) -> None:
         self.ports[j].write(index, sub, value)
+
+    def _fault_cause(self, j: int) -> str:
+        """What node ``j`` says of its fault: 0x603F (optional in CiA 402, so a drive
+        without it gives none) and the last EMCY it sent, for a refusal's message."""
+        parts = []
+        code = self.ports[j].try_read(c.ERROR_CODE)
+        if code:
+            parts.append(f"error code 0x{code:04X} ({c.emcy_text(code)})")
+        if self._last_emcy[j]:
+            parts.append(f"last {self._last_emcy[j]}")
+        return ", " + ", ".join(parts) if parts else ""
 
     def _nmt(self, j: int, command: int) -> None:
         try:
@@ -789,8 +799,7 @@ class CanopenBackend(ArmBackend):
                 return
             if state is State.FAULT and want is not State.SWITCH_ON_DISABLED:
                 raise BackendIOError(f"node {self.node_ids[j]}: FAULT after '{after}' "
-                                     f"(statusword 0x{sw:04X}, error code 0x"
-                                     f"{int(self._sdo_read(j, c.ERROR_CODE)):04X})")
+                                     f"(statusword 0x{sw:04X}{self._fault_cause(j)})")
             if time.monotonic() > deadline:
                 raise BackendTimeoutError(
                     f"node {self.node_ids[j]}: no transition to {want.value} within "
@@ -830,7 +839,7 @@ class CanopenBackend(ArmBackend):
             return
         if state in (State.FAULT, State.FAULT_REACTION_ACTIVE):
             raise BackendIOError(f"node {self.node_ids[j]} is in {state.value} (statusword "
-                                 f"0x{sw:04X}): call fault_reset() first")
+                                 f"0x{sw:04X}{self._fault_cause(j)}): call fault_reset() first")
         if state is State.QUICK_STOP_ACTIVE:
             self._command(j, c.CW_DISABLE_VOLTAGE, State.SWITCH_ON_DISABLED)
         self._preset_targets(j)
@@ -1343,12 +1352,12 @@ class CanopenBackend(ArmBackend):
             code, register = struct.unpack_from("<HB", data)
             self.stats["emcy"] += 1
             if code & 0xFF00:
-                desc = EmcyError(code, register, bytes(data[3:]), 0.0).get_desc()
+                desc = c.emcy_text(code)
                 stop = self.watchdog.emcy == "stop"
-                self._last_emcy[j] = f"EMCY 0x{code:04X} ({desc or 'unknown'})"
+                self._last_emcy[j] = f"EMCY 0x{code:04X} ({desc})"
                 self._faults_in.append((
                     "can_emcy" if stop else "can_emcy_warning", j + 1, float(code), math.nan,
-                    f"EMCY 0x{code:04X} ({desc or 'unknown'}) from node {self.node_ids[j]}, "
+                    f"EMCY 0x{code:04X} ({desc}) from node {self.node_ids[j]}, "
                     f"error register 0x{register:02X}" + (
                         "" if stop else ": recorded (emcy = 'fault': the axes stop if the "
                         "drive reports FAULT)")))
@@ -1520,7 +1529,9 @@ class _HeartbeatProducer:
         k = 0
         while not self._stop.is_set():
             self.backend._send(self.msg)
-            k += 1
+            # after a stall the missed slots are skipped: a burst of heartbeats tells the
+            # consumers nothing one heartbeat does not
+            k = max(k + 1, math.floor((time.monotonic() - t0) / self.period) + 1)
             self._stop.wait(max(0.0, t0 + k * self.period - time.monotonic()))
 
     def stop(self) -> None:

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from enum import Enum
 
+from canopen.emcy import EmcyError
+
 # ---- object indices (CiA 301 communication, CiA 402 drive profile)
 DEVICE_TYPE = 0x1000
 ERROR_REGISTER = 0x1001
@@ -51,6 +53,29 @@ DEVICE_TYPE_SERVO = 0x00020192
 MODES = {"csp": 8, "csv": 9, "cst": 10}
 MODE_NAMES = {v: k for k, v in MODES.items()}
 SUPPORTED_MODES_BITS = (1 << 7) | (1 << 8) | (1 << 9)  # csp, csv, cst
+
+#: EMCY error codes (CiA 301 table "emergency error codes", CiA 402 annex) whose class
+#: name alone would not tell a user what happened ("Monitoring" for a heartbeat loss)
+EMCY_NAMES = {
+    0x8110: "CAN overrun (objects lost)",
+    0x8120: "CAN in error passive mode",
+    0x8130: "life guard or heartbeat error",
+    0x8140: "recovered from bus off",
+    0x8150: "CAN-ID collision",
+    0x8210: "PDO not processed due to length error",
+    0x8220: "PDO length exceeded",
+    0x8240: "unexpected SYNC data length",
+    0x8250: "RPDO timeout",
+    0x8611: "following error",
+    0x8700: "sync controller",
+}
+
+
+def emcy_text(code: int) -> str:
+    """A name for an EMCY error code: the table above, else canopen's code class."""
+    if code in EMCY_NAMES:
+        return EMCY_NAMES[code]
+    return EmcyError(code, 0, b"", 0.0).get_desc() or "unknown"
 
 
 class State(Enum):

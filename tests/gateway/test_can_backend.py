@@ -221,6 +221,10 @@ def test_heartbeat_loss_within_consumer_time_plus_one_cycle() -> None:
             assert be.fault_bus is not None
             be.fault_bus.silence(0x704)
             silenced.append(time.monotonic())
+        if silenced:
+            # the consumer time is wall time: pace the cycles after the loss, or a fast
+            # machine runs the rest of this lockstep run (~0.3 s here) before it elapses
+            time.sleep(be.period)
         original()
         if be.fault and not stopped:
             stopped.append(time.monotonic())

@@ -26,7 +26,7 @@ import pytest
 
 from armcosim.gateway.backends import open_backend
 from armcosim.gateway.backends.canopen import CanopenBackend
-from armcosim.gateway.errors import BackendInitError
+from armcosim.gateway.errors import BackendInitError, BackendIOError
 from armcosim.models.robot import load_robot_spec
 from tests.reference.cia402_drive import OE, Cia402Drive, DriveConfig, open_bus
 
@@ -193,6 +193,20 @@ def test_a_warning_emcy_stops_nothing_and_a_fault_stops_all(bench: Bench) -> Non
         bench.assert_none_enabled()
 
 
+def test_a_drive_found_in_fault_is_refused_with_what_it_says_of_the_fault(
+        bench: Bench) -> None:
+    with bench.backend() as be:
+        bench.drives[1].inject_fault(0x8130)  # e.g. it lost the gateway's heartbeat
+        with pytest.raises(BackendIOError) as err:
+            be.enable()
+    msg = str(err.value)
+    # 0x603F (read over SDO) and the EMCY it sent, named as CiA 301 names the code
+    assert "node 2 is in FAULT" in msg and "call fault_reset() first" in msg, msg
+    assert "error code 0x8130 (life guard or heartbeat error)" in msg, msg
+    assert "last EMCY 0x8130" in msg, msg
+    bench.assert_none_enabled()
+
+
 def test_a_silent_node_stops_the_others_by_pdo(bench: Bench) -> None:
     with bench.backend(heartbeat_period=0.02, heartbeat_timeout=0.1) as be:
         be.enable()
@@ -343,7 +357,10 @@ def test_a_recorded_run_names_node_and_cause_in_summary_events_and_log(
     data["backend_options"] = {
         "interface": "virtual", "channel": bench.channel, "eds": str(FULL), "mode": "csp",
         "axes": AXES, "pace": False, "sdo_timeout": 0.5, "state_timeout": 2.0,
-        "feedback_timeout": 0.1, "q0_tolerance": 0.05}
+        "feedback_timeout": 0.1, "q0_tolerance": 0.05,
+        # not what this test is about: a loaded machine can starve the gateway's heartbeat
+        # thread for the default 5 heartbeats (0.2 s) and the drives then fault (0x8130)
+        "consumer_timeout": 2.0}
     data["trajectory"]["points"] = [[0.0] * 6, [0.02] * 6, [0.0] * 6, [0.0] * 6]
     cfg = parse_run_config(data, default_name="interop", source="test")
     advance = CanopenBackend.advance
