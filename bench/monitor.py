@@ -35,7 +35,28 @@ against the bare rounds either side of it (the machine's speed drifts over secon
 a pair sees nearly the same drift). Target:
 ``steps_per_s_with`` within 2 % of ``steps_per_s_without`` (:data:`TARGET_PCT`; issue 20,
 the medians). ``watch_cpu_pct``: the CPU the web server and the tabs used during the
-monitored rounds (% of one core, median): what a quiet machine's other core must absorb.
+monitored rounds (% of one core, median): what a quiet machine's other core must absorb;
+``in_loop_cpu_pct``: the same while a loop ran (bare and monitored rounds).
+
+Where the loop's time goes: ``loop_runqueue_pct`` and ``loop_blocked_pct`` split the
+loop thread's wall time (``/proc/thread-self/schedstat``) into runnable-but-waiting for
+a CPU and blocked (off the CPU without being runnable: the GIL, which the bridge thread
+takes five times a second, or I/O). Measured on this 2-CPU machine shared with other
+work (13 runs): blocked 0.1-0.8 % in both kinds of round (the monitor's process costs
+the loop nothing measurable at the GIL), waiting for a CPU 2-48 % bare (the other work)
+and 6-16 points more in the monitored rounds of the same run: the slowdown is the CPU
+that Chromium's renderers, raster workers and compositor take on the loop's cores.
+
+Round length: ``--duration`` 100 simulated s by default, about 1 s of the loop's wall
+time at today's 80-120k steps/s. The default was 30 s when the loop ran about 30k
+steps/s (about 1 s then, chosen over 10 s = 0.3 s as "too short for a steady rate");
+since the loop's per-step overhead was cut (issue 20 item 5) 30 s lasted 0.3 s again,
+and a round that short is mostly the start of a run on the page (status, run card,
+reset, the first frames): the tabs used 18-20 % of a core during a 30 s round's loop
+and 11-13 % during a 100 s round's (21-25 and 17 % before the page's budget counted
+whole frames). An operator's run is paced (1 kHz: a 30 s run
+lasts 30 s), so its start is a far smaller share of it than even 1 s makes it;
+``--duration 30`` still measures the old rounds.
 """
 
 from __future__ import annotations
@@ -95,16 +116,41 @@ def config(duration: float) -> dict[str, Any]:
 
 
 _THREAD_CPU: dict[int, float] = {}  # id(loop) -> CPU seconds of the thread that ran it
+_THREAD_WAIT: dict[int, tuple[float, float]] = {}  # id(loop) -> (runqueue, blocked) / wall
+WAITS: dict[str, list[tuple[float, float]]] = {"without": [], "with": []}
+_CHILD_CPU: dict[int, float] = {}  # id(loop) -> % of a core the tabs and web server used
+IN_LOOP_CPU: dict[str, list[float]] = {"without": [], "with": []}  # ... while it ran
 _RUN = ControlLoop.run
 
 
+def _schedstat() -> tuple[float, float] | None:
+    """(s on a CPU, s runnable but waiting for one) of the calling thread so far (Linux
+    ``/proc/thread-self/schedstat``; None elsewhere)."""
+    try:
+        on_cpu, waiting = Path("/proc/thread-self/schedstat").read_text().split()[:2]
+    except (OSError, ValueError):
+        return None
+    return int(on_cpu) * 1e-9, int(waiting) * 1e-9
+
+
 def _timed_run(self: ControlLoop) -> RunResult:
-    """``ControlLoop.run`` that also notes the CPU time of its thread."""
-    t0 = time.thread_time()
+    """``ControlLoop.run`` that also notes the CPU time of its thread and where its wall
+    time went: the share spent runnable but waiting for a CPU (the machine's other load,
+    the tabs included) and the share blocked (off the CPU without being runnable: waiting
+    for the GIL, which the monitor's bridge thread takes, or for I/O)."""
+    c0 = _children_cpu()
+    t0, s0, w0 = time.thread_time(), _schedstat(), time.perf_counter()
     try:
         return _RUN(self)
     finally:
+        wall, s1 = time.perf_counter() - w0, _schedstat()
         _THREAD_CPU[id(self)] = time.thread_time() - t0
+        c1 = _children_cpu()
+        if c0 is not None and c1 is not None and wall > 0:
+            _CHILD_CPU[id(self)] = 100.0 * (c1 - c0) / wall
+        if s0 is not None and s1 is not None and wall > 0:
+            on_cpu, queued = s1[0] - s0[0], s1[1] - s0[1]
+            _THREAD_WAIT[id(self)] = (queued / wall, max(0.0, wall - on_cpu - queued) / wall)
 
 
 def hook_cost_us(every: int = 10, n: int = 20_000) -> float:
@@ -170,6 +216,10 @@ def _bare_rate(cfg: RunConfig, key: str) -> float:
     if r.status != "completed":
         raise SystemExit(f"bench run failed: {r.reason}")
     CPU_RATES[key].append(r.steps / _THREAD_CPU.pop(id(loop), math.nan))
+    if key in WAITS and id(loop) in _THREAD_WAIT:
+        WAITS[key].append(_THREAD_WAIT.pop(id(loop)))
+    if key in IN_LOOP_CPU and id(loop) in _CHILD_CPU:
+        IN_LOOP_CPU[key].append(_CHILD_CPU.pop(id(loop)))
     return r.steps / r.wall_time
 
 
@@ -301,7 +351,11 @@ def pin(cpus: set[int] | None) -> None:
 
 
 TAB_COUNTS = ("() => ({frames: window.armcosim.frames, samples: window.armcosim.samples,"
-              " drawn: window.armcosim.drawnPlots})")  # what a Chromium tab saw
+              " drawn: window.armcosim.drawnPlots, arm: window.armcosim.drawn3d,"
+              " draw_ms: window.armcosim.drawMs,"
+              " frame_ms: window.armcosim.msFrames / Math.max(1, window.armcosim.framesMeasured)})")
+# what a Chromium tab saw: frames received, samples, plots and arm drawings, the drawing
+# budget's interval (ms) and the mean cost of a frame to its end (ms)
 
 
 def run_watched(manager: RunManager) -> tuple[Run, float]:
@@ -314,6 +368,10 @@ def run_watched(manager: RunManager) -> tuple[Run, float]:
     if r is None or r.status != "completed" or run.loop is None:
         raise SystemExit(f"the monitored run failed: {run.reason}")
     CPU_RATES["with"].append(r.steps / _THREAD_CPU.pop(id(run.loop), math.nan))
+    if id(run.loop) in _THREAD_WAIT:
+        WAITS["with"].append(_THREAD_WAIT.pop(id(run.loop)))
+    if id(run.loop) in _CHILD_CPU:
+        IN_LOOP_CPU["with"].append(_CHILD_CPU.pop(id(run.loop)))
     return run, r.steps / r.wall_time
 
 
@@ -488,9 +546,10 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit code (1 if the target is missed)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    # 30 s simulated is about 1 s of wall time per round: 10 s (0.3 s) was too short
-    # for a steady rate, and 20 rounds keep the medians steadier on a shared machine
-    p.add_argument("--duration", type=float, default=30.0, help="simulated s per run (30)")
+    # 100 s simulated is about 1 s of the loop's wall time per round at today's rate
+    # (30 s had become 0.3 s, mostly the page's start of a run: see the docstring), and
+    # 20 rounds keep the medians steadier on a shared machine
+    p.add_argument("--duration", type=float, default=100.0, help="simulated s per run (100)")
     p.add_argument("--repeats", type=int, default=20, help="rounds of each (20)")
     p.add_argument("--tabs", choices=("chromium", "ws"), default="chromium",
                    help="what watches: headless Chromium pages or WebSocket clients")
@@ -579,6 +638,16 @@ def main(argv: list[str] | None = None) -> int:
         "cpu_steps_per_s_without": c0, "cpu_steps_per_s_with": c1,
         "cpu_slowdown_pct": 100.0 * (1.0 - c1 / c0),
         "cpu_steps_per_s_cpu_neighbour": statistics.median(burner_cpu) if burner_cpu else None,
+        # where the loop thread's wall time went (median share, %): runnable but waiting
+        # for a CPU, and blocked (the GIL, I/O); null without /proc/thread-self/schedstat
+        "loop_runqueue_pct": {k: 100.0 * statistics.median(w[0] for w in v) if v else None
+                              for k, v in WAITS.items()},
+        "loop_blocked_pct": {k: 100.0 * statistics.median(w[1] for w in v) if v else None
+                             for k, v in WAITS.items()},
+        # the CPU the child processes (web server, tabs) used while a loop ran, % of a
+        # core (median): the share of the machine the loop competed with them for
+        "in_loop_cpu_pct": {k: statistics.median(v) if v else None
+                            for k, v in IN_LOOP_CPU.items()},
         "hook_us_per_step": hook_us, "hook_pct_of_step": 100.0 * hook_us * 1e-6 * w0,
         "rounds_without": without, "rounds_with": with_, "tabs": args.tabs, "pinned": pinned,
         "mode": "session" if args.session else "fresh per round",
@@ -615,6 +684,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  per CPU second of the loop's thread: {c0:.0f} vs {c1:.0f} steps "
               f"({result['cpu_slowdown_pct']:.1f} % slower; other load on the machine "
               "does not enter)")
+        rq, bl = result["loop_runqueue_pct"], result["loop_blocked_pct"]
+        if rq["without"] is not None and rq["with"] is not None:
+            print(f"  the loop thread's wall time, waiting for a CPU: {rq['without']:.1f} % "
+                  f"without, {rq['with']:.1f} % with the monitor; blocked (GIL, I/O): "
+                  f"{bl['without']:.2f} % / {bl['with']:.2f} %")
         if SETTLED:
             print(f"  each monitored run started once the browser had settled "
                   f"({statistics.median(SETTLED):.1f} s after the tabs connected)")

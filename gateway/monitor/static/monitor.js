@@ -31,6 +31,7 @@
     frames: 0, samples: 0, drawn3d: 0, drawnPlots: 0, drawnText: 0, plotT: null, connects: 0,
     renders: 0, readout: "", badFrames: 0, lastFrameError: "", decode: decodeFrameForTests,
     ms3d: 0, msPlots: 0,  // time spent drawing, ms (script side)
+    msFrames: 0, framesMeasured: 0,  // those frames, to their end (the budget's measure), ms
     drawMs: 200,          // the drawing budget's current interval between frames, ms
     request: null,
   };
@@ -248,13 +249,17 @@
     runFacts(st);
     updateControls();
   }
+  // A bar's fill is scaled, not sized: a changed transform on its own compositor layer
+  // (monitor.css) is the compositor's alone, where a changed width costs the frame a
+  // layout, a paint and a software raster of the page's tiles around it.
+  function bar01(frac) { return "scaleX(" + Math.max(0, Math.min(1, frac)).toFixed(3) + ")"; }
   function updateProgress() {
     const st = M.status;
     const bar = $("progress-bar");
-    if (!st || !st.t_end || !M.latest) { bar.style.width = "0"; return; }
+    if (!st || !st.t_end || !M.latest) { bar.style.transform = bar01(0); return; }
     const t0 = D.t.length ? D.t[0] : 0;
     const frac = Math.max(0, Math.min(1, (M.latest.t - t0) / Math.max(1e-9, st.t_end)));
-    bar.style.width = (ACTIVE.has(st.state) ? frac * 100 : 100).toFixed(1) + "%";
+    bar.style.transform = bar01(ACTIVE.has(st.state) ? frac : 1);
   }
   let factsKey = "";
   function runFacts(st) {
@@ -521,7 +526,7 @@
         box.append(el("span", null, pct.toFixed(1) + " %"));
         const m = el("div", "meter" + (pct > 80 ? " hot" : ""));
         const fill = el("div");
-        fill.style.width = Math.max(0, Math.min(100, pct)).toFixed(1) + "%";
+        fill.style.transform = bar01(pct / 100);
         m.append(fill);
         box.append(m);
       } else box.append(el("span", null, typeof value === "number" ? fmt(value) : String(value)));
@@ -818,7 +823,6 @@
       const util = el("div", "util");
       const meter = el("div", "meter");
       const fill = el("div");
-      fill.style.width = "0";
       meter.append(fill);
       const ut = el("span", null, "τ –");
       util.append(el("span", null, "torque"), meter, ut);
@@ -1004,11 +1008,11 @@
       const vq = "q " + fmt(q * qScale(j), 2) + " " + qUnit(j);
       const ve = "e " + fmt(e * 1e3, 3) + " " + eUnit(j);
       const ut = fmt(tau, 2) + " " + tauUnit(j) + " · " + pct.toFixed(0) + " % of ±" + fmt(lim, 1);
-      const width = Math.min(100, pct).toFixed(0) + "%";
+      const width = bar01(pct / 100);
       if (p.text !== vq + ve + ut + width) {
         p.text = vq + ve + ut + width;
         p.vq.textContent = vq; p.ve.textContent = ve; p.ut.textContent = ut;
-        p.fill.style.width = width;
+        p.fill.style.transform = width;
         p.fill.style.background = JC[j];
       }
       p.meter.classList.toggle("hot", pct >= 99.9);
@@ -1030,16 +1034,23 @@
   // while the tab is hidden or where a part is scrolled away. Dragging the camera
   // redraws the arm at once: it is what the operator watches move under the mouse.
   //
-  // The drawing budget: the arm's and the plots' drawing together may take at most
-  // BUDGET of the tab's time (measured around the drawing calls). When a drawing costs more than BUDGET of DRAW_MS (a slow or busy
-  // machine, a large window), the frames move further apart, up to MAX_DRAW_MS, the
-  // plots staying at every other frame; the page then draws less often, never more.
+  // The drawing budget: the frames that draw the arm or the plots may take at most
+  // BUDGET of the tab's time. A frame's cost is measured from the start of its drawing to
+  // a message posted at its end, which runs once the browser has finished the frame on
+  // the page's thread (style, layout, paint and the commit to the compositor, which
+  // waits for the canvases' bitmaps): what the frame costs the machine, not only the
+  // drawing calls, which were a quarter of it here (two tabs, 1400 x 900, no GPU:
+  // 13-25 % of a core while the script's drawing counted 2-4 ms a frame). When a frame
+  // costs more than BUDGET of DRAW_MS (a slow or busy machine, a large window), the
+  // frames move further apart, up to MAX_DRAW_MS, the plots staying at every other
+  // frame; the page then draws less often, never more.
   const DRAW_MS = 200, PLOT_MS = 400, TEXT_MS = 1000, SLACK_MS = 20;  // SLACK: timer, frame
   // A part's cost is the median of its last COSTS drawings: a one-off (the first
   // drawing, a scene rebuilt after a resize or a camera move) does not stretch the
   // intervals for long.
   const BUDGET = 0.02, MAX_DRAW_MS = 500, COSTS = 5;
   let drawMs = DRAW_MS, plotMs = PLOT_MS;
+  // whole frames (drawing to the frame's end): with the arm only, and with the plots
   const costs = { arm: [], plots: [] };
   function cost(key, ms) {
     const c = costs[key];
@@ -1051,12 +1062,25 @@
     const s = c.slice().sort((a, b) => a - b);
     return s[(s.length - 1) >> 1];
   }
-  function budget() {                                // after a drawing: the next intervals
-    const perFrame = median(costs.arm) + median(costs.plots) / 2;  // plots: every other frame
+  function budget() {                                // after a frame: the next intervals
+    // the plots are in every other frame: a frame costs on average half of each kind
+    const a = median(costs.arm), p = median(costs.plots);
+    const perFrame = costs.arm.length && costs.plots.length ? (a + p) / 2 : Math.max(a, p);
     drawMs = Math.min(MAX_DRAW_MS, Math.max(DRAW_MS, perFrame / BUDGET));
     plotMs = 2 * drawMs;
     M.drawMs = drawMs;
   }
+  // The end of a frame: a message posted while drawing is handled in a task of its own,
+  // after the browser's work on the frame that the drawing started.
+  const frameEnd = new MessageChannel();
+  let frameAt = 0, frameKind = "";
+  frameEnd.port1.onmessage = () => {
+    const ms = performance.now() - frameAt;
+    M.msFrames += ms; M.framesMeasured++;
+    cost(frameKind, ms);
+    budget();
+  };
+  function measureFrame(t0, kind) { frameAt = t0; frameKind = kind; frameEnd.port2.postMessage(0); }
   let dirty3d = true, dirtyPlots = true, dirtyDrives = false, lastDraw = -1e9, lastPlot = -1e9;
   let dirtyText = true, urgentText = false, lastText = -1e9;
   let scheduled = false, timer = 0, timerAt = 0, urgent3d = false, urgentPlots = false;
@@ -1096,19 +1120,18 @@
     const text = dirtyText &&
       (urgentText || (due && now - lastText >= TEXT_MS - drawMs / 2 - SLACK_MS));
     if (due && (arm3d || plots || dirtyDrives || text)) lastDraw = now;
+    const f0 = performance.now();
     if (arm3d) {
       dirty3d = urgent3d = false;
       const t0 = performance.now(); arm.draw();
-      const ms = performance.now() - t0;
-      M.ms3d += ms; cost("arm", ms);
+      M.ms3d += performance.now() - t0;
     }
     if (plots) {
       dirtyPlots = urgentPlots = false; lastPlot = now;
       const t0 = performance.now(); drawPlots();
-      const ms = performance.now() - t0;
-      M.msPlots += ms; cost("plots", ms);
+      M.msPlots += performance.now() - t0;
     }
-    if (arm3d || plots) budget();
+    if (arm3d || plots) measureFrame(f0, plots ? "plots" : "arm");
     if (dirtyDrives && due) { dirtyDrives = false; drawBackend(); }
     if (text) { dirtyText = urgentText = false; lastText = now; drawText(); }
     M.renders++;
