@@ -161,7 +161,9 @@ def test_live_run_matches_the_recording_gains_edit_and_controlled_stop(tmp_path:
 
 
 def test_two_tabs_a_view_only_tab_and_a_tab_that_leaves(tmp_path: Path) -> None:
-    with serving(tmp_path, sim_config(durations=(1.0, 1.0))) as srv, \
+    # long enough that, with the page drawing as slowly as its budget lets it (0.5 s per
+    # frame on a loaded machine), the budget is seen over several frames
+    with serving(tmp_path, sim_config(durations=(2.0, 2.0))) as srv, \
             open_page(srv.url) as a:
         b = a.page.context.new_page()
         b_errors: list[str] = []
@@ -235,7 +237,9 @@ def test_settings_between_runs_drive_panel_and_fault_reset(tmp_path: Path) -> No
         assert page.input_value("#servo-hz") == "500"
         page.click("#btn-start")
         _wait(s, "window.armcosim.latest !== null && window.armcosim.latest.t > 0.4")
-        assert page.is_disabled("#law") and page.is_disabled("#servo-hz")
+        # the settings lock with the run's status (not with its data frames): wait for it
+        _wait(s, "document.getElementById('law').disabled"
+              " && document.getElementById('servo-hz').disabled")
         # The drive panel is drawn in a drawing frame after the status arrives: wait for the DOM.
         _wait(s, "window.armcosim.backend !== null && !document.getElementById('drives').hidden"
               " && document.querySelectorAll('#drives-table td.state-ok').length === 6")
