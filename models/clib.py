@@ -105,6 +105,15 @@ def planner_prototypes() -> dict[str, tuple[CType, list[CType]]]:
         "acs_path_grid_time": (c_double, [c_double, c_double, c_double, c_double]),
         # void acs_path_grid_times(long n_samples, double rate, double duration, double *t)
         "acs_path_grid_times": (None, [c_long, c_double, c_double, _DOUBLE_P]),
+        # int acs_lspb_plan(int n, const double *q0, const double *qf, const double *vmax,
+        #   const double *amax, double duration, int synchronise, double *t_min, double *v,
+        #   double *tb, double *tj, double *total, int *slowest)
+        "acs_lspb_plan": (c_int, [c_int, *[_DOUBLE_P] * 4, c_double, c_int, *[_DOUBLE_P] * 5,
+                                  _INT_P]),
+        # void acs_lspb_eval(int n, const double *q0, const double *qf, const double *amax,
+        #   const double *v, const double *tb, const double *tj, long n_t, const double *t,
+        #   double *q, double *qd, double *qdd)
+        "acs_lspb_eval": (None, [c_int, *[_DOUBLE_P] * 6, c_long, *[_DOUBLE_P] * 4]),
         # the interpolator's, at the path and the servo rate: addresses as c_void_p
         # void acs_interp_coeffs(int n, double h, const double *node, double *coef)
         "acs_interp_coeffs": (None, [c_int, c_double, _VOID_P, _VOID_P]),

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ctypes
 import functools
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -111,3 +112,54 @@ def grid_times(n_samples: int, duration: float, rate_hz: float) -> FloatArray:
     tau: FloatArray = np.empty(n_samples)
     function("acs_path_grid_times")(n_samples, rate_hz, duration, _p(tau))
     return tau
+
+
+LSPB_TOO_SHORT = 1  # planner.h ACS_LSPB_TOO_SHORT
+
+
+@dataclass(frozen=True)
+class LspbPlan:
+    """An LSPB plan (``acs_lspb_plan``): per joint (n,) the minimum time ``t_min`` (s),
+    the peak speed ``v``, the blend time ``tb`` (s) and the arrival time ``tj`` (s); the
+    path's duration ``total`` (s) and ``slowest``, the joint of the longest minimum time;
+    ``too_short``: the given duration is below ``t_min[slowest]`` (``v``, ``tb``, ``tj``
+    then unset)."""
+
+    t_min: FloatArray
+    v: FloatArray
+    tb: FloatArray
+    tj: FloatArray
+    total: float
+    slowest: int
+    too_short: bool
+
+
+def lspb_plan(q0: FloatArray, qf: FloatArray, vmax: FloatArray, amax: FloatArray,
+              duration: float | None, synchronise: bool) -> LspbPlan:
+    """Plan the rest-to-rest LSPB from ``q0`` to ``qf`` (n,) within ``vmax``, ``amax``
+    (n,, > 0), in ``duration`` s (synchronised; ``None``: minimum time)."""
+    q0, qf, vmax, amax = _c(q0), _c(qf), _c(vmax), _c(amax)
+    n = q0.size
+    t_min, v, tb, tj = (np.zeros(n) for _ in range(4))
+    total = ctypes.c_double(0.0)
+    slowest = ctypes.c_int(0)
+    rc = function("acs_lspb_plan")(n, _p(q0), _p(qf), _p(vmax), _p(amax),
+                                   -1.0 if duration is None else float(duration),
+                                   int(synchronise), _p(t_min), _p(v), _p(tb), _p(tj),
+                                   ctypes.byref(total), ctypes.byref(slowest))
+    if rc not in (0, LSPB_TOO_SHORT):
+        clib.check(rc, "acs_lspb_plan")
+    return LspbPlan(t_min, v, tb, tj, float(total.value), int(slowest.value),
+                    rc == LSPB_TOO_SHORT)
+
+
+def lspb_eval(q0: FloatArray, qf: FloatArray, amax: FloatArray, plan: LspbPlan,
+              t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """q, qd, qdd (samples, n) of an LSPB plan at local times ``t`` (samples,) in
+    ``[0, plan.total]``, in one call (``acs_lspb_eval``)."""
+    q0, qf, amax, t = _c(q0), _c(qf), _c(amax), _c(t)
+    n = q0.size
+    q, qd, qdd = (np.empty((t.size, n)) for _ in range(3))
+    function("acs_lspb_eval")(n, _p(q0), _p(qf), _p(amax), _p(_c(plan.v)), _p(_c(plan.tb)),
+                              _p(_c(plan.tj)), t.size, _p(t), _p(q), _p(qd), _p(qdd))
+    return q, qd, qdd

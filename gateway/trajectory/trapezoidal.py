@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from . import _planner
 from ._validate import FloatArray, config_error, joint_vector, nonneg_scalar, positive_vector
 from .base import Trajectory
 
@@ -32,6 +33,10 @@ class TrapezoidalSegment(Trajectory):
     Velocities never exceed ``vmax`` and accelerations are exactly ``amax``, ``-amax``
     or 0 (up to rounding). At a phase switch, where qdd jumps, the value of the later
     phase is returned.
+
+    The arithmetic (plan and evaluation) is ``models/csrc/planner.c`` (``acs_lspb_plan``,
+    ``acs_lspb_eval``), the C the controller FMU compiles in; this class checks the
+    arguments and holds the plan.
 
     Parameters
     ----------
@@ -70,51 +75,29 @@ class TrapezoidalSegment(Trajectory):
         qfv = joint_vector("qf", qf, n)
         vlim = positive_vector("vmax", vmax, n, "rad/s or m/s")
         alim = positive_vector("amax", amax, n, "rad/s² or m/s²")
-        delta = qfv - q0v
-        dist = np.abs(delta)
-        # D >= v^2/a: a cruise phase at vmax exists (D = 0 is never a trapezoid)
-        reaches_vmax = (dist > 0.0) & (dist >= vlim**2 / alim)
-        blend_min = np.where(reaches_vmax, vlim / alim, np.sqrt(dist / alim))
-        t_min = np.where(reaches_vmax, dist / vlim + vlim / alim, 2.0 * blend_min)
-        v_min = np.where(reaches_vmax, vlim, alim * blend_min)
-
-        if not synchronise:
-            if duration is not None:
-                raise config_error(
-                    "duration", duration, "None when synchronise=False (joints run minimum time)"
-                )
-            t_joint = t_min
-            v, blend = v_min, blend_min
-            total = float(np.max(t_min))
-        else:
-            slowest = int(np.argmax(t_min))
-            if duration is None:
-                total = float(t_min[slowest])
-            else:
-                total = nonneg_scalar("duration", duration, "s")
-                if total < t_min[slowest]:
-                    raise config_error(
-                        "duration",
-                        total,
-                        f">= {float(t_min[slowest])!r} s, the minimum time of joint {slowest} "
-                        f"(distance {float(dist[slowest])!r}, vmax {float(vlim[slowest])!r}, "
-                        f"amax {float(alim[slowest])!r})",
-                    )
-            t_joint = np.full(n, total)
-            # joints whose minimum time is the common time keep their exact profile;
-            # the rest cruise slower (the stable form of the quadratic's smaller root)
-            disc = np.sqrt(np.maximum(total**2 - 4.0 * dist / alim, 0.0))
-            denom = total + disc
-            v_slack = np.divide(2.0 * dist, denom, out=np.zeros(n), where=denom > 0.0)
-            limiting = t_min == total
-            v = np.where(limiting, v_min, v_slack)
-            blend = np.where(limiting, blend_min, v_slack / alim)
+        if not synchronise and duration is not None:
+            raise config_error(
+                "duration", duration, "None when synchronise=False (joints run minimum time)"
+            )
+        total_in = None if duration is None else nonneg_scalar("duration", duration, "s")
+        # the arithmetic is the planner's C (acs_lspb_plan), the controller FMU's too
+        plan = _planner.lspb_plan(q0v, qfv, vlim, alim, total_in, synchronise)
+        if plan.too_short:
+            slowest = plan.slowest
+            raise config_error(
+                "duration",
+                total_in,
+                f">= {float(plan.t_min[slowest])!r} s, the minimum time of joint {slowest} "
+                f"(distance {abs(float(qfv[slowest] - q0v[slowest]))!r}, vmax "
+                f"{float(vlim[slowest])!r}, amax {float(alim[slowest])!r})",
+            )
+        total = plan.total
+        self._plan = plan
+        v, blend, t_joint = plan.v, plan.tb, plan.tj
 
         self._n = n
         self._duration = total
         self._q0, self._qf = q0v, qfv
-        self._sign = np.sign(delta)
-        self._a = alim
         self._v = v
         self._tb = blend
         self._tj = t_joint
@@ -175,24 +158,4 @@ class TrapezoidalSegment(Trajectory):
         return out
 
     def _evaluate(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        tc = t[:, None]
-        s, a, v, tb, tj = self._sign, self._a, self._v, self._tb, self._tj
-        accel = tc < tb
-        # at a phase switch take the later phase (right-continuous, like the knots of
-        # MultiSegmentPath): the apex of a triangle reports -amax, not a spurious 0
-        decel = ~accel & (tc >= tj - tb)
-        arrived = tc > tj
-        to_go = tj - tc
-        cruise = self._q0 + s * v * (tc - 0.5 * tb)
-        q = np.where(
-            accel,
-            self._q0 + s * (0.5 * a) * tc**2,
-            np.where(decel, self._qf - s * (0.5 * a) * to_go**2, cruise),
-        )
-        qd = np.where(accel, s * a * tc, np.where(decel, s * a * to_go, s * v))
-        qdd = np.where(accel, s * a, np.where(decel, -s * a, 0.0))
-        # unsynchronised joints that already arrived hold their goal
-        q = np.where(arrived, self._qf, q)
-        qd = np.where(arrived, 0.0, qd)
-        qdd = np.where(arrived, 0.0, qdd)
-        return q, qd, qdd
+        return _planner.lspb_eval(self._q0, self._qf, self._amax, self._plan, t)

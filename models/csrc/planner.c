@@ -1,6 +1,6 @@
 /* Joint-space path planning; see planner.h. The formulas are those the gateway's
  * trajectory module documents (gateway/trajectory/polynomial.py, multipoint.py,
- * base.py, interpolator.py); this file is their only implementation. */
+ * base.py, interpolator.py, trapezoidal.py); this file is their only implementation. */
 #include <math.h>
 #include <stddef.h>
 
@@ -221,5 +221,81 @@ void acs_interp_eval(int n, const double *coef, double s, double *out)
     const double s2 = s * s, s3 = s * s * s;
     for (i = 0; i < 3 * n; ++i) {
         out[i] = coef[i] + s * coef[3 * n + i] + s2 * coef[6 * n + i] + s3 * coef[9 * n + i];
+    }
+}
+
+int acs_lspb_plan(int n, const double *q0, const double *qf, const double *vmax,
+                  const double *amax, double duration, int synchronise, double *t_min,
+                  double *v, double *tb, double *tj, double *total, int *slowest)
+{
+    int j;
+    double longest = 0.0;
+    *slowest = 0;
+    /* the minimum-time profile of each joint: into t_min, v, tb */
+    for (j = 0; j < n; ++j) {
+        const double d = fabs(qf[j] - q0[j]), vl = vmax[j], al = amax[j];
+        /* D >= v²/a: a cruise phase at vmax exists (D = 0 is never a trapezoid) */
+        const int reaches = d > 0.0 && d >= vl * vl / al;
+        tb[j] = reaches ? vl / al : sqrt(d / al);
+        t_min[j] = reaches ? d / vl + vl / al : 2.0 * tb[j];
+        v[j] = reaches ? vl : al * tb[j];
+        if (j == 0 || t_min[j] > longest) {
+            longest = t_min[j];
+            *slowest = j;
+        }
+    }
+    if (!synchronise) {
+        for (j = 0; j < n; ++j) tj[j] = t_min[j];
+        *total = longest;
+        return ACS_LSPB_OK;
+    }
+    *total = duration < 0.0 ? longest : duration;
+    if (*total < longest) return ACS_LSPB_TOO_SHORT;
+    for (j = 0; j < n; ++j) {
+        const double T = *total, d = fabs(qf[j] - q0[j]), al = amax[j];
+        tj[j] = T;
+        /* a joint whose minimum time is the common time keeps its exact profile; the
+         * rest cruise slower (the stable form of the quadratic's smaller root) */
+        if (t_min[j] != T) {
+            const double disc = sqrt(fmax(T * T - 4.0 * d / al, 0.0));
+            const double denom = T + disc;
+            v[j] = denom > 0.0 ? 2.0 * d / denom : 0.0;
+            tb[j] = v[j] / al;
+        }
+    }
+    return ACS_LSPB_OK;
+}
+
+void acs_lspb_eval(int n, const double *q0, const double *qf, const double *amax,
+                   const double *v, const double *tb, const double *tj, long n_t,
+                   const double *t, double *q, double *qd, double *qdd)
+{
+    long s;
+    int j;
+    for (s = 0; s < n_t; ++s) {
+        const double ts = t[s];
+        for (j = 0; j < n; ++j) {
+            const double dir = sign(qf[j] - q0[j]), a = amax[j], to_go = tj[j] - ts;
+            double *out_q = q + s * n + j, *out_qd = qd + s * n + j, *out_qdd = qdd + s * n + j;
+            if (ts > tj[j]) { /* unsynchronised joints that already arrived hold their goal */
+                *out_q = qf[j];
+                *out_qd = 0.0;
+                *out_qdd = 0.0;
+            } else if (ts < tb[j]) {
+                *out_q = q0[j] + dir * (0.5 * a) * (ts * ts);
+                *out_qd = dir * a * ts;
+                *out_qdd = dir * a;
+            } else if (ts >= tj[j] - tb[j]) {
+                /* at a phase switch the later phase (right-continuous, like the knots of a
+                 * multi-segment path): a triangle's apex reports -amax, not 0 */
+                *out_q = qf[j] - dir * (0.5 * a) * (to_go * to_go);
+                *out_qd = dir * a * to_go;
+                *out_qdd = -dir * a;
+            } else {
+                *out_q = q0[j] + dir * v[j] * (ts - 0.5 * tb[j]);
+                *out_qd = dir * v[j];
+                *out_qdd = 0.0;
+            }
+        }
     }
 }

@@ -5,7 +5,8 @@
  * Polynomial pieces (the paper's cubic, the quintic), via velocities (clamped spline,
  * Craig's heuristic) and accelerations, evaluation of piecewise polynomials with their
  * first two derivatives, the path-rate sample grid, and the servo-rate interpolation
- * of path samples (cubic Hermite for q and qd, linear for qdd).
+ * of path samples (cubic Hermite for q and qd, linear for qdd), and the rest-to-rest
+ * linear segment with parabolic blends (LSPB, trapezoidal velocity) per joint.
  *
  * Units: positions rad or m, times s, rates Hz. Arrays are row-major and shaped as
  * the comments say, n = number of joints. No allocation, no global state; the caller
@@ -14,7 +15,7 @@
 #ifndef ACS_PLANNER_H
 #define ACS_PLANNER_H
 
-#define ACS_PLAN_ABI 1
+#define ACS_PLAN_ABI 2
 
 /* Via-velocity methods of acs_plan_via_velocities. */
 #define ACS_VIA_SPLINE 0    /* clamped cubic spline: acceleration continuous too */
@@ -72,5 +73,34 @@ void acs_interp_coeffs(int n, double h, const double *node, double *coef);
 
 /* The set-point out (3, n) = (q, qd, qdd) at s in [0, 1) from coef (acs_interp_coeffs). */
 void acs_interp_eval(int n, const double *coef, double s, double *out);
+
+/* Why acs_lspb_plan refuses a plan (ACS_LSPB_OK when it does not). */
+#define ACS_LSPB_OK 0
+#define ACS_LSPB_TOO_SHORT 1 /* duration < the minimum time of joint *slowest */
+
+/* Rest-to-rest LSPB of n joints from q0 to qf (n) within vmax, amax (n, each > 0).
+ * Joint j moves D = |qf - q0|; with a cruise phase at vmax (D > 0 and D >= vmax² /
+ * amax) its minimum time is D / vmax + vmax / amax, else (a triangle) 2 sqrt(D / amax).
+ * Synchronised (synchronise != 0), every joint takes the time total = duration, or the
+ * slowest joint's minimum time if duration < 0; a joint with slack keeps amax and
+ * cruises at v = 2 D / (T + sqrt(T² - 4 D / amax)), the smaller root of
+ * v² / amax - v T + D = 0; a joint whose minimum time is exactly total keeps its
+ * minimum-time profile. Unsynchronised, each joint runs its minimum time (duration is
+ * ignored) and total is the longest.
+ * Out: t_min (n) minimum times (s), v (n) peak speeds |qd|, tb (n) blend (acceleration
+ * = deceleration) times, tj (n) arrival times, *total (s), *slowest the first joint of
+ * the longest minimum time. Returns ACS_LSPB_OK, or ACS_LSPB_TOO_SHORT (the outputs
+ * but *total, *slowest and t_min then unset) if duration >= 0 is below t_min[*slowest]. */
+int acs_lspb_plan(int n, const double *q0, const double *qf, const double *vmax,
+                  const double *amax, double duration, int synchronise, double *t_min,
+                  double *v, double *tb, double *tj, double *total, int *slowest);
+
+/* q, qd, qdd (n_t, n) of the plan (acs_lspb_plan) at local times t (n_t), each in
+ * [0, total]: acceleration at amax while t < tb, cruise at v, deceleration at amax
+ * (written from the goal, so q(tj) = qf exactly) from tj - tb; at a switch the later
+ * phase's values; a joint past its tj holds qf at rest. */
+void acs_lspb_eval(int n, const double *q0, const double *qf, const double *amax,
+                   const double *v, const double *tb, const double *tj, long n_t,
+                   const double *t, double *q, double *qd, double *qdd);
 
 #endif
