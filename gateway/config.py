@@ -23,6 +23,17 @@ Example::
     law = "computed_torque"
     kp = 400.0
     kd = 40.0
+
+``trajectory.kind`` picks the path and its keys (another kind's keys are refused):
+
+* ``"multipoint"``: ``points`` (>= 2 joint vectors), ``durations`` (s per segment) or
+  ``vmax`` (rad/s, planned), ``degree`` (3 or 5), ``via_velocities``;
+* ``"lspb"``: ``points = [start, goal]``, ``vmax`` and ``amax`` (per joint, > 0),
+  ``durations = [T]`` (optional: the slowest joint's minimum time), ``synchronise``
+  (default true; false: each joint its own minimum time, no ``durations``);
+* ``"cartesian"``: ``points = [start]`` (its tool pose is the line's start),
+  ``target = {xyz = [x, y, z], rpy = [roll, pitch, yaw]}`` (m, rad; or a 4x4 list
+  with an orthonormal rotation to 1e-9), ``durations = [T]``.
 """
 
 from __future__ import annotations
@@ -46,7 +57,13 @@ from .supervisor import REACTIONS, Limits
 TOP_KEYS = {"name", "robot", "backend", "duration", "settle", "rates", "trajectory",
             "controller", "limits", "backend_options", "output"}
 RATE_KEYS = {"servo_hz", "path_hz"}
-TRAJECTORY_KEYS = {"kind", "points", "durations", "vmax", "degree", "via_velocities"}
+KIND_KEYS = {
+    "multipoint": frozenset({"durations", "vmax", "degree", "via_velocities"}),
+    "lspb": frozenset({"durations", "vmax", "amax", "synchronise"}),
+    "cartesian": frozenset({"durations", "target"}),
+}
+"""The keys of ``[trajectory]`` each ``kind`` takes, besides ``kind`` and ``points``."""
+TRAJECTORY_KEYS = {"kind", "points"}.union(*KIND_KEYS.values())
 CONTROLLER_KEYS = {"law", "kp", "ki", "kd", "kff", "d_on_measurement", "i_max"}
 LIMIT_KEYS = {"tau_max", "qd_max", "q_lo", "q_hi", "tracking_error_max", "torque_reaction",
               "stop_deceleration", "max_feedback_age"}
@@ -62,9 +79,10 @@ class RunConfig:
     backend: str
     servo_hz: float
     path_hz: float
-    points: tuple[tuple[float, ...], ...]
-    durations: tuple[float, ...] | None
-    vmax: tuple[float, ...] | None
+    points: tuple[tuple[float, ...], ...]  # multipoint: the via points; lspb: start and
+    # goal; cartesian: the start (its FK is the start pose)
+    durations: tuple[float, ...] | None  # s per segment (lspb: None for minimum time)
+    vmax: tuple[float, ...] | None  # multipoint: the planning speeds; lspb: the limits
     degree: int
     via_velocities: str
     law: str
@@ -78,6 +96,10 @@ class RunConfig:
     output_dir: Path = Path("build/runs/run")
     output_format: str = "parquet"
     source: str = ""
+    kind: str = "multipoint"  # trajectory.kind
+    amax: tuple[float, ...] | None = None  # lspb: acceleration limits, rad/s² or m/s²
+    synchronise: bool = True  # lspb: every joint arrives at the same time
+    target: tuple[tuple[float, ...], ...] | None = None  # cartesian: goal tool pose (4, 4)
 
     @property
     def servo_period(self) -> float:
@@ -92,7 +114,8 @@ class RunConfig:
             "path_hz": self.path_hz, "tau_max": list(self.limits.tau_max),
             "gains": {"kp": self.gains.kp, "ki": self.gains.ki, "kd": self.gains.kd,
                       "kff": self.gains.kff},
-            "backend_options": self.backend_options, "points": self.points,
+            "backend_options": self.backend_options, "trajectory_kind": self.kind,
+            "points": self.points,
             "config": self.source,
         }
 
@@ -153,29 +176,8 @@ def parse_run_config(data: dict[str, Any], *, default_name: str = "run",
 
     traj = c.table(data, "trajectory")
     c.known("trajectory", traj, TRAJECTORY_KEYS)
-    c.choice("trajectory.kind", traj.get("kind", "multipoint"), ["multipoint"])
     has_traj = isinstance(data.get("trajectory"), dict)  # else already a problem
-    points = _points(c, traj.get("points"), spec) if has_traj else None
-    durations = vmax = None
-    if "durations" in traj:
-        raw = traj["durations"]
-        if not isinstance(raw, list) or (points is not None and len(raw) != len(points) - 1):
-            want = f"{len(points) - 1} segment times" if points is not None else "segment times"
-            c.add("trajectory.durations", raw, f"a list of {want} in s")
-        else:
-            got = [c.number(f"trajectory.durations[{i + 1}]", v, minimum=0.0)
-                   for i, v in enumerate(raw)]
-            if all(v is not None for v in got):
-                durations = tuple(v for v in got if v is not None)
-                if not sum(durations) > 0:
-                    c.add("trajectory.durations", raw, "a path longer than 0 s")
-    elif "vmax" in traj:
-        vmax = c.six("trajectory.vmax", traj["vmax"], positive=True)
-    elif has_traj:
-        c.missing("trajectory.durations", "durations (s per segment) or vmax (rad/s)")
-    degree = c.choice("trajectory.degree", traj.get("degree", 5), [3, 5])
-    via = c.choice("trajectory.via_velocities", traj.get("via_velocities", "spline"),
-                   ["spline", "heuristic"])
+    path = _trajectory(c, traj, spec) if has_traj else None
 
     ctrl = c.table(data, "controller")
     c.known("controller", ctrl, CONTROLLER_KEYS)
@@ -195,19 +197,22 @@ def parse_run_config(data: dict[str, Any], *, default_name: str = "run",
         c.number("duration", data["duration"], positive=True, unit="s")
     settle = c.number("settle", data.get("settle", 0.5), minimum=0.0, unit="s")
     if servo_hz is not None:
-        _check_length(c, servo_hz, duration, settle, durations)
+        _check_length(c, servo_hz, duration, settle, path.time if path is not None else None,
+                      path.durations if path is not None else None)
     c.done()
     assert spec is not None and backend is not None and servo_hz is not None
-    assert path_hz is not None and points is not None and degree is not None
-    assert via is not None and law is not None and gains is not None and dom is not None
+    assert path_hz is not None and path is not None and path.points is not None
+    assert law is not None and gains is not None and dom is not None
     assert i_max is not None and limits is not None and fmt is not None
     assert out_dir is not None and settle is not None
     return RunConfig(
         name=name, robot=spec, backend=backend, servo_hz=servo_hz, path_hz=path_hz,
-        points=points, durations=durations, vmax=vmax, degree=int(degree), via_velocities=via,
-        law=law, gains=gains, d_on_measurement=dom, i_max=i_max, limits=limits,
+        points=path.points, durations=path.durations, vmax=path.vmax, degree=path.degree,
+        via_velocities=path.via_velocities, law=law, gains=gains, d_on_measurement=dom,
+        i_max=i_max, limits=limits,
         backend_options=dict(options), duration=duration, settle=settle,
-        output_dir=Path(out_dir), output_format=fmt, source=source,
+        output_dir=Path(out_dir), output_format=fmt, source=source, kind=path.kind,
+        amax=path.amax, synchronise=path.synchronise, target=path.target,
     )
 
 
@@ -307,12 +312,14 @@ def _fmu_file(c: Checker, raw: Any, where: str) -> None:
 
 
 def _check_length(c: Checker, servo_hz: float, duration: float | None, settle: float | None,
-                  durations: tuple[float, ...] | None) -> None:
-    """A run's recording must fit in memory: refuse absurd durations before allocating."""
+                  path_time: float | None, durations: tuple[float, ...] | None) -> None:
+    """A run's recording must fit in memory: refuse absurd durations before allocating.
+    ``path_time``: the path's length (s), ``None`` while it is unknown (a multipoint path
+    timed by vmax: checked once it is planned)."""
     total = duration if duration is not None else \
-        (sum(durations) + (settle or 0.0) if durations is not None else None)
+        (path_time + (settle or 0.0) if path_time is not None else None)
     if total is None:
-        return  # vmax: the path's length is known once it is planned (checked there)
+        return
     steps = total * servo_hz
     if steps > MAX_RUN_STEPS:
         where, value = ("duration", duration) if duration is not None else \
@@ -322,12 +329,207 @@ def _check_length(c: Checker, servo_hz: float, duration: float | None, settle: f
               f"recording is kept in memory (this is {steps:.3g} steps)")
 
 
-def _points(c: Checker, raw: Any, spec: RobotSpec | None) -> tuple[tuple[float, ...], ...] | None:
-    if not isinstance(raw, list) or len(raw) < 2:
-        if raw is None:
-            c.missing("trajectory.points", ">= 2 joint vectors")
+@dataclass(frozen=True)
+class _Path:
+    """The checked ``[trajectory]`` (``points`` None when they had a problem)."""
+
+    kind: str
+    points: tuple[tuple[float, ...], ...] | None
+    durations: tuple[float, ...] | None = None
+    vmax: tuple[float, ...] | None = None
+    degree: int = 5
+    via_velocities: str = "spline"
+    amax: tuple[float, ...] | None = None
+    synchronise: bool = True
+    target: tuple[tuple[float, ...], ...] | None = None
+    time: float | None = None  # s, the path's length when known before planning
+
+
+def _trajectory(c: Checker, traj: dict[str, Any], spec: RobotSpec | None) -> _Path | None:
+    """``[trajectory]`` of each kind: its own keys (another kind's are refused)."""
+    kind = c.choice("trajectory.kind", traj.get("kind", "multipoint"), list(KIND_KEYS))
+    if kind is None:
+        return None
+    for key in sorted(set(traj) - {"kind", "points"} - KIND_KEYS[kind]):
+        takes = sorted(k for k, keys in KIND_KEYS.items() if key in keys)
+        c.note(f"trajectory.{key}", "(not for this kind)",
+               f"a key of kind = {kind!r} ({', '.join(['points', *sorted(KIND_KEYS[kind])])}); "
+               f"{key} is for kind {' or '.join(repr(k) for k in takes)}")
+    if kind == "lspb":
+        return _lspb(c, traj, spec)
+    if kind == "cartesian":
+        return _cartesian(c, traj, spec)
+    points = _points(c, traj.get("points"), spec)
+    durations = vmax = None
+    if "durations" in traj:
+        durations = _durations(c, traj["durations"],
+                               None if points is None else len(points) - 1)
+    elif "vmax" in traj:
+        vmax = c.six("trajectory.vmax", traj["vmax"], positive=True)
+    else:
+        c.missing("trajectory.durations", "durations (s per segment) or vmax (rad/s)")
+    degree = c.choice("trajectory.degree", traj.get("degree", 5), [3, 5])
+    via = c.choice("trajectory.via_velocities", traj.get("via_velocities", "spline"),
+                   ["spline", "heuristic"])
+    if degree is None or via is None:
+        return None
+    return _Path(kind, points, durations, vmax, int(degree), via,
+                 time=None if durations is None else sum(durations))
+
+
+def _durations(c: Checker, raw: Any, n_segments: int | None, *,
+               positive: bool = False) -> tuple[float, ...] | None:
+    """``trajectory.durations``: ``n_segments`` times in s (>= 0, or > 0 with
+    ``positive``), adding up to more than 0 s."""
+    if not isinstance(raw, list) or (n_segments is not None and len(raw) != n_segments):
+        want = f"{n_segments} segment time{'s' * (n_segments != 1)}" \
+            if n_segments is not None else "segment times"
+        c.add("trajectory.durations", raw, f"a list of {want} in s")
+        return None
+    got = [c.number(f"trajectory.durations[{i + 1}]", v, positive=positive, minimum=0.0,
+                    unit="s") for i, v in enumerate(raw)]
+    if not all(v is not None for v in got):
+        return None
+    durations = tuple(v for v in got if v is not None)
+    if not sum(durations) > 0:
+        c.add("trajectory.durations", raw, "a path longer than 0 s")
+        return None
+    return durations
+
+
+def _lspb(c: Checker, traj: dict[str, Any], spec: RobotSpec | None) -> _Path:
+    """kind = "lspb": points = [start, goal], vmax and amax per joint, durations = [T]
+    (optional: minimum time), synchronise (default true)."""
+    points = _points(c, traj.get("points"), spec, count=2)
+    limits = {}
+    for key, unit in (("vmax", "rad/s or m/s"), ("amax", "rad/s² or m/s²")):
+        if key in traj:
+            limits[key] = c.six(f"trajectory.{key}", traj[key], positive=True)
         else:
-            c.add("trajectory.points", raw, ">= 2 joint vectors")
+            limits[key] = None
+            c.missing(f"trajectory.{key}", f"a limit > 0 per joint ({unit}): a number or a "
+                      f"list of {N_JOINTS}")
+    sync = c.boolean("trajectory.synchronise", traj.get("synchronise", True))
+    durations = None
+    if "durations" in traj:
+        if sync is False:
+            c.add("trajectory.durations", traj["durations"], "no durations with "
+                  "trajectory.synchronise = false (each joint runs its minimum time)")
+        else:
+            durations = _durations(c, traj["durations"], 1, positive=True)
+    if points is not None and points[0] == points[1]:
+        c.add("trajectory.points[2]", list(points[1]), "a goal other than the start "
+              "trajectory.points[1]: an LSPB between equal points does not move")
+        points = None
+    vmax, amax = limits["vmax"], limits["amax"]
+    time = None
+    if points is not None and vmax is not None and amax is not None and sync is not None \
+            and ("durations" not in traj or durations is not None):
+        from .trajectory import _planner
+
+        plan = _planner.lspb_plan(np.array(points[0]), np.array(points[1]), np.array(vmax),
+                                  np.array(amax), durations[0] if durations else None, sync)
+        j = plan.slowest
+        if plan.too_short:
+            assert durations is not None
+            c.add("trajectory.durations[1]", durations[0],
+                  f">= {float(plan.t_min[j])!r} s, the minimum time of joint {j + 1} "
+                  f"(distance {abs(points[1][j] - points[0][j])!r}, trajectory.vmax[{j + 1}] "
+                  f"= {vmax[j]!r}, trajectory.amax[{j + 1}] = {amax[j]!r})")
+        else:
+            time = plan.total
+    return _Path("lspb", points, durations, vmax, amax=amax, synchronise=bool(sync),
+                 time=time)
+
+
+def _cartesian(c: Checker, traj: dict[str, Any], spec: RobotSpec | None) -> _Path:
+    """kind = "cartesian": points = [start], target = the goal tool pose ({xyz, rpy} in m
+    and rad, or a 4x4 list), durations = [T]."""
+    points = _points(c, traj.get("points"), spec, count=1)
+    if "durations" in traj:
+        durations = _durations(c, traj["durations"], 1, positive=True)
+    else:
+        durations = None
+        c.missing("trajectory.durations", "[T]: the time of the line in s")
+    if "target" in traj:
+        target = _target(c, traj["target"])
+    else:
+        target = None
+        c.missing("trajectory.target", "the goal tool pose: {xyz = [x, y, z], rpy = [roll, "
+                  "pitch, yaw]} in m and rad, or a 4x4 list")
+    return _Path("cartesian", points, durations, target=target,
+                 time=durations[0] if durations else None)
+
+
+TARGET_KEYS = {"xyz", "rpy"}
+RIGID_TOLERANCE = 1e-9
+"""max |R^T R - I| of a typed target rotation (as a robot file's base and tool, used as
+given only within this; CartesianLine checks the same)."""
+
+
+def _target(c: Checker, raw: Any) -> tuple[tuple[float, ...], ...] | None:
+    """A tool pose: {xyz, rpy} (Rz(yaw) Ry(pitch) Rx(roll), as a robot file's base and
+    tool) or a 4x4 list whose rotation is orthonormal with det +1 to 1e-9."""
+    from armcosim.models.robot import rpy_to_matrix
+
+    where = "trajectory.target"
+    if isinstance(raw, dict):
+        c.known(where, raw, TARGET_KEYS)
+        vecs: dict[str, list[float] | None] = {}
+        for key, unit in (("xyz", "m"), ("rpy", "rad")):
+            v = raw.get(key)
+            if not isinstance(v, list) or len(v) != 3:
+                if key in raw:
+                    c.add(f"{where}.{key}", v, f"a list of 3 numbers in {unit}")
+                else:
+                    c.missing(f"{where}.{key}", f"a list of 3 numbers in {unit}")
+                vecs[key] = None
+                continue
+            got = [c.number(f"{where}.{key}[{i + 1}]", x, unit=unit) for i, x in enumerate(v)]
+            vecs[key] = None if any(x is None for x in got) else [float(x or 0.0) for x in got]
+        xyz, rpy = vecs["xyz"], vecs["rpy"]
+        if xyz is None or rpy is None:
+            return None
+        pose = np.eye(4)
+        pose[:3, :3] = rpy_to_matrix(rpy)
+        pose[:3, 3] = xyz
+        return tuple(tuple(float(x) for x in row) for row in pose)
+    if not isinstance(raw, list) or len(raw) != 4 or \
+            not all(isinstance(r, list) and len(r) == 4 for r in raw):
+        c.add(where, raw, "{xyz = [x, y, z], rpy = [roll, pitch, yaw]} in m and rad, or a "
+              "4x4 list of numbers")
+        return None
+    rows: list[list[float | None]] = [
+        [c.number(f"{where}[{i + 1}][{k + 1}]", x) for k, x in enumerate(row)]
+        for i, row in enumerate(raw)]
+    if any(x is None for row in rows for x in row):
+        return None
+    T = np.array(rows, dtype=np.float64)
+    if not np.array_equal(T[3], [0.0, 0.0, 0.0, 1.0]):
+        c.add(f"{where}[4]", T[3].tolist(), "[0, 0, 0, 1]")
+        return None
+    R = T[:3, :3]
+    defect = float(np.max(np.abs(R.T @ R - np.eye(3))))
+    det = float(np.linalg.det(R))
+    if not (defect <= RIGID_TOLERANCE and det > 0.0):
+        c.add(where, R.tolist(), f"a rotation in rows 1-3, columns 1-3: orthonormal to "
+              f"{RIGID_TOLERANCE:g} with det = +1 (this one has max |R^T R - I| = "
+              f"{defect:.3g}, det = {det:.6g}), or the table {{xyz = [x, y, z], rpy = [roll, "
+              "pitch, yaw]}} in m and rad to give it exactly")
+        return None
+    return tuple(tuple(float(x) for x in row) for row in T)
+
+
+def _points(c: Checker, raw: Any, spec: RobotSpec | None, *,
+            count: int | None = None) -> tuple[tuple[float, ...], ...] | None:
+    """``trajectory.points``: at least 2 joint vectors, or exactly ``count``."""
+    want = ">= 2 joint vectors" if count is None else \
+        f"a list of exactly {count} joint vector{'s' * (count != 1)} ({_POINTS_MEANING[count]})"
+    if not isinstance(raw, list) or (len(raw) < 2 if count is None else len(raw) != count):
+        if raw is None:
+            c.missing("trajectory.points", want)
+        else:
+            c.add("trajectory.points", raw, want)
         return None
     pts: list[tuple[float, ...]] = []
     ok = True
@@ -350,6 +552,9 @@ def _points(c: Checker, raw: Any, spec: RobotSpec | None) -> tuple[tuple[float, 
                     ok = False
         pts.append(vals)
     return tuple(pts) if ok else None
+
+
+_POINTS_MEANING = {1: "the start; the line starts at its tool pose", 2: "start and goal"}
 
 
 def _limits(c: Checker, raw: dict[str, Any], spec: RobotSpec | None) -> Limits | None:

@@ -19,7 +19,7 @@ from .errors import BackendInitError, ConfigError
 from .loop import ControlLoop, RunResult
 from .record import check_output_file, prepare_output_dir
 from .supervisor import Supervisor
-from .trajectory import MultiSegmentPath
+from .trajectory import CartesianLine, MultiSegmentPath, Trajectory, TrapezoidalSegment
 
 
 @dataclass(frozen=True)
@@ -32,10 +32,30 @@ class RunOutput:
     data_file: Path
 
 
-def make_trajectory(cfg: RunConfig) -> MultiSegmentPath:
-    """The reference trajectory of a run: the path through its points, timed by its
-    durations or planned to its vmax."""
+def make_trajectory(cfg: RunConfig) -> Trajectory:
+    """The reference trajectory of a run, by ``trajectory.kind``: ``multipoint``, the path
+    through its points, timed by its durations or planned to its vmax; ``lspb``, the
+    rest-to-rest LSPB from ``points[1]`` to ``points[2]`` within vmax and amax;
+    ``cartesian``, the straight tool line from the pose of ``points[1]`` to ``target``
+    through the closed-form IK (the branch of ``points[1]``).
+
+    Raises
+    ------
+    ConfigError
+        For a Cartesian line that leaves the workspace, crosses a singularity or needs
+        an IK branch switch (where along the line).
+    """
     pts = np.array(cfg.points)
+    if cfg.kind == "lspb":
+        assert cfg.vmax is not None and cfg.amax is not None  # parse_run_config's
+        return TrapezoidalSegment(pts[0], pts[1], vmax=np.array(cfg.vmax),
+                                  amax=np.array(cfg.amax),
+                                  duration=cfg.durations[0] if cfg.durations else None,
+                                  synchronise=cfg.synchronise)
+    if cfg.kind == "cartesian":
+        assert cfg.target is not None and cfg.durations is not None
+        return CartesianLine(arm_from_spec(cfg.robot), np.array(cfg.target),
+                             cfg.durations[0], q_start=pts[0])
     if cfg.durations is not None:
         return MultiSegmentPath(pts, durations=list(cfg.durations), degree=cfg.degree,
                                 via_velocities=cfg.via_velocities)

@@ -5,9 +5,11 @@
  * Per communication point t_k = t_start + k * servo_period (never accumulated):
  *   reference  (q_ref, qd_ref, qdd_ref) = the path at t_k: the samples of the
  *              path through the parameters points[i,j] with segment times
- *              durations[i] (planned, sampled at path_hz and interpolated at the
+ *              durations[i], or the LSPB from points[1,j] to points[2,j] within
+ *              vmax[j], amax[j] (planned, sampled at path_hz and interpolated at the
  *              servo rate by models/csrc/planner.c, the C the gateway's
- *              MultiSegmentPath, Trajectory.sample and PathInterpolator call: cubic
+ *              MultiSegmentPath, TrapezoidalSegment, Trajectory.sample and
+ *              PathInterpolator call: cubic
  *              Hermite for q and qd, linear for qdd, holds outside), or the stop ramp
  *              once a controlled stop began;
  *   supervise  e = q_ref - q; acs_servo_limits (position, velocity, tracking error):
@@ -73,66 +75,78 @@ static FmuStatus ctrl_check_arm(FmuInstance *instance, const ModelData *m, const
 }
 
 /* ------------------------------------------------------------------------
- * The path: MultiSegmentPath (durations given) and its samples at path_hz
+ * The path: MultiSegmentPath (durations given) or TrapezoidalSegment (CTRL_KIND, the
+ * run file's trajectory.kind) and its samples at path_hz
  *
  * The arithmetic is the gateway's own: models/csrc/planner.c (planner_unit.c), which
  * armcosim.gateway.trajectory calls through libarmcosim_planner.so. Here only the
  * path's structure (zero-duration segments joining equal points into one knot, end
- * velocities and accelerations 0) and the storage. Samples are evaluated when the
- * interpolator needs them, not stored.
+ * velocities and accelerations 0), the checks and the storage. Samples are evaluated
+ * when the interpolator needs them, not stored.
  * ------------------------------------------------------------------------ */
 
-static double ctrl_point(const ModelData *m, int i, int j) { return m->points[i * NJ + j]; }
-
-/* Plans the path from points, durations (checked by the caller) into m->path. */
-static void ctrl_plan_path(ModelData *m) {
+#if CTRL_KIND == CTRL_KIND_LSPB
+/* The checks TrapezoidalSegment and the run file make of an LSPB's parameters; then the
+ * plan (acs_lspb_plan: a duration below the slowest joint's minimum time is refused). */
+static FmuStatus ctrl_plan_path(FmuInstance *instance, ModelData *m, const char *fn) {
     CtrlPath *path = &m->path;
-    double pr[CTRL_N_POINTS][NJ], hr[CTRL_N_SEGMENTS], vel[CTRL_N_POINTS][NJ];
-    double acc[CTRL_N_POINTS][NJ], work[CTRL_N_SEGMENTS];
-    long p = 0;
-    for (int j = 0; j < NJ; j++) {
-        pr[0][j] = ctrl_point(m, 0, j);
+    const double T = m->durations[0];
+    int slowest = 0;
+    if (!(m->path_hz > 0.0) || !isfinite(m->path_hz)) {
+        return fmu_error(instance, "%s: path_hz = %.16g, expected a finite rate > 0 Hz", fn,
+                         m->path_hz);
     }
-    for (int i = 0; i < CTRL_N_SEGMENTS; i++) {
-        if (m->durations[i] > 0.0) { /* points joined by a zero-duration segment: one knot */
-            hr[p] = m->durations[i];
-            for (int j = 0; j < NJ; j++) {
-                pr[p + 1][j] = ctrl_point(m, i + 1, j);
-            }
-            p++;
+    for (int i = 0; i < CTRL_N_POINTS * NJ; i++) {
+        if (!isfinite(m->points[i])) {
+            return fmu_error(instance, "%s: points[%d,%d] = %.16g, expected a finite number", fn,
+                             i / NJ + 1, i % NJ + 1, m->points[i]);
         }
     }
-    memset(vel, 0, sizeof vel); /* end velocities and accelerations 0 */
-    memset(acc, 0, sizeof acc);
-    /* p >= 1 (ctrl_check_path): the method and the degree are compiled in, valid */
-    (void)acs_plan_via_velocities(CTRL_VIA_SPLINE ? ACS_VIA_SPLINE : ACS_VIA_HEURISTIC, p, NJ,
-                                  &pr[0][0], hr, &vel[0][0], work);
-#if CTRL_DEGREE == 5
-    acs_plan_via_accelerations(p, NJ, &vel[0][0], hr, &acc[0][0]);
-#endif
-    memset(path, 0, sizeof *path);
-    path->n_pieces = p;
-    (void)acs_plan_pieces(CTRL_DEGREE, p, NJ, &pr[0][0], hr, &vel[0][0], &acc[0][0],
-                          &path->c[0][0][0]);
-    double start = 0.0;
-    for (long k = 0; k < p; k++) {
-        path->starts[k] = start;
-        start += hr[k];
+    for (int j = 0; j < NJ; j++) {
+        if (!(m->vmax[j] > 0.0) || !isfinite(m->vmax[j]) || !(m->amax[j] > 0.0) ||
+            !isfinite(m->amax[j])) {
+            return fmu_error(instance, "%s: vmax[%d] = %.16g and amax[%d] = %.16g, expected "
+                             "finite limits > 0", fn, j + 1, m->vmax[j], j + 1, m->amax[j]);
+        }
     }
-    path->duration = start;
+    if (!(m->synchronise == 0.0 || m->synchronise == 1.0)) {
+        return fmu_error(instance, "%s: synchronise = %.16g, expected 0 or 1", fn,
+                         m->synchronise);
+    }
+    if (!(T >= 0.0) || !isfinite(T) || (m->synchronise == 0.0 && T != 0.0)) {
+        return fmu_error(instance, "%s: durations[1] = %.16g s, expected %s", fn, T,
+                         m->synchronise == 0.0 ? "0 with synchronise = 0 (each joint runs "
+                                                 "its minimum time)"
+                                               : "a duration >= 0 s (0: the minimum time)");
+    }
+    memset(path, 0, sizeof *path);
+    if (acs_lspb_plan(NJ, m->points, m->points + NJ, m->vmax, m->amax, T > 0.0 ? T : -1.0,
+                      m->synchronise != 0.0, path->t_min, path->v, path->tb, path->tj,
+                      &path->duration, &slowest) != ACS_LSPB_OK) {
+        const int j = slowest;
+        return fmu_error(instance, "%s: durations[1] = %.16g s, expected >= %.16g s, the "
+                         "minimum time of joint %d (distance %.16g, vmax[%d] = %.16g, "
+                         "amax[%d] = %.16g)", fn, T, path->t_min[j], j + 1,
+                         fabs(m->points[NJ + j] - m->points[j]), j + 1, m->vmax[j], j + 1,
+                         m->amax[j]);
+    }
     path->n_samples = acs_path_grid(path->duration, m->path_hz, &path->exact);
+    return FMU_OK;
 }
 
 static double ctrl_sample_time(const CtrlPath *path, double rate, double k) {
     return acs_path_grid_time(path->n_samples, rate, path->duration, k);
 }
 
-/* Sample k of the path into node (3, NJ): q, qd, qdd (MultiSegmentPath._evaluate). */
-static void ctrl_sample(const CtrlPath *path, double rate, double k, double *node) {
+/* Sample k of the path into node (3, NJ): q, qd, qdd (TrapezoidalSegment._evaluate). */
+static void ctrl_sample(const ModelData *m, double rate, double k, double *node) {
+    const CtrlPath *path = &m->path;
     const double t = ctrl_sample_time(path, rate, k);
-    acs_path_eval(path->n_pieces, CTRL_DEGREE + 1, NJ, path->starts, &path->c[0][0][0], 1, &t,
+    acs_lspb_eval(NJ, m->points, m->points + NJ, m->amax, path->v, path->tb, path->tj, 1, &t,
                   node, node + NJ, node + 2 * NJ);
 }
+#else
+static double ctrl_point(const ModelData *m, int i, int j) { return m->points[i * NJ + j]; }
 
 /* The checks MultiSegmentPath and the run file make of points and durations. */
 static FmuStatus ctrl_check_path(FmuInstance *instance, const ModelData *m, const char *fn) {
@@ -169,6 +183,63 @@ static FmuStatus ctrl_check_path(FmuInstance *instance, const ModelData *m, cons
     }
     return FMU_OK;
 }
+
+/* Checks points, durations (ctrl_check_path) and plans the path into m->path. */
+static FmuStatus ctrl_plan_path(FmuInstance *instance, ModelData *m, const char *fn) {
+    CtrlPath *path = &m->path;
+    double pr[CTRL_N_POINTS][NJ], hr[CTRL_N_SEGMENTS], vel[CTRL_N_POINTS][NJ];
+    double acc[CTRL_N_POINTS][NJ], work[CTRL_N_SEGMENTS];
+    long p = 0;
+    const FmuStatus ok = ctrl_check_path(instance, m, fn);
+    if (ok != FMU_OK) {
+        return ok;
+    }
+    for (int j = 0; j < NJ; j++) {
+        pr[0][j] = ctrl_point(m, 0, j);
+    }
+    for (int i = 0; i < CTRL_N_SEGMENTS; i++) {
+        if (m->durations[i] > 0.0) { /* points joined by a zero-duration segment: one knot */
+            hr[p] = m->durations[i];
+            for (int j = 0; j < NJ; j++) {
+                pr[p + 1][j] = ctrl_point(m, i + 1, j);
+            }
+            p++;
+        }
+    }
+    memset(vel, 0, sizeof vel); /* end velocities and accelerations 0 */
+    memset(acc, 0, sizeof acc);
+    /* p >= 1 (ctrl_check_path): the method and the degree are compiled in, valid */
+    (void)acs_plan_via_velocities(CTRL_VIA_SPLINE ? ACS_VIA_SPLINE : ACS_VIA_HEURISTIC, p, NJ,
+                                  &pr[0][0], hr, &vel[0][0], work);
+#if CTRL_DEGREE == 5
+    acs_plan_via_accelerations(p, NJ, &vel[0][0], hr, &acc[0][0]);
+#endif
+    memset(path, 0, sizeof *path);
+    path->n_pieces = p;
+    (void)acs_plan_pieces(CTRL_DEGREE, p, NJ, &pr[0][0], hr, &vel[0][0], &acc[0][0],
+                          &path->c[0][0][0]);
+    double start = 0.0;
+    for (long k = 0; k < p; k++) {
+        path->starts[k] = start;
+        start += hr[k];
+    }
+    path->duration = start;
+    path->n_samples = acs_path_grid(path->duration, m->path_hz, &path->exact);
+    return FMU_OK;
+}
+
+static double ctrl_sample_time(const CtrlPath *path, double rate, double k) {
+    return acs_path_grid_time(path->n_samples, rate, path->duration, k);
+}
+
+/* Sample k of the path into node (3, NJ): q, qd, qdd (MultiSegmentPath._evaluate). */
+static void ctrl_sample(const ModelData *m, double rate, double k, double *node) {
+    const CtrlPath *path = &m->path;
+    const double t = ctrl_sample_time(path, rate, k);
+    acs_path_eval(path->n_pieces, CTRL_DEGREE + 1, NJ, path->starts, &path->c[0][0][0], 1, &t,
+                  node, node + NJ, node + 2 * NJ);
+}
+#endif
 
 /* ------------------------------------------------------------------------
  * Parameters
@@ -237,11 +308,10 @@ FmuStatus fmu_model_parameters_changed(FmuInstance *instance, ModelData *m) {
         }
     }
     memcpy(m->k_const, k, sizeof k);
-    const FmuStatus path_ok = ctrl_check_path(instance, m, fn);
+    const FmuStatus path_ok = ctrl_plan_path(instance, m, fn);
     if (path_ok != FMU_OK) {
         return path_ok;
     }
-    ctrl_plan_path(m);
     ctrl_servo_config(m);
     m->pending_valid = 0;
     return FMU_OK;
@@ -266,7 +336,7 @@ static void ctrl_path_at(const ModelData *m, double t, double q[NJ], double qd[N
     double node[2][3][NJ], coef[4][3][NJ], out[3][NJ];
     if (t < 0.0 || t >= t_last) {
         const int exact = t == t_last;
-        ctrl_sample(path, rate, t >= t_last ? n - 1.0 : 0.0, &node[0][0][0]);
+        ctrl_sample(m, rate, t >= t_last ? n - 1.0 : 0.0, &node[0][0][0]);
         for (int j = 0; j < NJ; j++) {
             q[j] = node[0][0][j];
             qd[j] = exact ? node[0][1][j] : 0.0;
@@ -286,8 +356,8 @@ static void ctrl_path_at(const ModelData *m, double t, double q[NJ], double qd[N
     }
     const double t0 = ctrl_sample_time(path, rate, i);
     const double h = ctrl_sample_time(path, rate, i + 1.0) - t0;
-    ctrl_sample(path, rate, i, &node[0][0][0]);
-    ctrl_sample(path, rate, i + 1.0, &node[1][0][0]);
+    ctrl_sample(m, rate, i, &node[0][0][0]);
+    ctrl_sample(m, rate, i + 1.0, &node[1][0][0]);
     /* PathInterpolator.at: the same C */
     acs_interp_coeffs(NJ, h, &node[0][0][0], &coef[0][0][0]);
     acs_interp_eval(NJ, &coef[0][0][0], (t - t0) / h, &out[0][0]);

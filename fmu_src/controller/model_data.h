@@ -25,6 +25,19 @@ typedef struct {
     double t_start;           /* s, time of step 0 */
 } CtrlDiscrete;
 
+#if CTRL_KIND == CTRL_KIND_LSPB
+/* The planned LSPB (calculated from points, durations, vmax, amax, synchronise and
+ * path_hz when they are set, by models/csrc/planner.c's acs_lspb_plan): per joint. */
+typedef struct {
+    double t_min[NJ];     /* s, minimum time of each joint */
+    double v[NJ];         /* peak speed |qd| */
+    double tb[NJ];        /* s, blend (acceleration = deceleration) time */
+    double tj[NJ];        /* s, arrival time */
+    double duration;      /* s */
+    int exact;            /* duration * path_hz is whole */
+    double n_samples;     /* path samples, both ends included */
+} CtrlPath;
+#else
 /* The planned path (calculated from points, durations, path_hz when they are set by
  * models/csrc/planner.c): the polynomial pieces of positive duration and the sample
  * grid. */
@@ -36,6 +49,7 @@ typedef struct {
     int exact;                                       /* duration * path_hz is whole */
     double n_samples;                                /* path samples, both ends included */
 } CtrlPath;
+#endif
 
 typedef struct ModelData {
     /* parameters */
@@ -47,6 +61,10 @@ typedef struct ModelData {
     double points[CTRL_N_POINTS * NJ]; /* via points, row-major (point, joint), rad or m */
     double durations[CTRL_N_SEGMENTS]; /* s per segment */
     double path_hz;                    /* path sampling rate, Hz */
+#if CTRL_KIND == CTRL_KIND_LSPB
+    double vmax[NJ], amax[NJ];         /* LSPB limits, rad/s or m/s, rad/s2 or m/s2 */
+    double synchronise;                /* 1: all joints arrive together, 0: each at its own */
+#endif
     /* calculated parameters */
     double k_const[CTRL_N_K]; /* kernel constants, acs_derive(p) */
     CtrlPath path;            /* planned from points, durations and path_hz */

@@ -3,20 +3,23 @@
 The controller FMU is the gateway's controller of a ``RUN.toml`` (:mod:`armcosim.gateway.loop`)
 as an FMI 2.0 / 3.0 co-simulation unit, built from the same sources:
 
-* the path runs through the parameters ``points[i,j]`` with the segment times
+* the path is the run file's ``trajectory.kind`` (structural, ``CTRL_KIND``):
+  ``multipoint`` runs through the parameters ``points[i,j]`` with the segment times
   ``durations[i]``: the FMU plans it as
   :class:`~armcosim.gateway.trajectory.MultiSegmentPath` does (cubic or quintic, spline
   or heuristic via velocities; degree, method and the number of points are structural,
-  compiled in), samples it at ``path_hz`` as ``Trajectory.sample`` and interpolates the
-  samples at the servo rate as :class:`~armcosim.gateway.trajectory.PathInterpolator`
-  (cubic Hermite for q and qd, linear for qdd, holds outside the path). All three run
-  one C source, ``models/csrc/planner.c``: the gateway's trajectory classes call it
-  through ``libarmcosim_planner.so``, the FMU compiles it in (``planner_unit.c``). A run
-  timed by ``vmax`` gets the durations its path was planned to at build time (the
+  compiled in); ``lspb`` is :class:`~armcosim.gateway.trajectory.TrapezoidalSegment`
+  from ``points[1,j]`` to ``points[2,j]`` within ``vmax[j]``, ``amax[j]``, in
+  ``durations[1]`` s (0: the minimum time), ``synchronise`` 1 or 0. Either is sampled at
+  ``path_hz`` as ``Trajectory.sample`` and the samples interpolated at the servo rate as
+  :class:`~armcosim.gateway.trajectory.PathInterpolator` (cubic Hermite for q and qd,
+  linear for qdd, holds outside the path). All of it runs one C source,
+  ``models/csrc/planner.c``: the gateway's trajectory classes call it through
+  ``libarmcosim_planner.so``, the FMU compiles it in (``planner_unit.c``). A multipoint
+  run timed by ``vmax`` gets the durations its path was planned to at build time (the
   timing loop is the gateway's, at build time): changing a point does not re-time it.
-  The run file's only trajectory kind is ``multipoint`` (``trajectory.kind``), so the
-  single cubic or quintic is its one-segment case; LSPB and Cartesian lines are
-  library classes a run file cannot name;
+  ``cartesian`` (a straight tool line through the IK) runs in ``armcosim run`` only: a
+  controller FMU of it is refused, naming ``trajectory.kind``;
 * the servo laws are ``models/csrc/servo.c`` (PID, PID with gravity, computed torque),
   compiled into the FMU with the same CasADi functions (``acs_derive``, ``acs_rne_sim``,
   ``acs_gravload``) as the arm type's ctypes library;
@@ -40,7 +43,9 @@ name                     causality    variability meaning
 ``kp[j]`` … ``kff[j]``   parameter    tunable     gains (units as in ``servo.h``)
 ``tau_max[j]`` …         parameter    fixed       limits, law, rates (see the table)
 ``points[i,j]``          parameter    fixed       via point i (1 = start) of joint j
-``durations[i]``         parameter    fixed       time of segment i, s
+``durations[i]``         parameter    fixed       time of segment i, s (lspb: 0 = minimum)
+``vmax[j]``, ``amax[j]`` parameter    fixed       lspb only: the joint's limits
+``synchronise``          parameter    fixed       lspb only: 1 all joints arrive together
 ``path_hz``              parameter    fixed       path sampling rate, Hz
 ``robot_hash``           parameter    fixed       identity of the robot the FMU was built for
 every entry of ``p``     parameter    tunable     the robot parameters, as in the arm FMU
@@ -93,7 +98,7 @@ from armcosim.models.robot import N_JOINTS, load_robot_spec
 from ..config import RunConfig
 from ..control.servo import LAWS
 from ..errors import ConfigError
-from ..trajectory import Samples
+from ..trajectory import MultiSegmentPath, Samples, TrapezoidalSegment
 
 GAIN_UNITS = (Unit("1/s", (("s", -1),)), Unit("1/s2", (("s", -2),)), Unit("1/s3", (("s", -3),)))
 """Units of the computed-torque gains (per s^n: kp 1/s2, ki 1/s3, kd 1/s)."""
@@ -127,11 +132,21 @@ _PATH_GROUP = 10_000  # after p: its size grows with the number of points
 _ARRAYS = frozenset({"DURATIONS", "POINTS"})  # arrays in ModelData even of one element
 
 
-def layout(n_points: int) -> tuple[tuple[int, tuple[tuple[str, int], ...]], ...]:
-    """The value-reference groups of a controller with ``n_points`` via points: the fixed
-    blocks and the path's (``path_hz``, ``durations``, ``points``)."""
-    return (*_LAYOUT, (_PATH_GROUP, (("PATH_HZ", 1), ("DURATIONS", n_points - 1),
-                                     ("POINTS", n_points * N_JOINTS))))
+KINDS = {"multipoint": 0, "lspb": 1}
+"""The trajectory kinds a controller FMU plans (``CTRL_KIND``, structural); a Cartesian
+line is refused (:func:`plan_controller`)."""
+
+
+def layout(n_points: int, kind: str = "multipoint") -> tuple[tuple[int, tuple[tuple[str, int],
+                                                                           ...]], ...]:
+    """The value-reference groups of a controller with ``n_points`` points of a path of
+    ``kind``: the fixed blocks and the path's (``path_hz``, ``durations``, ``points``; an
+    LSPB's ``vmax``, ``amax`` and ``synchronise`` too)."""
+    blocks: tuple[tuple[str, int], ...] = (("PATH_HZ", 1), ("DURATIONS", n_points - 1),
+                                           ("POINTS", n_points * N_JOINTS))
+    if kind == "lspb":
+        blocks += (("VMAX", N_JOINTS), ("AMAX", N_JOINTS), ("SYNCHRONISE", 1))
+    return (*_LAYOUT, (_PATH_GROUP, blocks))
 
 BACKEND_OPTIONS = frozenset({"fmi", "h_internal", "parameters"})
 """``backend_options`` a loop package represents (the arm FMU's own options)."""
@@ -144,7 +159,8 @@ class ControllerPlan:
     config: RunConfig
     path: Samples
     stop_time: float  # s: time of the run's last recorded step, the experiment's stop time
-    durations: tuple[float, ...]  # s per segment: the run's, or those planned to its vmax
+    durations: tuple[float, ...]  # s per segment: the run's, or those planned to its vmax;
+    # an LSPB's (T,), or (0,) for its minimum time
 
     @property
     def name(self) -> str:
@@ -165,10 +181,17 @@ def plan_controller(cfg: RunConfig) -> ControllerPlan:
     ConfigError
         Naming the key, for what the controller FMU and the loop package cannot
         represent: another backend than ``fmu`` or ``sim`` (the loop's plant is the arm
-        FMU), or arm FMU options other than ``fmi``, ``h_internal`` and ``parameters``.
+        FMU), arm FMU options other than ``fmi``, ``h_internal`` and ``parameters``, or
+        ``trajectory.kind = "cartesian"`` (not in the controller FMU yet).
     """
     from ..experiment import make_trajectory
 
+    if cfg.kind not in KINDS:
+        raise ConfigError(
+            f"trajectory.kind = {cfg.kind!r}: the controller FMU does not support Cartesian "
+            "lines yet (their IK along the path is the gateway's Python, CartesianLine, not "
+            "C the FMU can compile in); `armcosim run` runs it; a loop package needs one of "
+            f"{', '.join(repr(k) for k in KINDS)}")
     if cfg.backend not in ("fmu", "sim"):
         raise ConfigError(f"backend = {cfg.backend!r}: a loop package's plant is the arm FMU; "
                           "expected 'fmu' (or 'sim', the same model)")
@@ -193,8 +216,12 @@ def plan_controller(cfg: RunConfig) -> ControllerPlan:
     path = trajectory.sample(cfg.path_hz)
     total = (path.t_end - path.t0 + cfg.settle) if cfg.duration is None else cfg.duration
     n_steps = max(1, math.ceil(total / cfg.servo_period - 1e-9) + 1)
-    return ControllerPlan(cfg, path, (n_steps - 1) * cfg.servo_period,
-                          tuple(float(h) for h in trajectory.durations))
+    if isinstance(trajectory, TrapezoidalSegment):
+        durations: tuple[float, ...] = (cfg.durations[0] if cfg.durations else 0.0,)
+    else:
+        assert isinstance(trajectory, MultiSegmentPath)
+        durations = tuple(float(h) for h in trajectory.durations)
+    return ControllerPlan(cfg, path, (n_steps - 1) * cfg.servo_period, durations)
 
 
 def _robot_p(cfg: RunConfig) -> np.ndarray[Any, np.dtype[np.float64]]:
@@ -308,22 +335,37 @@ def controller_variable_table(plan: ControllerPlan) -> VariableTable:
                       start=cfg.servo_period, unit="s", min_value=1e-6, max_value=1.0,
                       description="the servo period: the communication step and the "
                                   "controller's internal step"))
-    path_vr = vr_blocks(*layout(len(cfg.points)))
+    lspb = cfg.kind == "lspb"
+    path_vr = vr_blocks(*layout(len(cfg.points), cfg.kind))
     v.append(Variable("path_hz", path_vr["PATH_HZ"], "parameter", "fixed",
                       start=float(cfg.path_hz), min_value=0.0,
                       description="rate (Hz) the path is sampled at (rates.path_hz)"))
     for i, h in enumerate(plan.durations):
         v.append(Variable(f"durations[{i + 1}]", path_vr["DURATIONS"] + i, "parameter",
                           "fixed", start=h, unit="s", min_value=0.0,
-                          description=f"time of path segment {i + 1} (0 only between equal "
+                          description="common duration of the LSPB (0: the minimum time of "
+                                      "the slowest joint)" if lspb else
+                                      f"time of path segment {i + 1} (0 only between equal "
                                       "points)"))
     for i, point in enumerate(cfg.points):
         for j in range(N_JOINTS):
+            what = ("goal" if i else "start (the arm's q0 must equal it)") if lspb else \
+                f"via point {i + 1} (1: the start; the arm's q0 must equal it)"
             v.append(Variable(f"points[{i + 1},{j + 1}]",
                               path_vr["POINTS"] + i * N_JOINTS + j, "parameter", "fixed",
                               start=float(point[j]), unit=pos[j],
-                              description=f"via point {i + 1} of joint {j + 1} (1: the start; "
-                                          "the arm's q0 must equal it)"))
+                              description=f"{what} of joint {j + 1}"))
+    if lspb:
+        assert cfg.vmax is not None and cfg.amax is not None
+        joints("vmax[{}]", path_vr["VMAX"], "parameter", "fixed", vel,
+               "LSPB velocity limit of joint {} (> 0)", cfg.vmax, 0.0)
+        joints("amax[{}]", path_vr["AMAX"], "parameter", "fixed",
+               [u.acceleration for u in units], "LSPB acceleration of joint {} (> 0)",
+               cfg.amax, 0.0)
+        v.append(Variable("synchronise", path_vr["SYNCHRONISE"], "parameter", "fixed",
+                          start=float(cfg.synchronise), min_value=0.0, max_value=1.0,
+                          description="1: every joint arrives at the same time; 0: each "
+                                      "in its minimum time (then durations[1] must be 0)"))
     p = _robot_p(cfg)
     v.append(Variable("robot_hash", VR["ROBOT_HASH"], "parameter", "fixed",
                       start=float(robot_hash(spec)),
@@ -363,11 +405,13 @@ def controller_model_info(plan: ControllerPlan) -> ModelInfo:
 def render_layout_h(plan: ControllerPlan) -> str:
     """``controller_layout.h``: sizes, value-reference blocks and the path's structure."""
     cfg = plan.config
-    groups = layout(len(cfg.points))
+    groups = layout(len(cfg.points), cfg.kind)
     lines = ["/* GENERATED by armcosim.gateway.fmu_loop.controller; do not edit. */",
              "#ifndef CONTROLLER_LAYOUT_H", "#define CONTROLLER_LAYOUT_H", "",
              f"#define CTRL_N_JOINTS {N_JOINTS}", f"#define CTRL_N_P {N_P}",
              f"#define CTRL_N_K {N_K}",
+             "#define CTRL_KIND_MULTIPOINT 0", "#define CTRL_KIND_LSPB 1",
+             f"#define CTRL_KIND {KINDS[cfg.kind]} /* trajectory.kind = {cfg.kind!r} */",
              f"#define CTRL_N_POINTS {len(cfg.points)} /* via points, start and goal "
              "included */", f"#define CTRL_N_SEGMENTS {len(cfg.points) - 1}",
              f"#define CTRL_DEGREE {cfg.degree} /* 3 cubic, 5 quintic pieces */",

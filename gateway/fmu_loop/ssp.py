@@ -78,6 +78,11 @@ def run_parameters(plan: ControllerPlan) -> dict[str, float]:
     out |= {f"{CONTROLLER}.durations[{i + 1}]": h for i, h in enumerate(plan.durations)}
     out |= {f"{CONTROLLER}.points[{i + 1},{j}]": float(point[j - 1])
             for i, point in enumerate(cfg.points) for j in _J}
+    if cfg.kind == "lspb":
+        assert cfg.vmax is not None and cfg.amax is not None
+        out |= {f"{CONTROLLER}.vmax[{j}]": float(cfg.vmax[j - 1]) for j in _J}
+        out |= {f"{CONTROLLER}.amax[{j}]": float(cfg.amax[j - 1]) for j in _J}
+        out[f"{CONTROLLER}.synchronise"] = float(cfg.synchronise)
     out |= {f"{ARM}.q0[{j}]": float(cfg.points[0][j - 1]) for j in _J}
     out |= {f"{ARM}.qd0[{j}]": 0.0 for j in _J}
     out[f"{ARM}.h_internal"] = float(cfg.backend_options.get("h_internal", 1e-3))

@@ -31,6 +31,22 @@ from armcosim.gateway.fmu_loop.master import LoopResult, run_loop
 
 CONFIGS = Path(_configs_init).resolve().parent
 DEMOS = ("pid", "computed_torque")
+CARTESIAN_RUN = """
+name = "cartesian"
+robot = "puma560"
+[rates]
+servo_hz = 1000.0
+path_hz = 100.0
+[trajectory]
+kind = "cartesian"
+points = [[0.0, 0.4, -0.6, 0.0, 0.5, 0.0]]
+target = {xyz = [0.35, 0.1, 0.45], rpy = [0.3, -0.2, 0.4]}
+durations = [1.5]
+[controller]
+law = "computed_torque"
+kp = 400.0
+kd = 40.0
+"""
 
 
 def _config(name: str, **top: Any) -> RunConfig:
@@ -306,6 +322,83 @@ def test_bad_trajectory_parameters_are_refused_naming_them(
             ({"path_hz": 0.0}, r"path_hz = 0, expected a finite rate > 0 Hz")):
         with pytest.raises(BackendInitError, match=message):
             master_run(cfg, built["pid", 3], 3, 10, controller_start=start)
+
+
+LSPB_GOAL = [0.5, -0.4, 0.3, 0.6, -0.5, 0.8]
+
+
+def _lspb(**traj: Any) -> dict[str, Any]:
+    return {"kind": "lspb", "points": [[0.0] * 6, LSPB_GOAL],
+            "vmax": [1.0, 1.0, 1.0, 2.0, 2.0, 2.0], "amax": 2.0} | traj
+
+
+@pytest.fixture(scope="module")
+def lspb_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The controller FMU (FMI 3) of the PID demo with an LSPB in minimum time."""
+    plan = plan_controller(_config("pid", trajectory=_lspb()))
+    return build_controller_fmu(plan, fmi_version=3,
+                                output=tmp_path_factory.mktemp("lspb") / "lspb.fmu")
+
+
+@pytest.mark.parametrize(("traj", "path_hz"), [
+    ({}, 100.0),                              # minimum time
+    ({"durations": [2.37]}, 70.0),            # given, not a whole number of periods
+    ({"synchronise": False, "vmax": 0.4}, 100.0),  # each joint its own time, holds
+])
+def test_lspb_loop_equals_armcosim_run(tmp_path: Path, traj: dict[str, Any],
+                                       path_hz: float) -> None:
+    """trajectory.kind = "lspb": the controller FMU plans, samples and interpolates the
+    LSPB with the same C as TrapezoidalSegment and PathInterpolator in armcosim run."""
+    cfg = _config("computed_torque", trajectory=_lspb(**traj),
+                  rates={"servo_hz": 1000.0, "path_hz": path_hz})
+    ref = gateway_run(cfg)
+    n = ref["q"].shape[0]
+    for fmi in (3, 2):
+        fmu = build_controller_fmu(plan_controller(cfg), fmi_version=fmi,
+                                   output=tmp_path / f"lspb{fmi}.fmu")
+        res = master_run(cfg, fmu, fmi, n)
+        assert np.abs(res.q_ref - ref["q_ref"]).max() <= 1e-9
+        assert np.abs(res.qd_ref - ref["qd_ref"]).max() <= 1e-9
+        assert np.abs(res.q - ref["q"]).max() <= 1e-9
+        assert not res.stop.any()
+    np.testing.assert_allclose(ref["q_ref"][-1], LSPB_GOAL, rtol=0, atol=1e-12)
+
+
+def test_lspb_parameters_are_fmu_parameters_like_the_run_file(lspb_fmu: Path) -> None:
+    """vmax[j], amax[j], durations[1] (0: minimum time) and synchronise replan the FMU's
+    LSPB: the loop equals armcosim run of the RUN.toml with those values, and differs
+    from the FMU's own."""
+    from fmpy import read_model_description
+
+    names = {v.name: v for v in read_model_description(str(lspb_fmu)).modelVariables}
+    assert names["vmax[4]"].start == "2.0" and names["amax[6]"].start == "2.0"
+    assert names["durations[1]"].start == "0.0" and names["synchronise"].start == "1.0"
+    assert "points[3,1]" not in names and "points[2,6]" in names
+    cfg = _config("pid", trajectory=_lspb(vmax=0.6, amax=[1.5] * 6, durations=[3.1]))
+    ref = gateway_run(cfg)
+    n = ref["q"].shape[0]
+    start = {f"vmax[{j}]": 0.6 for j in range(1, 7)} | {f"amax[{j}]": 1.5 for j in range(1, 7)}
+    res = master_run(cfg, lspb_fmu, 3, n, controller_start=start | {"durations[1]": 3.1})
+    assert np.abs(res.q_ref - ref["q_ref"]).max() <= 1e-9
+    assert np.abs(res.q - ref["q"]).max() <= 1e-9
+    own = master_run(cfg, lspb_fmu, 3, n)
+    assert np.abs(own.q_ref - ref["q_ref"]).max() > 0.05
+
+
+def test_bad_lspb_parameters_are_refused_naming_them(lspb_fmu: Path) -> None:
+    # the slowest joint, 6: D = 0.8 rad < vmax²/amax = 2 rad, a triangle of 2 sqrt(D/amax) s
+    t_min = 2.0 * (0.8 / 2.0) ** 0.5
+    for start, message in (
+            ({"durations[1]": 1.0}, r"durations\[1\] = 1 s, expected >= "
+                                    rf"{t_min:.6f}\d* s, the minimum time of joint 6"),
+            ({"synchronise": 0.0, "durations[1]": 2.0},
+             r"durations\[1\] = 2 s, expected 0 with synchronise = 0"),
+            ({"vmax[3]": 0.0}, r"vmax\[3\] = 0 and amax\[3\] = 2, expected finite limits"),
+            ({"synchronise": 0.5}, r"synchronise = 0\.5 is outside|synchronise = 0\.5, "
+                                   "expected 0 or 1")):
+        with pytest.raises(BackendInitError, match=message):
+            master_run(_config("pid", trajectory=_lspb()), lspb_fmu, 3, 10,
+                       controller_start=start)
 
 
 @pytest.mark.parametrize(("limits", "bits"), [
@@ -591,15 +684,13 @@ def test_build_loop_refuses_by_key(tmp_path: Path, capsys: pytest.CaptureFixture
     assert "backend = 'canopen-sim'" in err and "loop package" in err
     assert main(["simulate", str(CONFIGS / "demo_pid.toml")[:-5] + ".ssp"]) == 2
     assert "no such .ssp file" in capsys.readouterr().err
-    # trajectory kinds of the library that a run file (so a controller FMU) cannot name:
-    # refused naming the key, before any build
-    for kind in ("cartesian", "lspb"):
-        other = tmp_path / f"{kind}.toml"
-        other.write_text(text.replace('kind = "multipoint"', f'kind = "{kind}"'),
-                         encoding="utf-8")
-        assert main(["build", "--loop", str(other)]) == 2
-        err = capsys.readouterr().err
-        assert "trajectory.kind" in err and repr(kind) in err and "'multipoint'" in err, err
+    # a Cartesian line runs in the gateway but not (yet) in the controller FMU: refused
+    # naming the key, before any build
+    other = tmp_path / "cartesian.toml"
+    other.write_text(CARTESIAN_RUN, encoding="utf-8")
+    assert main(["build", "--loop", str(other)]) == 2
+    err = capsys.readouterr().err
+    assert "trajectory.kind = 'cartesian'" in err and "does not support" in err, err
 
 
 # --------------------------------------------------------------------------
