@@ -190,3 +190,14 @@ def test_a_cartesian_line_out_of_reach_is_refused_before_the_run(tmp_path: Path)
     with pytest.raises(ConfigError, match="leaves the workspace at s = "):
         run_experiment(cfg, progress=False)
     assert not (tmp_path / "out" / "run.csv").exists()
+
+
+def test_the_readmes_trajectory_examples_are_valid_run_files() -> None:
+    import re
+
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    blocks = [tomllib.loads(b)["trajectory"]
+              for b in re.findall(r"```toml\n(.*?)```", readme, re.S) if "[trajectory]" in b]
+    assert {b["kind"] for b in blocks} == {"lspb", "cartesian"}
+    for block in blocks:
+        assert _cfg(block).kind == block["kind"]
