@@ -10,7 +10,7 @@ names the function. Nothing else in the package declares a ctypes prototype.
 
 C sources of the functions: the generated ``armcosim_gen.c`` (``acs_<name>`` and CasADi's
 ``_n_in``, ``_n_out``, ``_sparsity_in``, ``_sparsity_out``, ``_work`` helpers),
-``models/csrc/acs_eval.c``, ``ik.c``, ``servo.c`` and ``plant.c``; and, in its own
+``models/csrc/acs_eval.c``, ``ik.c``, ``cartesian.c``, ``servo.c`` and ``plant.c``; and, in its own
 arm-independent ``libarmcosim_planner.so`` (:func:`planner_prototypes`), ``planner.c``.
 """
 
@@ -62,6 +62,22 @@ def prototypes(casadi_int: CType) -> dict[str, tuple[CType, list[CType]]]:
                                            _INT_P, _INT_P, _INT_P]),
         "acs_ikine_constants": (None, [_INT_P, _INT_P, _INT_P]),
         "acs_ikine_reason_name": (ctypes.c_char_p, [ctypes.c_int]),
+        # Cartesian lines (cartesian.h): the line is an acs_cart_line, passed as c_void_p
+        # int acs_cart_plan(acs_cart_line *line, const double *k, const double *q_start,
+        #   const double *T1, double duration, double sigma_min, const double *revolute,
+        #   double *s_fail, double *detail)
+        "acs_cart_plan": (ctypes.c_int, [_VOID_P, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P,
+                                         ctypes.c_double, ctypes.c_double, _DOUBLE_P,
+                                         _DOUBLE_P, _DOUBLE_P]),
+        # void acs_cart_pose(const acs_cart_line *line, double s, double *T)
+        "acs_cart_pose": (None, [_VOID_P, ctypes.c_double, _DOUBLE_P]),
+        # void acs_cart_scaling(const acs_cart_line *line, double t, double *out)
+        "acs_cart_scaling": (None, [_VOID_P, ctypes.c_double, _DOUBLE_P]),
+        # int acs_cart_eval(const acs_cart_line *line, const double *k, long n_t,
+        #   const double *t, double *q, double *qd, double *qdd, double *s_fail)
+        "acs_cart_eval": (ctypes.c_int, [_VOID_P, _DOUBLE_P, ctypes.c_long, _DOUBLE_P,
+                                         _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P]),
+        "acs_cart_line_size": (ctypes.c_long, []),
         # servo (servo.h)
         "acs_servo_abi": (ctypes.c_int, []),
         "acs_servo_reset": (None, [_VOID_P]),

@@ -85,7 +85,99 @@ static FmuStatus ctrl_check_arm(FmuInstance *instance, const ModelData *m, const
  * when the interpolator needs them, not stored.
  * ------------------------------------------------------------------------ */
 
-#if CTRL_KIND == CTRL_KIND_LSPB
+#if CTRL_KIND == CTRL_KIND_CARTESIAN
+/* Sample k of the path into node (3, NJ): q, qd, qdd (CartesianLine._evaluate). The
+ * plan evaluated every sample once (ctrl_plan_path), so this one succeeds. */
+static double ctrl_sample_time(const CtrlPath *path, double rate, double k) {
+    return acs_path_grid_time(path->n_samples, rate, path->duration, k);
+}
+
+static int ctrl_cart_sample(const ModelData *m, double rate, double k, double *node,
+                            double *s_fail) {
+    const CtrlPath *path = &m->path;
+    const double t = ctrl_sample_time(path, rate, k);
+    return acs_cart_eval(&path->line, m->k_const, 1, &t, node, node + NJ, node + 2 * NJ,
+                         s_fail);
+}
+
+static void ctrl_sample(const ModelData *m, double rate, double k, double *node) {
+    double s_fail;
+    (void)ctrl_cart_sample(m, rate, k, node, &s_fail);
+}
+
+/* The checks CartesianLine and the run file make of the start, the target and the
+ * duration; then the plan (acs_cart_plan: the IK branch followed from points[1,j], the
+ * workspace, singularity and branch-switch checks) and, as Trajectory.sample does when
+ * the gateway builds the path, every sample evaluated once. */
+static FmuStatus ctrl_plan_path(FmuInstance *instance, ModelData *m, const char *fn) {
+    static const double revolute[NJ] = CTRL_REVOLUTE;
+    CtrlPath *path = &m->path;
+    const double T = m->durations[0];
+    double T1[16], s_fail = 0.0, detail = 0.0, node[3 * NJ];
+    if (!(m->path_hz > 0.0) || !isfinite(m->path_hz)) {
+        return fmu_error(instance, "%s: path_hz = %.16g, expected a finite rate > 0 Hz", fn,
+                         m->path_hz);
+    }
+    for (int j = 0; j < NJ; j++) {
+        if (!isfinite(m->points[j])) {
+            return fmu_error(instance, "%s: points[1,%d] = %.16g, expected a finite number", fn,
+                             j + 1, m->points[j]);
+        }
+    }
+    for (int i = 0; i < 3; i++) {
+        if (!isfinite(m->target_xyz[i]) || !isfinite(m->target_rpy[i])) {
+            return fmu_error(instance, "%s: target_xyz[%d] = %.16g, target_rpy[%d] = %.16g, "
+                             "expected finite numbers (m, rad)", fn, i + 1, m->target_xyz[i],
+                             i + 1, m->target_rpy[i]);
+        }
+    }
+    if (!(T > 0.0) || !isfinite(T)) {
+        return fmu_error(instance, "%s: durations[1] = %.16g s, expected a time > 0 s", fn, T);
+    }
+    {
+        /* Rz(yaw) Ry(pitch) Rx(roll), as armcosim.models.robot.rpy_to_matrix */
+        const double cr = cos(m->target_rpy[0]), sr = sin(m->target_rpy[0]);
+        const double cp = cos(m->target_rpy[1]), sp = sin(m->target_rpy[1]);
+        const double cy = cos(m->target_rpy[2]), sy = sin(m->target_rpy[2]);
+        const double R[9] = {cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
+                             sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
+                             -sp,     cp * sr,                cp * cr};
+        memset(T1, 0, sizeof T1);
+        for (int i = 0; i < 3; i++) {
+            for (int j = 0; j < 3; j++) {
+                T1[i * 4 + j] = R[i * 3 + j];
+            }
+            T1[i * 4 + 3] = m->target_xyz[i];
+        }
+        T1[15] = 1.0;
+    }
+    memset(path, 0, sizeof *path);
+    int rc = acs_cart_plan(&path->line, m->k_const, m->points, T1, T, ACS_CART_SIGMA_MIN,
+                           revolute, &s_fail, &detail);
+    path->duration = T;
+    path->n_samples = acs_path_grid(path->duration, m->path_hz, &path->exact);
+    for (double k = 0.0; rc == ACS_CART_OK && k < path->n_samples; k += 1.0) {
+        rc = ctrl_cart_sample(m, m->path_hz, k, node, &s_fail);
+    }
+    switch (rc) {
+    case ACS_CART_OK:
+        return FMU_OK;
+    case ACS_CART_UNREACHABLE:
+        return fmu_error(instance, "%s: the Cartesian path (target_xyz, target_rpy, "
+                         "durations[1]) leaves the workspace at s = %.4f", fn, s_fail);
+    case ACS_CART_SINGULAR:
+        return fmu_error(instance, "%s: the Cartesian path (target_xyz, target_rpy) crosses a "
+                         "singularity at s = %.4f (smallest singular value of J %.3g < %g)",
+                         fn, s_fail, detail, ACS_CART_SIGMA_MIN);
+    case ACS_CART_BRANCH:
+        return fmu_error(instance, "%s: the Cartesian path (target_xyz, target_rpy) needs an "
+                         "IK branch switch near s = %.4f", fn, s_fail);
+    default:
+        return fmu_error(instance, "%s: the Cartesian path failed at s = %.4f (a generated "
+                         "function failed, or J is singular)", fn, s_fail);
+    }
+}
+#elif CTRL_KIND == CTRL_KIND_LSPB
 /* The checks TrapezoidalSegment and the run file make of an LSPB's parameters; then the
  * plan (acs_lspb_plan: a duration below the slowest joint's minimum time is refused). */
 static FmuStatus ctrl_plan_path(FmuInstance *instance, ModelData *m, const char *fn) {

@@ -7,6 +7,7 @@
 #ifndef MODEL_DATA_H
 #define MODEL_DATA_H
 
+#include "cartesian.h"
 #include "controller_layout.h"
 #include "planner.h"
 #include "servo.h"
@@ -25,7 +26,17 @@ typedef struct {
     double t_start;           /* s, time of step 0 */
 } CtrlDiscrete;
 
-#if CTRL_KIND == CTRL_KIND_LSPB
+#if CTRL_KIND == CTRL_KIND_CARTESIAN
+/* The planned Cartesian line (calculated from points (the start), target_xyz,
+ * target_rpy, durations and path_hz when they are set, by models/csrc/cartesian.c's
+ * acs_cart_plan): its geometry and the IK branch table. */
+typedef struct {
+    acs_cart_line line;
+    double duration;      /* s */
+    int exact;            /* duration * path_hz is whole */
+    double n_samples;     /* path samples, both ends included */
+} CtrlPath;
+#elif CTRL_KIND == CTRL_KIND_LSPB
 /* The planned LSPB (calculated from points, durations, vmax, amax, synchronise and
  * path_hz when they are set, by models/csrc/planner.c's acs_lspb_plan): per joint. */
 typedef struct {
@@ -61,6 +72,10 @@ typedef struct ModelData {
     double points[CTRL_N_POINTS * NJ]; /* via points, row-major (point, joint), rad or m */
     double durations[CTRL_N_SEGMENTS]; /* s per segment */
     double path_hz;                    /* path sampling rate, Hz */
+#if CTRL_KIND == CTRL_KIND_CARTESIAN
+    double target_xyz[3];              /* m, the line's goal tool position */
+    double target_rpy[3];              /* rad, its orientation Rz(yaw) Ry(pitch) Rx(roll) */
+#endif
 #if CTRL_KIND == CTRL_KIND_LSPB
     double vmax[NJ], amax[NJ];         /* LSPB limits, rad/s or m/s, rad/s2 or m/s2 */
     double synchronise;                /* 1: all joints arrive together, 0: each at its own */

@@ -136,6 +136,7 @@ _PLANT_DOMAIN = {"m": ">=0", "I_xx": ">=0", "I_yy": ">=0", "I_zz": ">=0", "Jm": 
 _RUN_DOMAIN = {"controller.kp": ">=0", "controller.ki": ">=0", "controller.kd": ">=0",
                "controller.kff": ">=0", "controller.i_max": ">0", "rates.servo_hz": ">0",
                "rates.path_hz": ">0", "trajectory.durations": ">=0", "trajectory.vmax": ">0",
+               "trajectory.amax": ">0",
                "settle": ">=0", "duration": ">0", "limits.tau_max": ">0",
                "limits.qd_max": ">0", "limits.stop_deceleration": ">0",
                "limits.tracking_error_max": ">0", "backend_options.h_internal": ">0"}

@@ -18,8 +18,13 @@ as an FMI 2.0 / 3.0 co-simulation unit, built from the same sources:
   ``libarmcosim_planner.so``, the FMU compiles it in (``planner_unit.c``). A multipoint
   run timed by ``vmax`` gets the durations its path was planned to at build time (the
   timing loop is the gateway's, at build time): changing a point does not re-time it.
-  ``cartesian`` (a straight tool line through the IK) runs in ``armcosim run`` only: a
-  controller FMU of it is refused, naming ``trajectory.kind``;
+  ``cartesian`` is :class:`~armcosim.gateway.trajectory.CartesianLine` from the tool
+  pose of ``points[1,j]`` to ``target_xyz[i]``, ``target_rpy[i]`` in ``durations[1]`` s:
+  the FMU follows the IK branch along the line and evaluates its samples with
+  ``models/csrc/cartesian.c`` and the closed-form IK ``models/csrc/ik.c`` on the arm
+  type's generated FK, IK pieces and Jacobians (``cartesian_unit.c``), the C that
+  ``CartesianLine`` calls in the arm type's library; a line that leaves the workspace,
+  crosses a singularity or needs a branch switch is refused at initialisation;
 * the servo laws are ``models/csrc/servo.c`` (PID, PID with gravity, computed torque),
   compiled into the FMU with the same CasADi functions (``acs_derive``, ``acs_rne_sim``,
   ``acs_gravload``) as the arm type's ctypes library;
@@ -46,6 +51,7 @@ name                     causality    variability meaning
 ``durations[i]``         parameter    fixed       time of segment i, s (lspb: 0 = minimum)
 ``vmax[j]``, ``amax[j]`` parameter    fixed       lspb only: the joint's limits
 ``synchronise``          parameter    fixed       lspb only: 1 all joints arrive together
+``target_xyz[i]``, …rpy  parameter    fixed       cartesian only: the goal pose, m and rad
 ``path_hz``              parameter    fixed       path sampling rate, Hz
 ``robot_hash``           parameter    fixed       identity of the robot the FMU was built for
 every entry of ``p``     parameter    tunable     the robot parameters, as in the arm FMU
@@ -98,7 +104,7 @@ from armcosim.models.robot import N_JOINTS, load_robot_spec
 from ..config import RunConfig
 from ..control.servo import LAWS
 from ..errors import ConfigError
-from ..trajectory import MultiSegmentPath, Samples, TrapezoidalSegment
+from ..trajectory import CartesianLine, MultiSegmentPath, Samples, TrapezoidalSegment
 
 GAIN_UNITS = (Unit("1/s", (("s", -1),)), Unit("1/s2", (("s", -2),)), Unit("1/s3", (("s", -3),)))
 """Units of the computed-torque gains (per s^n: kp 1/s2, ki 1/s3, kd 1/s)."""
@@ -107,8 +113,12 @@ GLUE_DIR = WRAPPER_DIR / "controller"
 """The controller's model glue: ``model.c``, ``model_data.h`` and the two unit files."""
 
 GEN_NAME = "armcosim_gen"  # servo.c includes "armcosim_gen.h"
-CONTROLLER_FUNCTIONS = ("acs_derive", "acs_rne_sim", "acs_gravload")
-"""The arm type's generated functions the servo laws call (taken unchanged)."""
+CONTROLLER_FUNCTIONS = ("acs_derive", "acs_rne_sim", "acs_gravload", "acs_fkine", "acs_jacob0",
+                        "acs_jacob0_dot", "acs_ik_arm", "acs_ik_back0", "acs_ik_back1",
+                        "acs_ik_back2", "acs_ik_eq0", "acs_ik_eq1", "acs_ik_eq2",
+                        "acs_ik_info", "acs_ik_target", "acs_ik_wrist", "acs_ik_wrist_sing")
+"""The arm type's generated functions the servo laws (the first three) and the Cartesian
+line with its closed-form IK (``cartesian.c``, ``ik.c``) call (taken unchanged)."""
 NO_LIMIT = 1e300
 """Stands for an infinite limit in a parameter (an FMU start value must be finite)."""
 
@@ -132,9 +142,8 @@ _PATH_GROUP = 10_000  # after p: its size grows with the number of points
 _ARRAYS = frozenset({"DURATIONS", "POINTS"})  # arrays in ModelData even of one element
 
 
-KINDS = {"multipoint": 0, "lspb": 1}
-"""The trajectory kinds a controller FMU plans (``CTRL_KIND``, structural); a Cartesian
-line is refused (:func:`plan_controller`)."""
+KINDS = {"multipoint": 0, "lspb": 1, "cartesian": 2}
+"""The trajectory kinds a controller FMU plans (``CTRL_KIND``, structural)."""
 
 
 def layout(n_points: int, kind: str = "multipoint") -> tuple[tuple[int, tuple[tuple[str, int],
@@ -142,11 +151,23 @@ def layout(n_points: int, kind: str = "multipoint") -> tuple[tuple[int, tuple[tu
     """The value-reference groups of a controller with ``n_points`` points of a path of
     ``kind``: the fixed blocks and the path's (``path_hz``, ``durations``, ``points``; an
     LSPB's ``vmax``, ``amax`` and ``synchronise`` too)."""
-    blocks: tuple[tuple[str, int], ...] = (("PATH_HZ", 1), ("DURATIONS", n_points - 1),
+    n_segments = 1 if kind == "cartesian" else n_points - 1  # a line: one point, one time
+    blocks: tuple[tuple[str, int], ...] = (("PATH_HZ", 1), ("DURATIONS", n_segments),
                                            ("POINTS", n_points * N_JOINTS))
     if kind == "lspb":
         blocks += (("VMAX", N_JOINTS), ("AMAX", N_JOINTS), ("SYNCHRONISE", 1))
+    if kind == "cartesian":
+        blocks += (("TARGET_XYZ", 3), ("TARGET_RPY", 3))
     return (*_LAYOUT, (_PATH_GROUP, blocks))
+
+
+def matrix_to_rpy(R: Any) -> tuple[float, float, float]:
+    """Roll, pitch, yaw (rad) of a rotation R (3, 3) = Rz(yaw) Ry(pitch) Rx(roll), the
+    inverse of :func:`armcosim.models.robot.rpy_to_matrix` (yaw 0 at pitch ±pi/2)."""
+    pitch = math.atan2(-R[2][0], math.hypot(R[0][0], R[1][0]))
+    if math.hypot(R[0][0], R[1][0]) < 1e-12:
+        return math.atan2(-R[1][2], R[1][1]), pitch, 0.0
+    return math.atan2(R[2][1], R[2][2]), pitch, math.atan2(R[1][0], R[0][0])
 
 BACKEND_OPTIONS = frozenset({"fmi", "h_internal", "parameters"})
 """``backend_options`` a loop package represents (the arm FMU's own options)."""
@@ -181,17 +202,10 @@ def plan_controller(cfg: RunConfig) -> ControllerPlan:
     ConfigError
         Naming the key, for what the controller FMU and the loop package cannot
         represent: another backend than ``fmu`` or ``sim`` (the loop's plant is the arm
-        FMU), arm FMU options other than ``fmi``, ``h_internal`` and ``parameters``, or
-        ``trajectory.kind = "cartesian"`` (not in the controller FMU yet).
+        FMU), or arm FMU options other than ``fmi``, ``h_internal`` and ``parameters``.
     """
     from ..experiment import make_trajectory
 
-    if cfg.kind not in KINDS:
-        raise ConfigError(
-            f"trajectory.kind = {cfg.kind!r}: the controller FMU does not support Cartesian "
-            "lines yet (their IK along the path is the gateway's Python, CartesianLine, not "
-            "C the FMU can compile in); `armcosim run` runs it; a loop package needs one of "
-            f"{', '.join(repr(k) for k in KINDS)}")
     if cfg.backend not in ("fmu", "sim"):
         raise ConfigError(f"backend = {cfg.backend!r}: a loop package's plant is the arm FMU; "
                           "expected 'fmu' (or 'sim', the same model)")
@@ -218,6 +232,8 @@ def plan_controller(cfg: RunConfig) -> ControllerPlan:
     n_steps = max(1, math.ceil(total / cfg.servo_period - 1e-9) + 1)
     if isinstance(trajectory, TrapezoidalSegment):
         durations: tuple[float, ...] = (cfg.durations[0] if cfg.durations else 0.0,)
+    elif isinstance(trajectory, CartesianLine):
+        durations = (trajectory.duration,)
     else:
         assert isinstance(trajectory, MultiSegmentPath)
         durations = tuple(float(h) for h in trajectory.durations)
@@ -345,11 +361,15 @@ def controller_variable_table(plan: ControllerPlan) -> VariableTable:
                           "fixed", start=h, unit="s", min_value=0.0,
                           description="common duration of the LSPB (0: the minimum time of "
                                       "the slowest joint)" if lspb else
+                                      "time of the Cartesian line (> 0)"
+                                      if cfg.kind == "cartesian" else
                                       f"time of path segment {i + 1} (0 only between equal "
                                       "points)"))
     for i, point in enumerate(cfg.points):
         for j in range(N_JOINTS):
             what = ("goal" if i else "start (the arm's q0 must equal it)") if lspb else \
+                "start (its tool pose starts the line; the arm's q0 must equal it)" \
+                if cfg.kind == "cartesian" else \
                 f"via point {i + 1} (1: the start; the arm's q0 must equal it)"
             v.append(Variable(f"points[{i + 1},{j + 1}]",
                               path_vr["POINTS"] + i * N_JOINTS + j, "parameter", "fixed",
@@ -366,6 +386,19 @@ def controller_variable_table(plan: ControllerPlan) -> VariableTable:
                           start=float(cfg.synchronise), min_value=0.0, max_value=1.0,
                           description="1: every joint arrives at the same time; 0: each "
                                       "in its minimum time (then durations[1] must be 0)"))
+    if cfg.kind == "cartesian":
+        assert cfg.target is not None
+        xyz = [row[3] for row in cfg.target[:3]]
+        rpy = matrix_to_rpy(cfg.target)
+        for i, axis in enumerate("xyz"):
+            v.append(Variable(f"target_xyz[{i + 1}]", path_vr["TARGET_XYZ"] + i, "parameter",
+                              "fixed", start=float(xyz[i]), unit="m",
+                              description=f"{axis} of the line's goal tool position (world)"))
+        for i, name in enumerate(("roll", "pitch", "yaw")):
+            v.append(Variable(f"target_rpy[{i + 1}]", path_vr["TARGET_RPY"] + i, "parameter",
+                              "fixed", start=float(rpy[i]), unit="rad",
+                              description=f"{name} of the goal tool orientation, "
+                                          "R = Rz(yaw) Ry(pitch) Rx(roll)"))
     p = _robot_p(cfg)
     v.append(Variable("robot_hash", VR["ROBOT_HASH"], "parameter", "fixed",
                       start=float(robot_hash(spec)),
@@ -411,9 +444,13 @@ def render_layout_h(plan: ControllerPlan) -> str:
              f"#define CTRL_N_JOINTS {N_JOINTS}", f"#define CTRL_N_P {N_P}",
              f"#define CTRL_N_K {N_K}",
              "#define CTRL_KIND_MULTIPOINT 0", "#define CTRL_KIND_LSPB 1",
+             "#define CTRL_KIND_CARTESIAN 2",
              f"#define CTRL_KIND {KINDS[cfg.kind]} /* trajectory.kind = {cfg.kind!r} */",
+             "#define CTRL_REVOLUTE {" + ", ".join(
+                 "1.0" if t == "R" else "0.0" for t in joint_types(cfg.robot.arm_type))
+             + "} /* joint kinds (1 revolute), for the Cartesian line */",
              f"#define CTRL_N_POINTS {len(cfg.points)} /* via points, start and goal "
-             "included */", f"#define CTRL_N_SEGMENTS {len(cfg.points) - 1}",
+             "included */", f"#define CTRL_N_SEGMENTS {len(plan.durations)}",
              f"#define CTRL_DEGREE {cfg.degree} /* 3 cubic, 5 quintic pieces */",
              f"#define CTRL_VIA_SPLINE {int(cfg.via_velocities == 'spline')} /* else Craig's "
              "heuristic */",
@@ -514,6 +551,9 @@ def build_controller_fmu(plan: ControllerPlan, *, fmi_version: int, output: Path
     # compiled once, hidden
     shutil.copyfile(codegen.CSRC_DIR / "servo.c", inputs / "servo.inc")
     shutil.copyfile(codegen.PLANNER_SOURCE, inputs / "planner.inc")
+    # the Cartesian line and its IK (cartesian_unit.c), as the arm libraries compile them
+    shutil.copyfile(codegen.CSRC_DIR / "ik.c", inputs / "ik.inc")
+    shutil.copyfile(codegen.CSRC_DIR / "cartesian.c", inputs / "cartesian.inc")
     table = controller_variable_table(plan)
     info = controller_model_info(plan)
     doc = inputs / "index.html"
@@ -523,12 +563,15 @@ def build_controller_fmu(plan: ControllerPlan, *, fmi_version: int, output: Path
         model_sources=(SourceFile(GLUE_DIR / "model.c"),
                        SourceFile(GLUE_DIR / "servo_unit.c"),
                        SourceFile(GLUE_DIR / "planner_unit.c"),
+                       SourceFile(GLUE_DIR / "cartesian_unit.c"),
                        SourceFile(GLUE_DIR / "controller_casadi_unit.c",
                                   (*codegen.generated_flags(),))),
         model_headers=(GLUE_DIR / "model_data.h", inputs / "controller_layout.h",
                        inputs / "controller_robots.h",
                        inputs / "servo.inc", codegen.CSRC_DIR / "servo.h",
                        inputs / "planner.inc", codegen.CSRC_DIR / "planner.h",
+                       inputs / "ik.inc", codegen.CSRC_DIR / "ik.h",
+                       inputs / "cartesian.inc", codegen.CSRC_DIR / "cartesian.h",
                        gen / f"{GEN_NAME}.inc", gen / f"{GEN_NAME}.h"),
         documentation=doc,
     )

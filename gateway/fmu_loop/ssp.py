@@ -36,7 +36,7 @@ from armcosim.models.params import param_table, robot_params
 from armcosim.models.robot import N_JOINTS
 
 from ..errors import ConfigError
-from .controller import ControllerPlan
+from .controller import ControllerPlan, matrix_to_rpy
 from .master import LoopResult, Scheme, run_loop
 
 SSD = "SystemStructure.ssd"
@@ -83,6 +83,11 @@ def run_parameters(plan: ControllerPlan) -> dict[str, float]:
         out |= {f"{CONTROLLER}.vmax[{j}]": float(cfg.vmax[j - 1]) for j in _J}
         out |= {f"{CONTROLLER}.amax[{j}]": float(cfg.amax[j - 1]) for j in _J}
         out[f"{CONTROLLER}.synchronise"] = float(cfg.synchronise)
+    if cfg.kind == "cartesian":
+        assert cfg.target is not None
+        rpy = matrix_to_rpy(cfg.target)
+        out |= {f"{CONTROLLER}.target_xyz[{i + 1}]": float(cfg.target[i][3]) for i in range(3)}
+        out |= {f"{CONTROLLER}.target_rpy[{i + 1}]": float(rpy[i]) for i in range(3)}
     out |= {f"{ARM}.q0[{j}]": float(cfg.points[0][j - 1]) for j in _J}
     out |= {f"{ARM}.qd0[{j}]": 0.0 for j in _J}
     out[f"{ARM}.h_internal"] = float(cfg.backend_options.get("h_internal", 1e-3))

@@ -3,54 +3,45 @@
 The tool moves on the straight line from ``T0`` to ``T1`` while its orientation
 turns about one fixed axis (slerp), both along the same quintic time scaling
 ``s(t) = 10u³ − 15u⁴ + 6u⁵`` (u = t/T: at rest at both ends). Joint values come
-from ``arm.ikine`` — the branch nearest to the previous sample, starting at
+from the closed-form IK — the branch nearest to the previous sample, starting at
 ``q_start`` — and joint rates from the inverse velocity and acceleration
 kinematics (paper eqs. 16, 18). A path that leaves the workspace, crosses a
 singularity or would need a branch switch is refused when it is built, with the
-place along the path where it happens.
+place along the path where it happens. The arithmetic is ``models/csrc/cartesian.c``
+(in the arm type's library and in the controller FMU): one source.
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from armcosim.models.arm import Arm
+from armcosim.models.errors import ModelEvalError
 
 from ..errors import ConfigError
 from .base import Trajectory
 
 FloatArray = npt.NDArray[np.float64]
 
-#: smallest singular value of J allowed along the path (J's mixed m / rad units)
+#: smallest singular value of J allowed along the path (J's mixed m / rad units;
+#: cartesian.h ACS_CART_SIGMA_MIN)
 SIGMA_MIN = 1e-3
-#: points per path checked when the path is built (plus both ends)
+#: points per path checked when the path is built, plus both ends (ACS_CART_CHECK_POINTS)
 CHECK_POINTS = 400
 #: joint jump (rad or m) between neighbouring check points taken as a branch switch
+#: (ACS_CART_BRANCH_JUMP)
 BRANCH_JUMP = 0.2
+_UNREACHABLE, _SINGULAR, _BRANCH = 1, 2, 3  # cartesian.h ACS_CART_*
+_DP = ctypes.POINTER(ctypes.c_double)
 
 
-def _rotation_log(R: FloatArray) -> tuple[FloatArray, float]:
-    """Axis (3,) and angle (rad, in [0, π]) of a rotation matrix."""
-    c = max(-1.0, min(1.0, (float(np.trace(R)) - 1.0) / 2.0))
-    angle = math.acos(c)
-    if angle < 1e-12:
-        return np.array([1.0, 0.0, 0.0]), 0.0
-    if math.pi - angle < 1e-6:
-        # Near π the antisymmetric part vanishes: take the axis from R + I.
-        M = (R + np.eye(3)) / 2.0
-        axis = M[:, int(np.argmax(np.diag(M)))]
-        return axis / np.linalg.norm(axis), angle
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    return w / (2.0 * math.sin(angle)), angle
-
-
-def _rotation(axis: FloatArray, angle: float) -> FloatArray:
-    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    R: FloatArray = np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
-    return R
+def _p(a: FloatArray) -> Any:
+    return a.ctypes.data_as(_DP)
 
 
 def _rigid(name: str, T: npt.ArrayLike) -> FloatArray:
@@ -68,10 +59,15 @@ def _rigid(name: str, T: npt.ArrayLike) -> FloatArray:
 class CartesianLine(Trajectory):
     """Straight tool line with orientation slerp, sampled through the arm's IK.
 
+    The planning (branch table, workspace, singularity and branch-switch checks) and the
+    evaluation are ``models/csrc/cartesian.c`` (``acs_cart_plan``, ``acs_cart_eval``) in
+    the arm type's library, the C the controller FMU compiles in; this class checks the
+    arguments and words the refusals.
+
     Parameters
     ----------
     arm:
-        The robot (its ``ikine``, ``jacob0`` and ``jacob0_dot`` are used).
+        The robot (its library's IK, FK and Jacobians, and its kernel constants).
     T1:
         Goal tool pose in the world frame, (4, 4).
     duration:
@@ -90,18 +86,43 @@ class CartesianLine(Trajectory):
         q0 = np.asarray(q_start, dtype=np.float64)
         if q0.shape != (6,) or not np.all(np.isfinite(q0)):
             raise ConfigError(f"q_start: expected 6 finite joint values, got {q_start!r}")
+        if not (isinstance(sigma_min, int | float) and math.isfinite(sigma_min)
+                and sigma_min >= 0):
+            raise ConfigError(f"sigma_min = {sigma_min!r}: expected a finite number >= 0")
         self.arm = arm
         self._T = float(duration)
-        self.T0 = arm.fkine(q0)
         self.T1 = _rigid("T1", T1)
         self.q_start = q0
-        self.sigma_min = sigma_min
-        self._dp = self.T1[:3, 3] - self.T0[:3, 3]
-        self._axis, self._angle = _rotation_log(self.T0[:3, :3].T @ self.T1[:3, :3])
-        self._revolute = np.array([j.type == "R" for j in arm.spec.joints])
-        # Branch table: the IK solution followed along the path from q_start.
-        self._s_grid = np.linspace(0.0, 1.0, CHECK_POINTS + 1)
-        self._q_grid = self._follow(self._s_grid, q0)
+        self.sigma_min = float(sigma_min)
+        lib = arm.lib
+        self._fn = {name: lib.function(f"acs_cart_{name}")
+                    for name in ("plan", "pose", "scaling", "eval")}
+        size = int(lib.function("acs_cart_line_size")())
+        self._line = np.zeros(size // 8)  # acs_cart_line: doubles only
+        self._k = np.ascontiguousarray(arm.k, dtype=np.float64)
+        revolute = np.array([1.0 if j.type == "R" else 0.0 for j in arm.spec.joints])
+        s_fail, detail = ctypes.c_double(0.0), ctypes.c_double(0.0)
+        T1c = np.ascontiguousarray(self.T1)
+        rc = self._fn["plan"](self._line.ctypes.data, _p(self._k), _p(q0), _p(T1c),
+                              self._T, self.sigma_min, _p(revolute), ctypes.byref(s_fail),
+                              ctypes.byref(detail))
+        if rc != 0:
+            raise self._failure(rc, s_fail.value, detail.value)
+        self.T0 = self.pose(0.0)
+
+    def _failure(self, rc: int, s: float, detail: float) -> Exception:
+        if rc == _UNREACHABLE:
+            tool = self.pose(s)[:3, 3]
+            return ConfigError(f"the Cartesian path leaves the workspace at s = {s:.4f} "
+                               f"(tool at {np.round(tool, 6).tolist()} m)")
+        if rc == _SINGULAR:
+            return ConfigError(f"the Cartesian path crosses a singularity at s = {s:.4f} "
+                               f"(smallest singular value of J {detail:.3g} < "
+                               f"{self.sigma_min:g})")
+        if rc == _BRANCH:
+            return ConfigError(f"the Cartesian path needs an IK branch switch near s = {s:.4f}")
+        return ModelEvalError(f"acs_cart_plan/acs_cart_eval returned {rc} at s = {s:.4f}: a "
+                              "generated function failed or J is singular")
 
     @property
     def duration(self) -> float:
@@ -114,62 +135,23 @@ class CartesianLine(Trajectory):
         return 6
 
     def _scaling(self, t: float) -> tuple[float, float, float]:
-        u = min(max(t / self._T, 0.0), 1.0)
-        s = u**3 * (10 - 15 * u + 6 * u * u)
-        sd = 30 * u * u * (1 - u) ** 2 / self._T
-        sdd = 60 * u * (1 - 3 * u + 2 * u * u) / self._T**2
-        return s, sd, sdd
+        """s, ds/dt (1/s), d²s/dt² (1/s²) of the quintic time scaling at local time t."""
+        out = np.empty(3)
+        self._fn["scaling"](self._line.ctypes.data, float(t), _p(out))
+        return float(out[0]), float(out[1]), float(out[2])
 
     def pose(self, s: float) -> FloatArray:
         """Tool pose at path parameter s in [0, 1], (4, 4)."""
-        T = np.eye(4)
-        T[:3, :3] = self.T0[:3, :3] @ _rotation(self._axis, s * self._angle)
-        T[:3, 3] = self.T0[:3, 3] + s * self._dp
+        T = np.empty((4, 4))
+        self._fn["pose"](self._line.ctypes.data, float(s), _p(T))
         return T
 
-    def _nearest(self, T: FloatArray, q_prev: FloatArray, s: float) -> FloatArray:
-        sols = self.arm.ikine(T)
-        assert isinstance(sols, np.ndarray)
-        if sols.shape[0] == 0:
-            raise ConfigError(f"the Cartesian path leaves the workspace at s = {s:.4f} "
-                              f"(tool at {np.round(T[:3, 3], 6).tolist()} m)")
-        d = sols - q_prev
-        d[:, self._revolute] = np.angle(np.exp(1j * d[:, self._revolute]))
-        i = int(np.argmin(np.abs(d).max(axis=1)))
-        q_new: FloatArray = q_prev + d[i]  # continuous across ±π
-        return q_new
-
-    def _follow(self, s_values: FloatArray, q0: FloatArray) -> FloatArray:
-        out = np.empty((s_values.size, 6))
-        q = q0
-        for n, s in enumerate(s_values):
-            q_new = self._nearest(self.pose(float(s)), q, float(s))
-            sigma = float(np.linalg.svd(self.arm.jacob0(q_new), compute_uv=False)[-1])
-            if sigma < self.sigma_min:
-                raise ConfigError(f"the Cartesian path crosses a singularity at s = {s:.4f} "
-                                  f"(smallest singular value of J {sigma:.3g} < "
-                                  f"{self.sigma_min:g})")
-            # Between neighbouring check points (1/400 of the path) the joints move
-            # little; a jump is the nearest solution changing branch.
-            if n > 0 and np.abs(q_new - q).max() > BRANCH_JUMP:
-                raise ConfigError(f"the Cartesian path needs an IK branch switch near s = {s:.4f}")
-            out[n] = q = q_new
-        return out
-
     def _evaluate(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        q = np.empty((t.size, 6))
-        qd = np.empty((t.size, 6))
-        qdd = np.empty((t.size, 6))
-        for n, tn in enumerate(t):
-            s, sd, sdd = self._scaling(float(tn))
-            i = int(np.clip(np.searchsorted(self._s_grid, s), 0, self._s_grid.size - 1))
-            qn = self._nearest(self.pose(s), self._q_grid[i], s)
-            R0 = self.T0[:3, :3]
-            w_dir = R0 @ self._axis * self._angle
-            xd = np.concatenate([self._dp * sd, w_dir * sd])
-            xdd = np.concatenate([self._dp * sdd, w_dir * sdd])
-            J = self.arm.jacob0(qn)
-            qdn = np.linalg.solve(J, xd)
-            Jd = self.arm.jacob0_dot(qn, qdn)
-            q[n], qd[n], qdd[n] = qn, qdn, np.linalg.solve(J, xdd - Jd @ qdn)
+        tc = np.ascontiguousarray(t, dtype=np.float64)
+        q, qd, qdd = (np.empty((tc.size, 6)) for _ in range(3))
+        s_fail = ctypes.c_double(0.0)
+        rc = self._fn["eval"](self._line.ctypes.data, _p(self._k), tc.size, _p(tc), _p(q),
+                              _p(qd), _p(qdd), ctypes.byref(s_fail))
+        if rc != 0:
+            raise self._failure(rc, s_fail.value, 0.0)
         return q, qd, qdd

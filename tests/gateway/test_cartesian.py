@@ -76,3 +76,35 @@ def test_path_through_a_wrist_singularity_is_refused(puma: Arm) -> None:
 def test_bad_duration(puma: Arm, duration: float) -> None:
     with pytest.raises(ConfigError, match="duration"):
         CartesianLine(puma, puma.fkine(Q0), duration, q_start=Q0)
+
+
+def test_one_source_for_the_gateway_and_the_controller_fmu() -> None:
+    """CartesianLine calls models/csrc/cartesian.c in the arm library; the controller
+    FMU compiles the same file (and ik.c) in, and its glue calls it."""
+    from pathlib import Path
+
+    from armcosim.models import codegen
+
+    repo = Path(__file__).resolve().parents[2]
+    assert codegen.CSRC_DIR / "cartesian.c" in codegen.csrc_files()
+    unit = (repo / "fmu_src" / "controller" / "cartesian_unit.c").read_text()
+    assert '#include "ik.inc"' in unit and '#include "cartesian.inc"' in unit
+    build = (repo / "gateway" / "fmu_loop" / "controller.py").read_text()
+    assert 'copyfile(codegen.CSRC_DIR / "cartesian.c", inputs / "cartesian.inc")' in build
+    model = (repo / "fmu_src" / "controller" / "model.c").read_text()
+    assert "acs_cart_plan(" in model and "acs_cart_eval(" in model
+    assert "acs_ikine" not in model  # the IK is called by cartesian.c, not re-done
+    py = (repo / "gateway" / "trajectory" / "cartesian.py").read_text()
+    for formula in ("np.linalg.solve", "np.linalg.svd", "np.angle", "ikine", "jacob0(",
+                    "acos", "searchsorted"):
+        assert formula not in py, formula
+
+
+def test_matrix_to_rpy_inverts_rpy_to_matrix(puma: Arm) -> None:
+    from armcosim.gateway.fmu_loop.controller import matrix_to_rpy
+    from armcosim.models.robot import rpy_to_matrix
+
+    rng = np.random.default_rng(5)
+    for rpy in [*rng.uniform(-3.0, 3.0, (50, 3)), [0.3, np.pi / 2, 0.2], [0.3, -np.pi / 2, 0]]:
+        R = rpy_to_matrix(rpy)
+        np.testing.assert_allclose(rpy_to_matrix(matrix_to_rpy(R)), R, rtol=0, atol=1e-15)

@@ -401,6 +401,102 @@ def test_bad_lspb_parameters_are_refused_naming_them(lspb_fmu: Path) -> None:
                        controller_start=start)
 
 
+def _cartesian(**traj: Any) -> dict[str, Any]:
+    import tomllib
+
+    base: dict[str, Any] = tomllib.loads(CARTESIAN_RUN)["trajectory"]
+    return base | traj
+
+
+@pytest.fixture(scope="module")
+def cartesian_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The controller FMU (FMI 3) of the computed-torque demo along a Cartesian line."""
+    plan = plan_controller(_config("computed_torque", trajectory=_cartesian()))
+    return build_controller_fmu(plan, fmi_version=3,
+                                output=tmp_path_factory.mktemp("cart") / "cartesian.fmu")
+
+
+def test_lspb_and_cartesian_controllers_pass_fmpy_validation(lspb_fmu: Path,
+                                                             cartesian_fmu: Path) -> None:
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    for fmu, names in ((lspb_fmu, {"vmax[1]", "amax[6]", "synchronise", "durations[1]"}),
+                       (cartesian_fmu, {"target_xyz[3]", "target_rpy[1]", "points[1,6]",
+                                        "durations[1]"})):
+        assert validate_fmu(str(fmu)) == []
+        md = {v.name for v in read_model_description(str(fmu)).modelVariables}
+        assert names <= md, names - md
+
+
+def test_cartesian_loop_equals_armcosim_run(cartesian_fmu: Path, tmp_path: Path) -> None:
+    """trajectory.kind = "cartesian": the controller FMU follows the IK branch along the
+    line with the same C as CartesianLine (models/csrc/cartesian.c, ik.c, the arm type's
+    generated FK and Jacobians), samples and interpolates it as armcosim run does."""
+    cfg = _config("computed_torque", trajectory=_cartesian(), settle=0.2)
+    ref = gateway_run(cfg)
+    n = ref["q"].shape[0]
+    res = master_run(cfg, cartesian_fmu, 3, n)
+    assert np.abs(res.q_ref - ref["q_ref"]).max() <= 1e-9
+    assert np.abs(res.qd_ref - ref["qd_ref"]).max() <= 1e-9
+    assert np.abs(res.q - ref["q"]).max() <= 1e-9
+    assert np.abs(ref["q"] - ref["q"][0]).max() > 0.5  # it moved
+    # a target given as a 4x4 matrix, FMI 2, a path rate that does not divide the time
+    T1 = np.array(cfg.target).tolist()
+    cfg2 = _config("pid", trajectory=_cartesian(target=T1, durations=[2.13]),
+                   rates={"servo_hz": 1000.0, "path_hz": 60.0})
+    ref2 = gateway_run(cfg2)
+    fmu2 = build_controller_fmu(plan_controller(cfg2), fmi_version=2,
+                                output=tmp_path / "cart2.fmu")
+    res2 = master_run(cfg2, fmu2, 2, ref2["q"].shape[0])
+    assert np.abs(res2.q_ref - ref2["q_ref"]).max() <= 1e-9
+    assert np.abs(res2.q - ref2["q"]).max() <= 1e-9
+
+
+def test_cartesian_target_parameters_act_like_the_run_file(cartesian_fmu: Path) -> None:
+    """target_xyz[i], target_rpy[i] and durations[1] (fixed parameters) replan the line:
+    the loop equals armcosim run of the RUN.toml with that target, and differs from the
+    FMU's own; a target out of reach is refused at initialisation, naming the keys."""
+    target = {"xyz": [0.33, 0.12, 0.47], "rpy": [0.3, -0.25, 0.35]}
+    cfg = _config("computed_torque", trajectory=_cartesian(target=target, durations=[1.6]),
+                  duration=1.5)
+    ref = gateway_run(cfg)
+    n = ref["q"].shape[0]
+    start = {f"target_xyz[{i + 1}]": v for i, v in enumerate(target["xyz"])}
+    start |= {f"target_rpy[{i + 1}]": v for i, v in enumerate(target["rpy"])}
+    res = master_run(cfg, cartesian_fmu, 3, n, controller_start=start | {"durations[1]": 1.6})
+    assert np.abs(res.q_ref - ref["q_ref"]).max() <= 1e-9
+    assert np.abs(res.q - ref["q"]).max() <= 1e-9
+    own = master_run(cfg, cartesian_fmu, 3, n)
+    assert np.abs(own.q_ref - ref["q_ref"]).max() > 0.01
+    for bad, message in (({"target_xyz[1]": 3.0}, r"target_xyz, target_rpy, durations\[1\]"
+                                                  r"\) leaves the workspace at s = "),
+                         ({"durations[1]": 0.0}, r"durations\[1\] = 0 s, expected a time > 0")):
+        with pytest.raises(BackendInitError, match=message):
+            master_run(cfg, cartesian_fmu, 3, 10, controller_start=bad)
+
+
+@pytest.mark.parametrize("kind", ["lspb", "cartesian"])
+def test_run_ssv_carries_every_path_parameter_of_the_kind(kind: str) -> None:
+    """run.ssv (and the container's start values) name controller variables only, and
+    every path parameter of the kind, with the run file's values."""
+    from armcosim.gateway.fmu_loop.controller import controller_variable_table
+    from armcosim.gateway.fmu_loop.ssp import run_parameters
+
+    cfg = _config("pid", trajectory=_lspb() if kind == "lspb" else _cartesian())
+    plan = plan_controller(cfg)
+    table = {v.name: v for v in controller_variable_table(plan).variables}
+    values = {k.split(".", 1)[1]: v for k, v in run_parameters(plan).items()
+              if k.startswith("controller.")}
+    assert set(values) <= set(table)
+    path = {n for n in table if n.split("[")[0] in (
+        "points", "durations", "path_hz", "vmax", "amax", "synchronise", "target_xyz",
+        "target_rpy")}
+    assert path <= set(values), path - set(values)
+    for name in path:
+        assert float(table[name].start or 0.0) == values[name], name
+
+
 @pytest.mark.parametrize(("limits", "bits"), [
     ({"tracking_error_max": 0.002, "torque_reaction": "clip"}, 0x3F000),  # e of joints 1-6
     ({"tau_max": [20.0, 40.0, 20.0, 5.0, 5.0, 5.0], "torque_reaction": "stop"}, 1 << 18),
@@ -684,13 +780,13 @@ def test_build_loop_refuses_by_key(tmp_path: Path, capsys: pytest.CaptureFixture
     assert "backend = 'canopen-sim'" in err and "loop package" in err
     assert main(["simulate", str(CONFIGS / "demo_pid.toml")[:-5] + ".ssp"]) == 2
     assert "no such .ssp file" in capsys.readouterr().err
-    # a Cartesian line runs in the gateway but not (yet) in the controller FMU: refused
-    # naming the key, before any build
-    other = tmp_path / "cartesian.toml"
-    other.write_text(CARTESIAN_RUN, encoding="utf-8")
+    # a Cartesian line out of reach: refused before any build, where along the line
+    other = tmp_path / "far.toml"
+    other.write_text(CARTESIAN_RUN.replace("xyz = [0.35, 0.1, 0.45]", "xyz = [3.0, 0.1, 0.45]"),
+                     encoding="utf-8")
     assert main(["build", "--loop", str(other)]) == 2
     err = capsys.readouterr().err
-    assert "trajectory.kind = 'cartesian'" in err and "does not support" in err, err
+    assert "leaves the workspace at s = " in err, err
 
 
 # --------------------------------------------------------------------------
