@@ -453,6 +453,22 @@ def test_cartesian_loop_equals_armcosim_run(cartesian_fmu: Path, tmp_path: Path)
     assert np.abs(res2.q - ref2["q"]).max() <= 1e-9
 
 
+def test_cartesian_container_in_fmpy_equals_armcosim_run(cartesian_fmu: Path,
+                                                         tmp_path: Path) -> None:
+    """The whole loop of a Cartesian run as one container FMU, simulated by FMPy."""
+    from armcosim.gateway.fmu_loop.container import build_container_fmu
+    from armcosim.models.fmu_build import ensure_fmu
+
+    cfg = _config("computed_torque", trajectory=_cartesian(), duration=1.7)
+    ref = gateway_run(cfg)
+    fmu = build_container_fmu(plan_controller(cfg), cartesian_fmu,
+                              ensure_fmu(cfg.robot, fmi_version=3), tmp_path / "loop.fmu",
+                              arm_start=arm_start(cfg))
+    q = _simulate_container(fmu, 1.7)
+    assert q.shape == ref["q"].shape
+    assert np.abs(q - ref["q"]).max() <= 1e-9
+
+
 def test_cartesian_target_parameters_act_like_the_run_file(cartesian_fmu: Path) -> None:
     """target_xyz[i], target_rpy[i] and durations[1] (fixed parameters) replan the line:
     the loop equals armcosim run of the RUN.toml with that target, and differs from the
