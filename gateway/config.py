@@ -386,8 +386,8 @@ def _durations(c: Checker, raw: Any, n_segments: int | None, *,
             if n_segments is not None else "segment times"
         c.add("trajectory.durations", raw, f"a list of {want} in s")
         return None
-    got = [c.number(f"trajectory.durations[{i + 1}]", v, positive=positive, minimum=0.0,
-                    unit="s") for i, v in enumerate(raw)]
+    got = [c.number(f"trajectory.durations[{i + 1}]", v, positive=positive, minimum=0.0)
+           for i, v in enumerate(raw)]
     if not all(v is not None for v in got):
         return None
     durations = tuple(v for v in got if v is not None)
@@ -485,7 +485,7 @@ def _target(c: Checker, raw: Any) -> tuple[tuple[float, ...], ...] | None:
                     c.missing(f"{where}.{key}", f"a list of 3 numbers in {unit}")
                 vecs[key] = None
                 continue
-            got = [c.number(f"{where}.{key}[{i + 1}]", x, unit=unit) for i, x in enumerate(v)]
+            got = [c.number(f"{where}.{key}[{i + 1}]", x) for i, x in enumerate(v)]
             vecs[key] = None if any(x is None for x in got) else [float(x or 0.0) for x in got]
         xyz, rpy = vecs["xyz"], vecs["rpy"]
         if xyz is None or rpy is None:
