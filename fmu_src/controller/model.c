@@ -5,9 +5,11 @@
  * Per communication point t_k = t_start + k * servo_period (never accumulated):
  *   reference  (q_ref, qd_ref, qdd_ref) = the path at t_k: the samples of the
  *              path through the parameters points[i,j] with segment times
- *              durations[i] (planned, sampled at path_hz and interpolated at the
+ *              durations[i], or the LSPB from points[1,j] to points[2,j] within
+ *              vmax[j], amax[j] (planned, sampled at path_hz and interpolated at the
  *              servo rate by models/csrc/planner.c, the C the gateway's
- *              MultiSegmentPath, Trajectory.sample and PathInterpolator call: cubic
+ *              MultiSegmentPath, TrapezoidalSegment, Trajectory.sample and
+ *              PathInterpolator call: cubic
  *              Hermite for q and qd, linear for qdd, holds outside), or the stop ramp
  *              once a controlled stop began;
  *   supervise  e = q_ref - q; acs_servo_limits (position, velocity, tracking error):
@@ -73,66 +75,170 @@ static FmuStatus ctrl_check_arm(FmuInstance *instance, const ModelData *m, const
 }
 
 /* ------------------------------------------------------------------------
- * The path: MultiSegmentPath (durations given) and its samples at path_hz
+ * The path: MultiSegmentPath (durations given) or TrapezoidalSegment (CTRL_KIND, the
+ * run file's trajectory.kind) and its samples at path_hz
  *
  * The arithmetic is the gateway's own: models/csrc/planner.c (planner_unit.c), which
  * armcosim.gateway.trajectory calls through libarmcosim_planner.so. Here only the
  * path's structure (zero-duration segments joining equal points into one knot, end
- * velocities and accelerations 0) and the storage. Samples are evaluated when the
- * interpolator needs them, not stored.
+ * velocities and accelerations 0), the checks and the storage. Samples are evaluated
+ * when the interpolator needs them, not stored.
  * ------------------------------------------------------------------------ */
 
-static double ctrl_point(const ModelData *m, int i, int j) { return m->points[i * NJ + j]; }
+#if CTRL_KIND == CTRL_KIND_CARTESIAN
+/* Sample k of the path into node (3, NJ): q, qd, qdd (CartesianLine._evaluate). The
+ * plan evaluated every sample once (ctrl_plan_path), so this one succeeds. */
+static double ctrl_sample_time(const CtrlPath *path, double rate, double k) {
+    return acs_path_grid_time(path->n_samples, rate, path->duration, k);
+}
 
-/* Plans the path from points, durations (checked by the caller) into m->path. */
-static void ctrl_plan_path(ModelData *m) {
+static int ctrl_cart_sample(const ModelData *m, double rate, double k, double *node,
+                            double *s_fail) {
+    const CtrlPath *path = &m->path;
+    const double t = ctrl_sample_time(path, rate, k);
+    return acs_cart_eval(&path->line, m->k_const, 1, &t, node, node + NJ, node + 2 * NJ,
+                         s_fail);
+}
+
+static void ctrl_sample(const ModelData *m, double rate, double k, double *node) {
+    double s_fail;
+    (void)ctrl_cart_sample(m, rate, k, node, &s_fail);
+}
+
+/* The checks CartesianLine and the run file make of the start, the target and the
+ * duration; then the plan (acs_cart_plan: the IK branch followed from points[1,j], the
+ * workspace, singularity and branch-switch checks) and, as Trajectory.sample does when
+ * the gateway builds the path, every sample evaluated once. */
+static FmuStatus ctrl_plan_path(FmuInstance *instance, ModelData *m, const char *fn) {
+    static const double revolute[NJ] = CTRL_REVOLUTE;
     CtrlPath *path = &m->path;
-    double pr[CTRL_N_POINTS][NJ], hr[CTRL_N_SEGMENTS], vel[CTRL_N_POINTS][NJ];
-    double acc[CTRL_N_POINTS][NJ], work[CTRL_N_SEGMENTS];
-    long p = 0;
-    for (int j = 0; j < NJ; j++) {
-        pr[0][j] = ctrl_point(m, 0, j);
+    const double T = m->durations[0];
+    double T1[16], s_fail = 0.0, detail = 0.0, node[3 * NJ];
+    if (!(m->path_hz > 0.0) || !isfinite(m->path_hz)) {
+        return fmu_error(instance, "%s: path_hz = %.16g, expected a finite rate > 0 Hz", fn,
+                         m->path_hz);
     }
-    for (int i = 0; i < CTRL_N_SEGMENTS; i++) {
-        if (m->durations[i] > 0.0) { /* points joined by a zero-duration segment: one knot */
-            hr[p] = m->durations[i];
-            for (int j = 0; j < NJ; j++) {
-                pr[p + 1][j] = ctrl_point(m, i + 1, j);
-            }
-            p++;
+    for (int j = 0; j < NJ; j++) {
+        if (!isfinite(m->points[j])) {
+            return fmu_error(instance, "%s: points[1,%d] = %.16g, expected a finite number", fn,
+                             j + 1, m->points[j]);
         }
     }
-    memset(vel, 0, sizeof vel); /* end velocities and accelerations 0 */
-    memset(acc, 0, sizeof acc);
-    /* p >= 1 (ctrl_check_path): the method and the degree are compiled in, valid */
-    (void)acs_plan_via_velocities(CTRL_VIA_SPLINE ? ACS_VIA_SPLINE : ACS_VIA_HEURISTIC, p, NJ,
-                                  &pr[0][0], hr, &vel[0][0], work);
-#if CTRL_DEGREE == 5
-    acs_plan_via_accelerations(p, NJ, &vel[0][0], hr, &acc[0][0]);
-#endif
-    memset(path, 0, sizeof *path);
-    path->n_pieces = p;
-    (void)acs_plan_pieces(CTRL_DEGREE, p, NJ, &pr[0][0], hr, &vel[0][0], &acc[0][0],
-                          &path->c[0][0][0]);
-    double start = 0.0;
-    for (long k = 0; k < p; k++) {
-        path->starts[k] = start;
-        start += hr[k];
+    for (int i = 0; i < 3; i++) {
+        if (!isfinite(m->target_xyz[i]) || !isfinite(m->target_rpy[i])) {
+            return fmu_error(instance, "%s: target_xyz[%d] = %.16g, target_rpy[%d] = %.16g, "
+                             "expected finite numbers (m, rad)", fn, i + 1, m->target_xyz[i],
+                             i + 1, m->target_rpy[i]);
+        }
     }
-    path->duration = start;
+    if (!(T > 0.0) || !isfinite(T)) {
+        return fmu_error(instance, "%s: durations[1] = %.16g s, expected a time > 0 s", fn, T);
+    }
+    {
+        /* Rz(yaw) Ry(pitch) Rx(roll), as armcosim.models.robot.rpy_to_matrix */
+        const double cr = cos(m->target_rpy[0]), sr = sin(m->target_rpy[0]);
+        const double cp = cos(m->target_rpy[1]), sp = sin(m->target_rpy[1]);
+        const double cy = cos(m->target_rpy[2]), sy = sin(m->target_rpy[2]);
+        const double R[9] = {cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
+                             sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
+                             -sp,     cp * sr,                cp * cr};
+        memset(T1, 0, sizeof T1);
+        for (int i = 0; i < 3; i++) {
+            for (int j = 0; j < 3; j++) {
+                T1[i * 4 + j] = R[i * 3 + j];
+            }
+            T1[i * 4 + 3] = m->target_xyz[i];
+        }
+        T1[15] = 1.0;
+    }
+    memset(path, 0, sizeof *path);
+    int rc = acs_cart_plan(&path->line, m->k_const, m->points, T1, T, ACS_CART_SIGMA_MIN,
+                           revolute, &s_fail, &detail);
+    path->duration = T;
     path->n_samples = acs_path_grid(path->duration, m->path_hz, &path->exact);
+    for (double k = 0.0; rc == ACS_CART_OK && k < path->n_samples; k += 1.0) {
+        rc = ctrl_cart_sample(m, m->path_hz, k, node, &s_fail);
+    }
+    switch (rc) {
+    case ACS_CART_OK:
+        return FMU_OK;
+    case ACS_CART_UNREACHABLE:
+        return fmu_error(instance, "%s: the Cartesian path (target_xyz, target_rpy, "
+                         "durations[1]) leaves the workspace at s = %.4f", fn, s_fail);
+    case ACS_CART_SINGULAR:
+        return fmu_error(instance, "%s: the Cartesian path (target_xyz, target_rpy) crosses a "
+                         "singularity at s = %.4f (smallest singular value of J %.3g < %g)",
+                         fn, s_fail, detail, ACS_CART_SIGMA_MIN);
+    case ACS_CART_BRANCH:
+        return fmu_error(instance, "%s: the Cartesian path (target_xyz, target_rpy) needs an "
+                         "IK branch switch near s = %.4f", fn, s_fail);
+    default:
+        return fmu_error(instance, "%s: the Cartesian path failed at s = %.4f (a generated "
+                         "function failed, or J is singular)", fn, s_fail);
+    }
+}
+#elif CTRL_KIND == CTRL_KIND_LSPB
+/* The checks TrapezoidalSegment and the run file make of an LSPB's parameters; then the
+ * plan (acs_lspb_plan: a duration below the slowest joint's minimum time is refused). */
+static FmuStatus ctrl_plan_path(FmuInstance *instance, ModelData *m, const char *fn) {
+    CtrlPath *path = &m->path;
+    const double T = m->durations[0];
+    int slowest = 0;
+    if (!(m->path_hz > 0.0) || !isfinite(m->path_hz)) {
+        return fmu_error(instance, "%s: path_hz = %.16g, expected a finite rate > 0 Hz", fn,
+                         m->path_hz);
+    }
+    for (int i = 0; i < CTRL_N_POINTS * NJ; i++) {
+        if (!isfinite(m->points[i])) {
+            return fmu_error(instance, "%s: points[%d,%d] = %.16g, expected a finite number", fn,
+                             i / NJ + 1, i % NJ + 1, m->points[i]);
+        }
+    }
+    for (int j = 0; j < NJ; j++) {
+        if (!(m->vmax[j] > 0.0) || !isfinite(m->vmax[j]) || !(m->amax[j] > 0.0) ||
+            !isfinite(m->amax[j])) {
+            return fmu_error(instance, "%s: vmax[%d] = %.16g and amax[%d] = %.16g, expected "
+                             "finite limits > 0", fn, j + 1, m->vmax[j], j + 1, m->amax[j]);
+        }
+    }
+    if (!(m->synchronise == 0.0 || m->synchronise == 1.0)) {
+        return fmu_error(instance, "%s: synchronise = %.16g, expected 0 or 1", fn,
+                         m->synchronise);
+    }
+    if (!(T >= 0.0) || !isfinite(T) || (m->synchronise == 0.0 && T != 0.0)) {
+        return fmu_error(instance, "%s: durations[1] = %.16g s, expected %s", fn, T,
+                         m->synchronise == 0.0 ? "0 with synchronise = 0 (each joint runs "
+                                                 "its minimum time)"
+                                               : "a duration >= 0 s (0: the minimum time)");
+    }
+    memset(path, 0, sizeof *path);
+    if (acs_lspb_plan(NJ, m->points, m->points + NJ, m->vmax, m->amax, T > 0.0 ? T : -1.0,
+                      m->synchronise != 0.0, path->t_min, path->v, path->tb, path->tj,
+                      &path->duration, &slowest) != ACS_LSPB_OK) {
+        const int j = slowest;
+        return fmu_error(instance, "%s: durations[1] = %.16g s, expected >= %.16g s, the "
+                         "minimum time of joint %d (distance %.16g, vmax[%d] = %.16g, "
+                         "amax[%d] = %.16g)", fn, T, path->t_min[j], j + 1,
+                         fabs(m->points[NJ + j] - m->points[j]), j + 1, m->vmax[j], j + 1,
+                         m->amax[j]);
+    }
+    path->n_samples = acs_path_grid(path->duration, m->path_hz, &path->exact);
+    return FMU_OK;
 }
 
 static double ctrl_sample_time(const CtrlPath *path, double rate, double k) {
     return acs_path_grid_time(path->n_samples, rate, path->duration, k);
 }
 
-/* Sample k of the path into node (3, NJ): q, qd, qdd (MultiSegmentPath._evaluate). */
-static void ctrl_sample(const CtrlPath *path, double rate, double k, double *node) {
+/* Sample k of the path into node (3, NJ): q, qd, qdd (TrapezoidalSegment._evaluate). */
+static void ctrl_sample(const ModelData *m, double rate, double k, double *node) {
+    const CtrlPath *path = &m->path;
     const double t = ctrl_sample_time(path, rate, k);
-    acs_path_eval(path->n_pieces, CTRL_DEGREE + 1, NJ, path->starts, &path->c[0][0][0], 1, &t,
+    acs_lspb_eval(NJ, m->points, m->points + NJ, m->amax, path->v, path->tb, path->tj, 1, &t,
                   node, node + NJ, node + 2 * NJ);
 }
+#else
+static double ctrl_point(const ModelData *m, int i, int j) { return m->points[i * NJ + j]; }
 
 /* The checks MultiSegmentPath and the run file make of points and durations. */
 static FmuStatus ctrl_check_path(FmuInstance *instance, const ModelData *m, const char *fn) {
@@ -169,6 +275,63 @@ static FmuStatus ctrl_check_path(FmuInstance *instance, const ModelData *m, cons
     }
     return FMU_OK;
 }
+
+/* Checks points, durations (ctrl_check_path) and plans the path into m->path. */
+static FmuStatus ctrl_plan_path(FmuInstance *instance, ModelData *m, const char *fn) {
+    CtrlPath *path = &m->path;
+    double pr[CTRL_N_POINTS][NJ], hr[CTRL_N_SEGMENTS], vel[CTRL_N_POINTS][NJ];
+    double acc[CTRL_N_POINTS][NJ], work[CTRL_N_SEGMENTS];
+    long p = 0;
+    const FmuStatus ok = ctrl_check_path(instance, m, fn);
+    if (ok != FMU_OK) {
+        return ok;
+    }
+    for (int j = 0; j < NJ; j++) {
+        pr[0][j] = ctrl_point(m, 0, j);
+    }
+    for (int i = 0; i < CTRL_N_SEGMENTS; i++) {
+        if (m->durations[i] > 0.0) { /* points joined by a zero-duration segment: one knot */
+            hr[p] = m->durations[i];
+            for (int j = 0; j < NJ; j++) {
+                pr[p + 1][j] = ctrl_point(m, i + 1, j);
+            }
+            p++;
+        }
+    }
+    memset(vel, 0, sizeof vel); /* end velocities and accelerations 0 */
+    memset(acc, 0, sizeof acc);
+    /* p >= 1 (ctrl_check_path): the method and the degree are compiled in, valid */
+    (void)acs_plan_via_velocities(CTRL_VIA_SPLINE ? ACS_VIA_SPLINE : ACS_VIA_HEURISTIC, p, NJ,
+                                  &pr[0][0], hr, &vel[0][0], work);
+#if CTRL_DEGREE == 5
+    acs_plan_via_accelerations(p, NJ, &vel[0][0], hr, &acc[0][0]);
+#endif
+    memset(path, 0, sizeof *path);
+    path->n_pieces = p;
+    (void)acs_plan_pieces(CTRL_DEGREE, p, NJ, &pr[0][0], hr, &vel[0][0], &acc[0][0],
+                          &path->c[0][0][0]);
+    double start = 0.0;
+    for (long k = 0; k < p; k++) {
+        path->starts[k] = start;
+        start += hr[k];
+    }
+    path->duration = start;
+    path->n_samples = acs_path_grid(path->duration, m->path_hz, &path->exact);
+    return FMU_OK;
+}
+
+static double ctrl_sample_time(const CtrlPath *path, double rate, double k) {
+    return acs_path_grid_time(path->n_samples, rate, path->duration, k);
+}
+
+/* Sample k of the path into node (3, NJ): q, qd, qdd (MultiSegmentPath._evaluate). */
+static void ctrl_sample(const ModelData *m, double rate, double k, double *node) {
+    const CtrlPath *path = &m->path;
+    const double t = ctrl_sample_time(path, rate, k);
+    acs_path_eval(path->n_pieces, CTRL_DEGREE + 1, NJ, path->starts, &path->c[0][0][0], 1, &t,
+                  node, node + NJ, node + 2 * NJ);
+}
+#endif
 
 /* ------------------------------------------------------------------------
  * Parameters
@@ -237,11 +400,10 @@ FmuStatus fmu_model_parameters_changed(FmuInstance *instance, ModelData *m) {
         }
     }
     memcpy(m->k_const, k, sizeof k);
-    const FmuStatus path_ok = ctrl_check_path(instance, m, fn);
+    const FmuStatus path_ok = ctrl_plan_path(instance, m, fn);
     if (path_ok != FMU_OK) {
         return path_ok;
     }
-    ctrl_plan_path(m);
     ctrl_servo_config(m);
     m->pending_valid = 0;
     return FMU_OK;
@@ -266,7 +428,7 @@ static void ctrl_path_at(const ModelData *m, double t, double q[NJ], double qd[N
     double node[2][3][NJ], coef[4][3][NJ], out[3][NJ];
     if (t < 0.0 || t >= t_last) {
         const int exact = t == t_last;
-        ctrl_sample(path, rate, t >= t_last ? n - 1.0 : 0.0, &node[0][0][0]);
+        ctrl_sample(m, rate, t >= t_last ? n - 1.0 : 0.0, &node[0][0][0]);
         for (int j = 0; j < NJ; j++) {
             q[j] = node[0][0][j];
             qd[j] = exact ? node[0][1][j] : 0.0;
@@ -286,8 +448,8 @@ static void ctrl_path_at(const ModelData *m, double t, double q[NJ], double qd[N
     }
     const double t0 = ctrl_sample_time(path, rate, i);
     const double h = ctrl_sample_time(path, rate, i + 1.0) - t0;
-    ctrl_sample(path, rate, i, &node[0][0][0]);
-    ctrl_sample(path, rate, i + 1.0, &node[1][0][0]);
+    ctrl_sample(m, rate, i, &node[0][0][0]);
+    ctrl_sample(m, rate, i + 1.0, &node[1][0][0]);
     /* PathInterpolator.at: the same C */
     acs_interp_coeffs(NJ, h, &node[0][0][0], &coef[0][0][0]);
     acs_interp_eval(NJ, &coef[0][0][0], (t - t0) / h, &out[0][0]);
