@@ -470,7 +470,7 @@ given only within this; CartesianLine checks the same)."""
 def _target(c: Checker, raw: Any) -> tuple[tuple[float, ...], ...] | None:
     """A tool pose: {xyz, rpy} (Rz(yaw) Ry(pitch) Rx(roll), as a robot file's base and
     tool) or a 4x4 list whose rotation is orthonormal with det +1 to 1e-9."""
-    from armcosim.models.robot import rpy_to_matrix
+    from armcosim.models.robot import pose_xyz_rpy
 
     where = "trajectory.target"
     if isinstance(raw, dict):
@@ -490,10 +490,7 @@ def _target(c: Checker, raw: Any) -> tuple[tuple[float, ...], ...] | None:
         xyz, rpy = vecs["xyz"], vecs["rpy"]
         if xyz is None or rpy is None:
             return None
-        pose = np.eye(4)
-        pose[:3, :3] = rpy_to_matrix(rpy)
-        pose[:3, 3] = xyz
-        return tuple(tuple(float(x) for x in row) for row in pose)
+        return pose_xyz_rpy(xyz, rpy)
     if not isinstance(raw, list) or len(raw) != 4 or \
             not all(isinstance(r, list) and len(r) == 4 for r in raw):
         c.add(where, raw, "{xyz = [x, y, z], rpy = [roll, pitch, yaw]} in m and rad, or a "

@@ -547,10 +547,7 @@ def _transform(chk: _Checker, path: str, value: Any) -> tuple[tuple[float, ...],
         rpy = chk.vector(f"{path}.rpy", value.get("rpy", [0.0, 0.0, 0.0]), 3)
         if xyz is None or rpy is None:
             return None
-        T = np.eye(4)
-        T[:3, :3] = rpy_to_matrix(rpy)
-        T[:3, 3] = xyz
-        return tuple(tuple(float(x) for x in row) for row in T)
+        return pose_xyz_rpy(xyz, rpy)
     if not isinstance(value, list) or len(value) != 4:
         chk.error(path, value, "a 4x4 list of numbers or a table {xyz, rpy}")
         return None
@@ -583,6 +580,16 @@ def _transform(chk: _Checker, path: str, value: Any) -> tuple[tuple[float, ...],
                  f"{np.max(np.abs(fixed - R)):.3g}); write {{xyz, rpy}} to give it exactly")
     return tuple(tuple(float(x) for x in row) for row in T)
 
+
+
+def pose_xyz_rpy(xyz: Sequence[float],
+                 rpy: Sequence[float]) -> tuple[tuple[float, ...], ...]:
+    """The homogeneous transform (4x4, rows as tuples) of a position ``xyz`` (m, (3,))
+    and a rotation :func:`rpy_to_matrix` of ``rpy`` (rad, (3,))."""
+    T = np.eye(4)
+    T[:3, :3] = rpy_to_matrix(rpy)
+    T[:3, 3] = [float(x) for x in xyz]
+    return tuple(tuple(float(x) for x in row) for row in T)
 
 
 def rpy_to_matrix(rpy: Sequence[float]) -> NDArray[np.float64]:

@@ -85,6 +85,23 @@ static FmuStatus ctrl_check_arm(FmuInstance *instance, const ModelData *m, const
  * when the interpolator needs them, not stored.
  * ------------------------------------------------------------------------ */
 
+/* The checks every kind makes of the path rate and of its points (CTRL_N_POINTS rows:
+ * the start alone for a Cartesian line), as the run file does. */
+static FmuStatus ctrl_check_rate_points(FmuInstance *instance, const ModelData *m,
+                                        const char *fn) {
+    if (!(m->path_hz > 0.0) || !isfinite(m->path_hz)) {
+        return fmu_error(instance, "%s: path_hz = %.16g, expected a finite rate > 0 Hz", fn,
+                         m->path_hz);
+    }
+    for (int i = 0; i < CTRL_N_POINTS * NJ; i++) {
+        if (!isfinite(m->points[i])) {
+            return fmu_error(instance, "%s: points[%d,%d] = %.16g, expected a finite number", fn,
+                             i / NJ + 1, i % NJ + 1, m->points[i]);
+        }
+    }
+    return FMU_OK;
+}
+
 #if CTRL_KIND == CTRL_KIND_CARTESIAN
 /* Sample k of the path into node (3, NJ): q, qd, qdd (CartesianLine._evaluate). The
  * plan evaluated every sample once (ctrl_plan_path), so this one succeeds. */
@@ -114,15 +131,9 @@ static FmuStatus ctrl_plan_path(FmuInstance *instance, ModelData *m, const char 
     CtrlPath *path = &m->path;
     const double T = m->durations[0];
     double T1[16], s_fail = 0.0, detail = 0.0, node[3 * NJ];
-    if (!(m->path_hz > 0.0) || !isfinite(m->path_hz)) {
-        return fmu_error(instance, "%s: path_hz = %.16g, expected a finite rate > 0 Hz", fn,
-                         m->path_hz);
-    }
-    for (int j = 0; j < NJ; j++) {
-        if (!isfinite(m->points[j])) {
-            return fmu_error(instance, "%s: points[1,%d] = %.16g, expected a finite number", fn,
-                             j + 1, m->points[j]);
-        }
+    FmuStatus st = ctrl_check_rate_points(instance, m, fn);
+    if (st != FMU_OK) {
+        return st;
     }
     for (int i = 0; i < 3; i++) {
         if (!isfinite(m->target_xyz[i]) || !isfinite(m->target_rpy[i])) {
@@ -184,15 +195,9 @@ static FmuStatus ctrl_plan_path(FmuInstance *instance, ModelData *m, const char 
     CtrlPath *path = &m->path;
     const double T = m->durations[0];
     int slowest = 0;
-    if (!(m->path_hz > 0.0) || !isfinite(m->path_hz)) {
-        return fmu_error(instance, "%s: path_hz = %.16g, expected a finite rate > 0 Hz", fn,
-                         m->path_hz);
-    }
-    for (int i = 0; i < CTRL_N_POINTS * NJ; i++) {
-        if (!isfinite(m->points[i])) {
-            return fmu_error(instance, "%s: points[%d,%d] = %.16g, expected a finite number", fn,
-                             i / NJ + 1, i % NJ + 1, m->points[i]);
-        }
+    FmuStatus st = ctrl_check_rate_points(instance, m, fn);
+    if (st != FMU_OK) {
+        return st;
     }
     for (int j = 0; j < NJ; j++) {
         if (!(m->vmax[j] > 0.0) || !isfinite(m->vmax[j]) || !(m->amax[j] > 0.0) ||
@@ -243,15 +248,9 @@ static double ctrl_point(const ModelData *m, int i, int j) { return m->points[i 
 /* The checks MultiSegmentPath and the run file make of points and durations. */
 static FmuStatus ctrl_check_path(FmuInstance *instance, const ModelData *m, const char *fn) {
     double total = 0.0;
-    if (!(m->path_hz > 0.0) || !isfinite(m->path_hz)) {
-        return fmu_error(instance, "%s: path_hz = %.16g, expected a finite rate > 0 Hz", fn,
-                         m->path_hz);
-    }
-    for (int i = 0; i < CTRL_N_POINTS * NJ; i++) {
-        if (!isfinite(m->points[i])) {
-            return fmu_error(instance, "%s: points[%d,%d] = %.16g, expected a finite number", fn,
-                             i / NJ + 1, i % NJ + 1, m->points[i]);
-        }
+    FmuStatus st = ctrl_check_rate_points(instance, m, fn);
+    if (st != FMU_OK) {
+        return st;
     }
     for (int i = 0; i < CTRL_N_SEGMENTS; i++) {
         const double h = m->durations[i];

@@ -18,7 +18,7 @@ from armcosim.gateway.can.listener import SharedReceive
 from armcosim.gateway.can.udp_echo import drop_frames, filter_program
 from armcosim.gateway.drives.sim_drive import SimulatedDrive
 from armcosim.models.arm import cached_arm
-from armcosim.models.robot import load_robot_spec
+from armcosim.models.robot import RobotSpec, load_robot_spec
 from tests.reference.cia402_drive import open_bus
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"),
@@ -73,6 +73,27 @@ def test_other_buses_are_left_alone_and_bad_ids_refused() -> None:
         filter_program([])
 
 
+def _twin_and_gateway(monkeypatch: pytest.MonkeyPatch, spec: RobotSpec, group: str,
+                      base_port: int, feedback_timeout: float
+                      ) -> tuple[SimulatedDrive, CanopenBackend]:
+    """The drive twin and the canopen backend (5 ms, lockstep) on one loopback group."""
+    port = base_port + os.getpid() % 1000
+    monkeypatch.setattr(CanopenBackend, "_open_bus",
+                        lambda self, *a, **k: open_bus("udp_multicast", group, port))
+    drive = SimulatedDrive(spec, bus=open_bus("udp_multicast", group, port), period=5e-3,
+                           q0=np.zeros(6))
+    try:
+        be = open_backend("canopen", spec=spec, period=5e-3, q0=np.zeros(6),
+                          interface="udp_multicast", channel=group, pace=False,
+                          feedback_timeout=feedback_timeout)
+    except BaseException:
+        drive.shutdown()
+        drive.bus.shutdown()
+        raise
+    assert isinstance(be, CanopenBackend)
+    return drive, be
+
+
 def test_drive_twin_and_gateway_over_udp_get_none_of_their_own_frames(
         monkeypatch: pytest.MonkeyPatch) -> None:
     # the bench's process layout, in one process: the drive twin and the canopen backend
@@ -87,16 +108,8 @@ def test_drive_twin_and_gateway_over_udp_get_none_of_their_own_frames(
         on_frame(self, msg)
 
     monkeypatch.setattr(SimulatedDrive, "_on_frame", counting)
-    group, port = "239.74.163.22", 45000 + os.getpid() % 1000
-    monkeypatch.setattr(CanopenBackend, "_open_bus",
-                        lambda self, *a, **k: open_bus("udp_multicast", group, port))
-    drive = SimulatedDrive(spec, bus=open_bus("udp_multicast", group, port), period=5e-3,
-                           q0=np.zeros(6))
+    drive, be = _twin_and_gateway(monkeypatch, spec, "239.74.163.22", 45000, 0.1)
     try:
-        be = open_backend("canopen", spec=spec, period=5e-3, q0=np.zeros(6),
-                          interface="udp_multicast", channel=group, pace=False,
-                          feedback_timeout=0.1)
-        assert isinstance(be, CanopenBackend)
         with be:
             be.enable()
             echoed, n_seen = be.stats["echoed"], len(seen)
@@ -150,16 +163,8 @@ def test_feedback_reaches_the_cycle_with_no_receive_thread_at_all(
     # it never got a CPU); every frame reaches the backend through the cycle's drain
     spec = load_robot_spec("puma560")
     arm = cached_arm(spec)
-    group, port = "239.74.163.24", 47000 + os.getpid() % 1000
-    monkeypatch.setattr(CanopenBackend, "_open_bus",
-                        lambda self, *a, **k: open_bus("udp_multicast", group, port))
-    drive = SimulatedDrive(spec, bus=open_bus("udp_multicast", group, port), period=5e-3,
-                           q0=np.zeros(6))
+    drive, be = _twin_and_gateway(monkeypatch, spec, "239.74.163.24", 47000, 0.02)
     try:
-        be = open_backend("canopen", spec=spec, period=5e-3, q0=np.zeros(6),
-                          interface="udp_multicast", channel=group, pace=False,
-                          feedback_timeout=0.02)
-        assert isinstance(be, CanopenBackend)
         with be:
             be.enable()
             shared = be._shared_rx
