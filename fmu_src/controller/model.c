@@ -102,13 +102,14 @@ static FmuStatus ctrl_check_rate_points(FmuInstance *instance, const ModelData *
     return FMU_OK;
 }
 
-#if CTRL_KIND == CTRL_KIND_CARTESIAN
-/* Sample k of the path into node (3, NJ): q, qd, qdd (CartesianLine._evaluate). The
- * plan evaluated every sample once (ctrl_plan_path), so this one succeeds. */
+/* The time of sample k of the path grid at rate (Hz), s (Trajectory.sample's grid). */
 static double ctrl_sample_time(const CtrlPath *path, double rate, double k) {
     return acs_path_grid_time(path->n_samples, rate, path->duration, k);
 }
 
+#if CTRL_KIND == CTRL_KIND_CARTESIAN
+/* Sample k of the path into node (3, NJ): q, qd, qdd (CartesianLine._evaluate). The
+ * plan evaluated every sample once (ctrl_plan_path), so this one succeeds. */
 static int ctrl_cart_sample(const ModelData *m, double rate, double k, double *node,
                             double *s_fail) {
     const CtrlPath *path = &m->path;
@@ -231,10 +232,6 @@ static FmuStatus ctrl_plan_path(FmuInstance *instance, ModelData *m, const char 
     return FMU_OK;
 }
 
-static double ctrl_sample_time(const CtrlPath *path, double rate, double k) {
-    return acs_path_grid_time(path->n_samples, rate, path->duration, k);
-}
-
 /* Sample k of the path into node (3, NJ): q, qd, qdd (TrapezoidalSegment._evaluate). */
 static void ctrl_sample(const ModelData *m, double rate, double k, double *node) {
     const CtrlPath *path = &m->path;
@@ -317,10 +314,6 @@ static FmuStatus ctrl_plan_path(FmuInstance *instance, ModelData *m, const char 
     path->duration = start;
     path->n_samples = acs_path_grid(path->duration, m->path_hz, &path->exact);
     return FMU_OK;
-}
-
-static double ctrl_sample_time(const CtrlPath *path, double rate, double k) {
-    return acs_path_grid_time(path->n_samples, rate, path->duration, k);
 }
 
 /* Sample k of the path into node (3, NJ): q, qd, qdd (MultiSegmentPath._evaluate). */
