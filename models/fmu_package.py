@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
-from .codegen import STRICT_FLAGS
+from .codegen import STRICT_FLAGS, cached_file, compiler_version, sha256
 from .errors import ArmcosimError
 from .fmu_interface import (
     ModelInfo,
@@ -149,10 +149,18 @@ def _copy_into(sources: Path, files: Sequence[Path], taken: dict[str, Path]) -> 
         shutil.copyfile(f, sources / f.name)
 
 
-def _run(command: Sequence[str], what: str, cwd: Path) -> None:
+COMPILE_TIMEOUT = 600.0
+"""s: the longest one compiler process may take (the generated kernels take seconds)."""
+
+
+def _run(command: Sequence[str], what: str, cwd: Path) -> str:
+    """Run one compiler process in ``cwd``; its standard output."""
     _log.debug("%s (in %s): %s", what, cwd, " ".join(command))
     try:
-        result = subprocess.run(command, capture_output=True, text=True, check=False, cwd=cwd)
+        result = subprocess.run(command, capture_output=True, text=True, check=False, cwd=cwd,
+                                timeout=COMPILE_TIMEOUT)
+    except subprocess.TimeoutExpired as err:
+        raise FmuBuildError(f"build_fmu: {what} took more than {COMPILE_TIMEOUT:g} s") from err
     except OSError as err:
         raise FmuBuildError(f"build_fmu: cannot run {command[0]!r} to {what}: {err}") from err
     if result.returncode != 0:
@@ -160,6 +168,20 @@ def _run(command: Sequence[str], what: str, cwd: Path) -> None:
             f"build_fmu: {what} failed (exit code {result.returncode}):\n"
             f"{' '.join(command)}\n{result.stderr.strip()}"
         )
+    return result.stdout
+
+
+def _object_key(compiler: str, command: Sequence[str], name: str, sources_dir: Path) -> str:
+    """Content hash of one object: the compiler's version, the command, and the bytes of
+    the source and of every header it includes (as the preprocessor lists them, ``-MM``:
+    the system headers aside, which the compiler's version stands for)."""
+    deps = _run([*command, "-MM", name], f"list the headers of {name}", sources_dir)
+    files = [d for d in deps.replace("\\\n", " ").split()[1:] if d != "\\"]
+    parts: list[bytes | str] = [compiler_version(compiler), *command]
+    for f in files:
+        path = Path(f) if Path(f).is_absolute() else sources_dir / f
+        parts += [f, path.read_bytes()]
+    return sha256(parts)
 
 
 def compile_binary(
@@ -169,6 +191,7 @@ def compile_binary(
     output: Path,
     object_dir: Path,
     compiler: str = "gcc",
+    object_cache: Path | None = None,
 ) -> Path:
     """Compile ``c_files`` (already in ``sources_dir``) into the shared library ``output``.
 
@@ -176,7 +199,10 @@ def compile_binary(
     :data:`CFLAGS`, its extra flags, ``-I sources_dir`` and the FMI headers, then
     linked with ``-shared -lm``. The compiler runs in ``sources_dir`` and sees bare
     file names, so no build path ends up in the binary: the same sources give the
-    same bytes wherever they are built.
+    same bytes wherever they are built. With ``object_cache`` (a directory), an object
+    whose :func:`_object_key` was compiled before is taken from there: the controller
+    FMU's generated unit (seconds: its kernels are compiled for three instruction
+    sets) is the same for every run file of an arm type.
 
     Returns
     -------
@@ -195,8 +221,20 @@ def compile_binary(
     for c in c_files:
         name = c.path.name
         obj = object_dir.resolve() / (Path(name).stem + ".o")
-        _run([compiler, *CFLAGS, *c.extra_flags, *includes, "-c", name, "-o", str(obj)],
-             f"compile {name}", sources_dir)
+        command = [compiler, *CFLAGS, *c.extra_flags, *includes]
+        if object_cache is None:
+            _run([*command, "-c", name, "-o", str(obj)], f"compile {name}", sources_dir)
+        else:
+            key = _object_key(compiler, command, name, sources_dir)
+            cached = object_cache / f"{Path(name).stem}-{key[:24]}.o"
+
+            def make(tmp: Path, command: list[str] = command, name: str = name) -> Path:
+                _run([*command, "-c", name, "-o", str(tmp.resolve() / "out.o")],
+                     f"compile {name}", sources_dir)
+                return tmp / "out.o"
+
+            cached_file(f"obj_{Path(name).stem}", cached, key, make)
+            shutil.copyfile(cached, obj)
         objects.append(str(obj))
     _run([compiler, "-shared", "-o", str(output.resolve()), *objects, "-lm"],
          f"link {output.name}", sources_dir)
@@ -293,6 +331,7 @@ def build_fmu(
     work_dir: Path,
     compiler: str = "gcc",
     wrapper_dir: Path = WRAPPER_DIR,
+    object_cache: Path | None = None,
 ) -> Path:
     """Build ``output`` (an ``.fmu``) for ``fmi_version`` from ``request``.
 
@@ -311,6 +350,8 @@ def build_fmu(
         C compiler command (GCC or Clang).
     wrapper_dir:
         The generic wrapper sources (``fmu_src``).
+    object_cache:
+        A directory of objects by content hash (:func:`compile_binary`), or None.
 
     Returns
     -------
@@ -327,5 +368,6 @@ def build_fmu(
     binary_name = f"{request.info.model_identifier}.so"
     binary = stage / "binaries" / platform_directory(fmi_version) / binary_name
     compile_binary(sources_dir=stage / "sources", c_files=c_files, output=binary,
-                   object_dir=work_dir / f"fmi{fmi_version}" / "obj", compiler=compiler)
+                   object_dir=work_dir / f"fmi{fmi_version}" / "obj", compiler=compiler,
+                   object_cache=object_cache)
     return zip_directory(stage, output)

@@ -577,7 +577,8 @@ def build_controller_fmu(plan: ControllerPlan, *, fmi_version: int, output: Path
     )
     with codegen.build_lock(f"ctrl_{plan.name}_fmi{fmi_version}"):
         build_fmu(request, fmi_version=2 if fmi_version == 2 else 3, output=output,
-                  work_dir=work / "build", compiler=codegen.CC)
+                  work_dir=work / "build", compiler=codegen.CC,
+                  object_cache=codegen.build_dir() / "obj_cache")
     return output
 
 
