@@ -571,6 +571,7 @@ def build_controller_fmu(plan: ControllerPlan, *, fmi_version: int, output: Path
                        inputs / "servo.inc", codegen.CSRC_DIR / "servo.h",
                        inputs / "planner.inc", codegen.CSRC_DIR / "planner.h",
                        inputs / "ik.inc", codegen.CSRC_DIR / "ik.h",
+                       codegen.CSRC_DIR / "gen_call.h",
                        inputs / "cartesian.inc", codegen.CSRC_DIR / "cartesian.h",
                        gen / f"{GEN_NAME}.inc", gen / f"{GEN_NAME}.h"),
         documentation=doc,

@@ -8,32 +8,10 @@
 #include <string.h>
 
 #include "armcosim_gen.h"
+#include "gen_call.h"
 #include "ik.h"
 
 #define CART_PI 3.14159265358979323846
-#define CART_MAX_IW 64
-#define CART_MAX_W 1024 /* SX functions need none; checked per call */
-
-typedef int (*cart_fn)(const casadi_real **arg, casadi_real **res, casadi_int *iw,
-                       casadi_real *w, int mem);
-typedef int (*cart_work_fn)(casadi_int *sz_arg, casadi_int *sz_res, casadi_int *sz_iw,
-                            casadi_int *sz_w);
-
-/* One call of a generated (SX) function: no memory object, mem 0. */
-static int cart_call(cart_fn f, cart_work_fn work, int n_in, const casadi_real **arg,
-                     int n_out, casadi_real **res)
-{
-    casadi_int sz_arg, sz_res, sz_iw, sz_w;
-    casadi_int iw[CART_MAX_IW];
-    casadi_real w[CART_MAX_W];
-    if (work(&sz_arg, &sz_res, &sz_iw, &sz_w) != 0 || sz_arg != n_in || sz_res != n_out ||
-        sz_iw > CART_MAX_IW || sz_w > CART_MAX_W)
-        return -1;
-    return f(arg, res, iw, w, 0);
-}
-
-#define CART_CALL(name, n_in, arg, n_out, res) \
-    cart_call(name, name##_work, n_in, arg, n_out, res)
 
 /* Column-major (CasADi) 6x6 into row-major. */
 static void cart_rows(const double *cm, double *rm)
@@ -51,7 +29,7 @@ static int cart_jacob0(const double *q, const double *k, double *J)
     arg[0] = q;
     arg[1] = k;
     res[0] = cm;
-    if (CART_CALL(acs_jacob0, 2, arg, 1, res) != 0) return -1;
+    if (ACS_GEN_CALL(acs_jacob0, 2, arg, 1, res) != 0) return -1;
     cart_rows(cm, J);
     return 0;
 }
@@ -65,7 +43,7 @@ static int cart_jacob0_dot(const double *q, const double *qd, const double *k, d
     arg[1] = qd;
     arg[2] = k;
     res[0] = cm;
-    if (CART_CALL(acs_jacob0_dot, 3, arg, 1, res) != 0) return -1;
+    if (ACS_GEN_CALL(acs_jacob0_dot, 3, arg, 1, res) != 0) return -1;
     cart_rows(cm, Jd);
     return 0;
 }
@@ -270,7 +248,7 @@ int acs_cart_plan(acs_cart_line *line, const double *k, const double *q_start,
     arg[0] = q_start;
     arg[1] = k;
     res[0] = cm;
-    if (CART_CALL(acs_fkine, 2, arg, 1, res) != 0) return ACS_CART_FAILED;
+    if (ACS_GEN_CALL(acs_fkine, 2, arg, 1, res) != 0) return ACS_CART_FAILED;
     for (i = 0; i < 4; ++i)
         for (j = 0; j < 4; ++j) line->T0[i * 4 + j] = cm[j * 4 + i];
     for (i = 0; i < 3; ++i) line->dp[i] = T1[i * 4 + 3] - line->T0[i * 4 + 3];

@@ -13,6 +13,7 @@
 #include <stddef.h>
 
 #include "armcosim_gen.h"
+#include "gen_call.h"
 
 /* Special geometry (a1 = 0, sin alpha1 = 0, ...) when |e| <= GEOM_TOL; a robot near it
  * takes the special case and the Newton step on pc removes the model error, which
@@ -49,33 +50,9 @@
  * them, and loses their digits to cancellation). */
 #define FAR_ROOT 1e4
 
-#define IK_MAX_IW 16
-#define IK_MAX_W 64 /* SX functions need none; checked per call */
 #define IK_MAX_ARM 8 /* candidates: 4 roots x 2 branches */
 
 #define IK_PI 3.14159265358979323846
-
-typedef int (*ik_fn)(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
-                     int mem);
-typedef int (*ik_work_fn)(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw,
-                          casadi_int* sz_w);
-
-/* One call of a generated function. SX functions need no memory object, so mem 0
- * is used without checkout/release; their argument and result counts are exactly
- * their inputs and outputs, so arg and res are passed as they are. */
-static int ik_call(ik_fn f, ik_work_fn work, int n_in, const casadi_real** arg, int n_out,
-                   casadi_real** res)
-{
-    casadi_int sz_arg, sz_res, sz_iw, sz_w;
-    casadi_int iw[IK_MAX_IW];
-    casadi_real w[IK_MAX_W];
-    if (work(&sz_arg, &sz_res, &sz_iw, &sz_w) != 0 || sz_arg != n_in || sz_res != n_out
-        || sz_iw > IK_MAX_IW || sz_w > IK_MAX_W)
-        return -1;
-    return f(arg, res, iw, w, 0);
-}
-
-#define IK_CALL(name, n_in, arg, n_out, res) ik_call(name, name##_work, n_in, arg, n_out, res)
 
 typedef struct {
     double info[8]; /* kind, e1, e2, case table[4], L */
@@ -531,7 +508,7 @@ static int polish_arm(ik_arm* arm, const double* pc, const double* k, double tol
         out[0] = pc_q;
         out[1] = J;
         out[2] = cs;
-        if (IK_CALL(acs_ik_arm, 2, arg, 3, out) != 0) return -1;
+        if (ACS_GEN_CALL(acs_ik_arm, 2, arg, 3, out) != 0) return -1;
         for (i = 0; i < 3; ++i) r[i] = pc_q[i] - pc[i];
         if (step > 0) {
             res = sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
@@ -548,7 +525,7 @@ static int polish_arm(ik_arm* arm, const double* pc, const double* k, double tol
         if (step == POLISH_STEPS - 1) {
             /* evaluate the last step */
             arg[0] = q;
-            if (IK_CALL(acs_ik_arm, 2, arg, 3, out) != 0) return -1;
+            if (ACS_GEN_CALL(acs_ik_arm, 2, arg, 3, out) != 0) return -1;
             for (i = 0; i < 3; ++i) r[i] = pc_q[i] - pc[i];
             res = sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
             if (res < arm->res) {
@@ -604,11 +581,11 @@ static int stage1(const ik_robot* rb, int which, const double* pc, const double*
     arg[1] = k;
     out[0] = coef;
     if (which == 0)
-        rc = IK_CALL(acs_ik_eq0, 2, arg, 1, out);
+        rc = ACS_GEN_CALL(acs_ik_eq0, 2, arg, 1, out);
     else if (which == 1)
-        rc = IK_CALL(acs_ik_eq1, 2, arg, 1, out);
+        rc = ACS_GEN_CALL(acs_ik_eq1, 2, arg, 1, out);
     else
-        rc = IK_CALL(acs_ik_eq2, 2, arg, 1, out);
+        rc = ACS_GEN_CALL(acs_ik_eq2, 2, arg, 1, out);
     if (rc != 0) return -1;
     if (rb->info[0] == 0.0)
         *n_roots = trig_roots(coef, coef[5], xs, degenerate);
@@ -631,9 +608,9 @@ static int back_substitute(int which, const double* pc, const double* x, const d
     out[1] = cs;
     out[2] = res;
     out[3] = disc;
-    if (which == 0) return IK_CALL(acs_ik_back0, 4, arg, 4, out);
-    if (which == 1) return IK_CALL(acs_ik_back1, 4, arg, 4, out);
-    return IK_CALL(acs_ik_back2, 4, arg, 4, out);
+    if (which == 0) return ACS_GEN_CALL(acs_ik_back0, 4, arg, 4, out);
+    if (which == 1) return ACS_GEN_CALL(acs_ik_back1, 4, arg, 4, out);
+    return ACS_GEN_CALL(acs_ik_back2, 4, arg, 4, out);
 }
 
 static int arm_solutions(const ik_robot* rb, const double* pc, const double* k, ik_arm* arms,
@@ -725,7 +702,7 @@ static int solve_pose(const double* T, const double* k, double* q_out, int* flag
         out[0] = rb.info;
         out[1] = rb.revolute;
         out[2] = rb.qlim;
-        if (IK_CALL(acs_ik_info, 1, arg, 3, out) != 0) {
+        if (ACS_GEN_CALL(acs_ik_info, 1, arg, 3, out) != 0) {
             *reason = ACS_IK_EVAL_FAILED;
             return 0;
         }
@@ -733,7 +710,7 @@ static int solve_pose(const double* T, const double* k, double* q_out, int* flag
         arg[1] = k;
         out[0] = pc;
         out[1] = Rw;
-        if (IK_CALL(acs_ik_target, 2, arg, 2, out) != 0) {
+        if (ACS_GEN_CALL(acs_ik_target, 2, arg, 2, out) != 0) {
             *reason = ACS_IK_EVAL_FAILED;
             return 0;
         }
@@ -779,7 +756,7 @@ static int solve_pose(const double* T, const double* k, double* q_out, int* flag
         out[1] = qw;
         out[2] = &sigma;
         out[3] = &sb;
-        if (IK_CALL(acs_ik_wrist, 3, arg, 4, out) != 0) {
+        if (ACS_GEN_CALL(acs_ik_wrist, 3, arg, 4, out) != 0) {
             *reason = ACS_IK_EVAL_FAILED;
             return 0;
         }
@@ -796,7 +773,7 @@ static int solve_pose(const double* T, const double* k, double* q_out, int* flag
             qw[5] += c;
         } else {
             out[0] = qw;
-            if (IK_CALL(acs_ik_wrist_sing, 3, arg, 1, out) != 0) {
+            if (ACS_GEN_CALL(acs_ik_wrist_sing, 3, arg, 1, out) != 0) {
                 *reason = ACS_IK_EVAL_FAILED;
                 return 0;
             }
