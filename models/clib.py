@@ -240,6 +240,12 @@ class Library:
         return generated_prototype(m.group(2), self.casadi_int)
 
 
+def doubles(a: Any) -> Any:
+    """``double *`` to the data of the C-contiguous float64 NumPy array ``a`` (the caller
+    keeps ``a`` alive for the call)."""
+    return a.ctypes.data_as(_DOUBLE_P)
+
+
 def pointer_arg(address: int) -> Any:
     """The pointer ``address`` as a prebuilt argument of an unchecked per-step call.
 

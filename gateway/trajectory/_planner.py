@@ -17,10 +17,10 @@ from typing import Any
 import numpy as np
 
 from armcosim.models import clib, codegen
+from armcosim.models.clib import doubles as _p
 
 from ._validate import FloatArray
 
-_DP = ctypes.POINTER(ctypes.c_double)
 _VIA_METHODS = {"spline": 0, "heuristic": 1}  # planner.h ACS_VIA_*
 
 
@@ -34,10 +34,6 @@ def library() -> clib.Library:
 def function(name: str) -> Any:
     """The planner's C function ``name``, typed as ``clib`` declares it."""
     return library().function(name)
-
-
-def _p(a: FloatArray) -> Any:
-    return a.ctypes.data_as(_DP)
 
 
 def _c(a: object) -> FloatArray:

@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import ctypes
 import math
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from armcosim.models.arm import Arm
+from armcosim.models.clib import doubles as _p
 from armcosim.models.errors import ModelEvalError
 
 from ..errors import ConfigError
@@ -37,11 +37,6 @@ CHECK_POINTS = 400
 #: (ACS_CART_BRANCH_JUMP)
 BRANCH_JUMP = 0.2
 _UNREACHABLE, _SINGULAR, _BRANCH = 1, 2, 3  # cartesian.h ACS_CART_*
-_DP = ctypes.POINTER(ctypes.c_double)
-
-
-def _p(a: FloatArray) -> Any:
-    return a.ctypes.data_as(_DP)
 
 
 def _rigid(name: str, T: npt.ArrayLike) -> FloatArray:

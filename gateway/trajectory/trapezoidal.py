@@ -91,25 +91,18 @@ class TrapezoidalSegment(Trajectory):
                 f"(distance {abs(float(qfv[slowest] - q0v[slowest]))!r}, vmax "
                 f"{float(vlim[slowest])!r}, amax {float(alim[slowest])!r})",
             )
-        total = plan.total
-        self._plan = plan
-        v, blend, t_joint = plan.v, plan.tb, plan.tj
-
+        self._plan = plan  # its v, tb, tj are the profile's (cruise, blend, arrival)
         self._n = n
-        self._duration = total
         self._q0, self._qf = q0v, qfv
-        self._v = v
-        self._tb = blend
-        self._tj = t_joint
         self._vmax = vlim
         self._amax = alim
-        for arr in (self._q0, self._qf, self._v, self._tb, self._tj, self._vmax, self._amax):
+        for arr in (self._q0, self._qf, plan.v, plan.tb, plan.tj, self._vmax, self._amax):
             arr.setflags(write=False)
 
     @property
     def duration(self) -> float:
         """Duration (s): the common time, or the longest joint time if unsynchronised."""
-        return self._duration
+        return self._plan.total
 
     @property
     def n_joints(self) -> int:
@@ -139,22 +132,22 @@ class TrapezoidalSegment(Trajectory):
     @property
     def cruise_velocity(self) -> FloatArray:
         """Peak speed |qd| per joint (rad/s or m/s), shape (joints,), <= vmax."""
-        return self._v
+        return self._plan.v
 
     @property
     def blend_time(self) -> FloatArray:
         """Duration of each acceleration (= deceleration) phase (s), shape (joints,)."""
-        return self._tb
+        return self._plan.tb
 
     @property
     def joint_durations(self) -> FloatArray:
         """Time at which each joint arrives (s), shape (joints,)."""
-        return self._tj
+        return self._plan.tj
 
     @property
     def triangular(self) -> npt.NDArray[np.bool_]:
         """Per joint: moves but has no cruise phase, shape (joints,)."""
-        out: npt.NDArray[np.bool_] = (self._v > 0.0) & (2.0 * self._tb >= self._tj)
+        out: npt.NDArray[np.bool_] = (self._plan.v > 0.0) & (2.0 * self._plan.tb >= self._plan.tj)
         return out
 
     def _evaluate(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
