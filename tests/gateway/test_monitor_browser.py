@@ -104,10 +104,11 @@ def test_live_run_matches_the_recording_gains_edit_and_controlled_stop(tmp_path:
                  " && window.armcosim.latest.t > 0.8")
         page.click("#btn-stop")
         _wait(s, "window.armcosim.status.run === 2 && window.armcosim.status.state === 'stopped'")
-        page.wait_for_timeout(300)
+        # the banner and the state line are drawn in a later drawing frame: wait for the DOM
+        _wait(s, "!document.getElementById('banner').hidden"
+              " && document.getElementById('banner-text').textContent.includes('Controlled stop')"
+              " && document.getElementById('state').textContent === 'stopped'")
         assert page.is_visible("#banner")
-        assert "Controlled stop" in (page.text_content("#banner-text") or "")
-        assert page.text_content("#state") == "stopped"
         s.screenshot(ARTIFACTS / "monitor-stopped.png")
         run2 = srv.manager.current
         assert not s.errors, s.errors
@@ -228,6 +229,10 @@ def test_settings_between_runs_drive_panel_and_fault_reset(tmp_path: Path) -> No
         page.click("#btn-apply")
         wait_for(lambda: srv.manager.settings.law == "computed_torque", what="the settings")
         assert srv.manager.settings.servo_hz == 500.0 and srv.manager.settings.path_hz == 50.0
+        # Revert restores what the page last heard from the server, which broadcasts the new
+        # settings after its reply: wait for the page to have them (CI once reverted to 1000).
+        _wait(s, "window.armcosim.settings.servo_hz === 500"
+              " && window.armcosim.settings.law === 'computed_torque'")
         page.fill("#servo-hz", "700")  # 1.43 ms: not a multiple of the 1 ms model step
         page.click("#btn-apply")
         _wait(s, "document.getElementById('pid-note').classList.contains('err')")
