@@ -175,6 +175,42 @@ def hook_cost_us(every: int = 10, n: int = 20_000) -> float:
     return best * 1e6 / every
 
 
+def tick_cost_us(steps: int = 600_000, n: int = 200) -> tuple[float, float]:
+    """µs one bridge tick spends gathering its samples, and the floor (median of ``n``).
+
+    Ours: :meth:`~armcosim.gateway.monitor.tap.LoopTap.read_records` of the newest 32
+    published samples (the :class:`~armcosim.gateway.monitor.bridge.Collector`'s
+    ``per_tick``) from a recording of ``steps`` servo steps (600 000: ten minutes at
+    1 kHz), under the loop's GIL. The floor: the same rows copied from one contiguous
+    (samples, record width) array by one fancy index. Until issue 20 the channels were
+    read with ``np.take(..., out=...)``, which copies a strided source whole first:
+    about 3.6 ms per channel at this length, 11 % of a core in the bridge thread.
+    """
+    from armcosim.gateway.monitor.frames import record_width
+    from armcosim.gateway.monitor.tap import LoopTap
+    from armcosim.gateway.record import Recorder
+
+    rec = Recorder(steps)
+    rec.n = steps
+    tap = LoopTap(every=10, capacity=2048)
+    tap.attach(rec)
+    for k in range(0, steps, 10)[-2048:]:
+        tap.publish(k, False, None)
+    flat = np.zeros((steps, record_width(6)))
+    rows = np.arange(steps - 320, steps, 10)
+    ours: list[float] = []
+    floor: list[float] = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        tap.read_records(tap.seq - 32, limit=32)
+        t1 = time.perf_counter()
+        flat[rows].copy()
+        t2 = time.perf_counter()
+        ours.append(t1 - t0)
+        floor.append(t2 - t1)
+    return statistics.median(ours) * 1e6, statistics.median(floor) * 1e6
+
+
 SCHED: dict[str, Any] = {"sched": "default", "sched_priority": None}  # --sched, --priority
 SCHED_GOT: list[str] = []  # what the bare rounds' threads got
 
@@ -621,6 +657,7 @@ def main(argv: list[str] | None = None) -> int:
     burner_cpu = CPU_RATES["neighbour"]
     w0, w1 = statistics.median(without), statistics.median(with_)
     hook_us = hook_cost_us()
+    tick_us, tick_floor_us = tick_cost_us()
     c0, c1 = statistics.median(CPU_RATES["without"]), statistics.median(CPU_RATES["with"])
     b0, b1 = max(without), max(with_)
     # each monitored round against the bare rounds either side of it: the machine's
@@ -649,6 +686,9 @@ def main(argv: list[str] | None = None) -> int:
         "in_loop_cpu_pct": {k: statistics.median(v) if v else None
                             for k, v in IN_LOOP_CPU.items()},
         "hook_us_per_step": hook_us, "hook_pct_of_step": 100.0 * hook_us * 1e-6 * w0,
+        # one bridge tick's gathering of its samples (a 600 000-step recording) and the
+        # floor (the same rows from one contiguous array), µs, median
+        "tick_gather_us": tick_us, "tick_gather_floor_us": tick_floor_us,
         "rounds_without": without, "rounds_with": with_, "tabs": args.tabs, "pinned": pinned,
         "mode": "session" if args.session else "fresh per round",
         "sched": SCHED_GOT[-1] if SCHED_GOT else "default (as started)",
@@ -681,6 +721,8 @@ def main(argv: list[str] | None = None) -> int:
               + " … ".join(f"{x:.1f}" for x in result["paired_slowdown_ci95_pct"]) + " %)")
         print(f"  observer hook alone: {hook_us:.2f} µs per step "
               f"({result['hook_pct_of_step']:.1f} % of a bare step)")
+        print(f"  one bridge tick gathers its 32 samples of a 600 000-step run in "
+              f"{tick_us:.1f} µs (floor, one contiguous copy: {tick_floor_us:.1f} µs)")
         print(f"  per CPU second of the loop's thread: {c0:.0f} vs {c1:.0f} steps "
               f"({result['cpu_slowdown_pct']:.1f} % slower; other load on the machine "
               "does not enter)")

@@ -182,9 +182,12 @@ class LoopTap:
         col = _COLUMNS
         out[:, 0] = idx
         out[:, 1] = k
-        np.take(rec.t, k, out=out[:, 2], mode="clip")
+        # Fancy indexing, not np.take(..., out=...): the channels are strided views of the
+        # recorder's block, and take copies a non-contiguous source whole before it picks
+        # the rows (3.6 ms per channel for a 600 000-step run, with the loop's GIL held).
+        out[:, 2] = rec.t[k]
         for name in ("q", "q_ref", "e", "tau"):
-            np.take(rec.data[name], k, axis=0, out=out[:, col[name]], mode="clip")
+            out[:, col[name]] = rec.data[name][k]
         out[:, col["sat"].start] = rec.saturated[k]
         out[:, col["stop"].start] = stopping
         return out, max(0, int(idx[0]) - seq)

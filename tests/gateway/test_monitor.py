@@ -39,7 +39,7 @@ from armcosim.gateway.monitor.hub import Cursor, Hub
 from armcosim.gateway.monitor.kinematics import arm_frames, pose_message
 from armcosim.gateway.monitor.protocol import MAX_MESSAGE, ProtocolError, parse_request
 from armcosim.gateway.monitor.server import MonitorServer, is_loopback
-from armcosim.gateway.record import Recorder, read_run
+from armcosim.gateway.record import CHANNELS, Recorder, read_run
 from armcosim.gateway.report import arm_points
 from armcosim.gateway.supervisor import Supervisor
 from armcosim.models.robot import load_robot_spec
@@ -305,6 +305,35 @@ def test_tap_keeps_the_newest_samples_and_counts_the_gap() -> None:
         LoopTap(every=0)
     with pytest.raises(GatewayError, match="new tap per run"):
         tap.attach(_recording(10))
+
+
+def test_tap_records_are_the_recorders_rows_in_the_documented_layout() -> None:
+    """read_records gathers the published steps' rows from the recorder's block (strided
+    channel views); the frame, read by the independent reader, holds exactly those rows."""
+    from armcosim.gateway.monitor import frames
+
+    rng = np.random.default_rng(11)
+    rec = Recorder(5000)
+    rec.block[:] = rng.normal(size=rec.block.shape)
+    rec.t[:] = np.arange(rec.capacity) * 1e-3
+    rec.saturated[:] = rng.integers(0, 64, size=rec.capacity)
+    rec.n = rec.capacity
+    tap = LoopTap(every=7, capacity=16)
+    tap.attach(rec)
+    steps = [7 * i for i in range(40)]
+    for i, k in enumerate(steps):
+        tap.publish(k, i >= 38, None)
+    records, gap = tap.read_records(20, limit=10)
+    assert gap == 10  # 20..29 were passed over for the newest 10
+    got = frame_reader.decode(frames.encode(1, records, 6))["samples"]
+    k = np.array(steps[30:])
+    assert got["seq"].tolist() == list(range(30, 40)) and got["k"].tolist() == k.tolist()
+    assert np.array_equal(got["t"], rec.t[k])
+    for name in ("q", "q_ref", "e", "tau"):
+        assert np.array_equal(got[name], rec.block[k, CHANNELS.index(name), :]), name
+    assert np.array_equal(got["sat"], rec.saturated[k])
+    assert got["stop"].tolist() == [0.0] * 8 + [1.0] * 2
+    assert np.isnan(got["tool"]).all() and np.isnan(got["tool_ref"]).all()
 
 
 def test_tap_reader_never_sees_a_torn_sample() -> None:
