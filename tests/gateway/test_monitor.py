@@ -321,8 +321,8 @@ def test_tap_records_are_the_recorders_rows_in_the_documented_layout() -> None:
     tap = LoopTap(every=7, capacity=16)
     tap.attach(rec)
     steps = [7 * i for i in range(40)]
-    for i, k in enumerate(steps):
-        tap.publish(k, i >= 38, None)
+    for i, step in enumerate(steps):
+        tap.publish(step, i >= 38, None)
     records, gap = tap.read_records(20, limit=10)
     assert gap == 10  # 20..29 were passed over for the newest 10
     got = frame_reader.decode(frames.encode(1, records, 6))["samples"]
