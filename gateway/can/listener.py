@@ -84,9 +84,9 @@ class SharedReceive:
     for the descriptor (``select``) without the lock, so it never holds up a drain.
     """
 
-    def __init__(self, bus: Any) -> None:
+    def __init__(self, bus: Any, fd: int | None = None) -> None:
         self.bus = bus
-        self._fd = int(bus.fileno())
+        self._fd = int(bus.fileno()) if fd is None else fd  # fd: the caller asked already
         if self._fd < 0:
             raise ValueError(f"{bus!r}: no file descriptor to wait on")
         self.channel_info = f"{bus.channel_info} (shared receive)"
@@ -101,7 +101,7 @@ class SharedReceive:
             fd = int(bus.fileno())
         except (NotImplementedError, AttributeError, OSError, ValueError):
             return None
-        return cls(bus) if fd >= 0 else None
+        return cls(bus, fd) if fd >= 0 else None
 
     def fileno(self) -> int:
         """Not offered: the Notifier must read in a thread (it waits in :meth:`recv`)."""
