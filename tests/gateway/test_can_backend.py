@@ -435,23 +435,55 @@ def test_unused_fault_bus_is_transparent() -> None:
         assert be.state.age == 0 and not be.fault
 
 
-def test_a_late_cycle_skips_slots_and_never_bursts() -> None:
+class _PacingClock:
+    """The backend's pacing clock, advanced by the test alone: ``perf_counter`` reads it,
+    ``wait_until`` moves it to the deadline (no real sleep), and ``stall`` is the gateway's
+    process losing its CPU. Every other ``time`` function is the real one."""
+
+    def __init__(self) -> None:
+        self.now = 1000.0
+
+    def perf_counter(self) -> float:
+        return self.now
+
+    def wait_until(self, deadline: float, spin: float) -> float:
+        self.now = max(self.now, deadline)
+        return self.now
+
+    def stall(self, seconds: float) -> None:
+        self.now += seconds
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(time, name)
+
+
+def test_a_late_cycle_skips_slots_and_never_bursts(monkeypatch: pytest.MonkeyPatch) -> None:
+    # On the pacing clock alone (deterministic, whatever the machine's load): SYNC n goes
+    # out at slot n; a stall of 3.4 periods after SYNC 19 makes slot 20 late, and the
+    # backend skips slots 20-22 (the 3 it missed) and sends at slot 23, never back to back
+    from armcosim.gateway.backends import canopen as backend_module
+
+    clock = _PacingClock()
+    monkeypatch.setattr(backend_module, "time", clock)
+    monkeypatch.setattr(backend_module, "wait_until", clock.wait_until)
     period = 5e-3
     with _backend(period=period, pace=True, realtime=False) as be:
         be.enable()
+        t0 = clock.now
         for k in range(40):
             be.write_torque(np.zeros(6))
             if k == 20:
-                time.sleep(3.4 * period)  # the gateway's process stalls
+                clock.stall(3.4 * period)  # the gateway's process stalls
             be.advance()
         timing = be.cycle_timing()
+        sent = np.frombuffer(be._sync_log, dtype=float)
+    slots = np.rint((sent[-40:] - sent[-40]) / period)
+    assert slots.tolist() == list(range(20)) + list(range(23, 43)), slots
+    assert clock.now - t0 >= 42 * period
     assert timing["syncs"] == 40.0
-    # the missed slots are skipped, not caught up: a burst would send the 3 missed
-    # SYNCs back to back (~0.05 ms apart); on a loaded machine one or two sends can
-    # still come late after their deadline check, so two short intervals are allowed
-    assert timing["intervals_under_0.5T"] <= 2.0, timing
-    assert timing["skipped_slots"] >= 3.0 and timing["late_cycles"] >= 1.0, timing
-    assert timing["intervals_over_1.5T"] >= 1.0 and timing["missed_cycles"] >= 1.0, timing
+    assert timing["intervals_under_0.5T"] == 0.0, timing
+    assert timing["skipped_slots"] == 3.0 and timing["late_cycles"] == 1.0, timing
+    assert timing["intervals_over_1.5T"] == 1.0 and timing["missed_cycles"] >= 1.0, timing
 
 
 def _until(done: Callable[[], bool], what: str) -> None:
