@@ -99,7 +99,9 @@ def compile_ours(info: codegen.ArmBuild) -> Path:
     """The C harness linked with the arm type's generated C, product flags; cached."""
     src = HARNESS / "ours.c"
     trig = generate_sincos6(bench_dir() / "trig")
-    key = content_key([src.read_bytes(), info.source.read_bytes(), info.header.read_bytes(),
+    gen_call = codegen.CSRC_DIR / "gen_call.h"
+    key = content_key([src.read_bytes(), gen_call.read_bytes(), info.source.read_bytes(),
+                       info.header.read_bytes(),
                        trig.read_bytes(), codegen.CC.encode(),
                        " ".join(codegen.STRICT_FLAGS).encode(),
                        " ".join(codegen.generated_flags()).encode()])
@@ -115,8 +117,8 @@ def compile_ours(info: codegen.ArmBuild) -> Path:
                 "compiling the generated C")
     run_checked([codegen.CC, *flags, *generated, "-c", str(trig), "-o", str(objs[1])],
                 "compiling bench_trig.c")
-    run_checked([codegen.CC, *flags, "-I", str(info.gen_dir), "-c", str(src), "-o", str(objs[2])],
-                "compiling ours.c")
+    run_checked([codegen.CC, *flags, "-I", str(info.gen_dir), "-I", str(codegen.CSRC_DIR),
+                 "-c", str(src), "-o", str(objs[2])], "compiling ours.c")
     run_checked([codegen.CC, "-o", str(exe) + ".tmp", *map(str, objs), "-ldl", "-lm"],
                 "linking ours")
     Path(str(exe) + ".tmp").replace(exe)
