@@ -251,12 +251,19 @@ def _bare_rate(cfg: RunConfig, key: str) -> float:
     r = loop.run()
     if r.status != "completed":
         raise SystemExit(f"bench run failed: {r.reason}")
-    CPU_RATES[key].append(r.steps / _THREAD_CPU.pop(id(loop), math.nan))
+    _note_loop(loop, r.steps, key)
+    return r.steps / r.wall_time
+
+
+def _note_loop(loop: ControlLoop, steps: int, key: str) -> None:
+    """File what :func:`_timed_run` noted of ``loop`` under ``key``: its CPU-time rate
+    (``CPU_RATES``), where its wall time went (``WAITS``) and the child processes' CPU
+    meanwhile (``IN_LOOP_CPU``); the last two only for the keys they keep."""
+    CPU_RATES[key].append(steps / _THREAD_CPU.pop(id(loop), math.nan))
     if key in WAITS and id(loop) in _THREAD_WAIT:
         WAITS[key].append(_THREAD_WAIT.pop(id(loop)))
     if key in IN_LOOP_CPU and id(loop) in _CHILD_CPU:
         IN_LOOP_CPU[key].append(_CHILD_CPU.pop(id(loop)))
-    return r.steps / r.wall_time
 
 
 @contextmanager
@@ -403,11 +410,7 @@ def run_watched(manager: RunManager) -> tuple[Run, float]:
     r = run.result
     if r is None or r.status != "completed" or run.loop is None:
         raise SystemExit(f"the monitored run failed: {run.reason}")
-    CPU_RATES["with"].append(r.steps / _THREAD_CPU.pop(id(run.loop), math.nan))
-    if id(run.loop) in _THREAD_WAIT:
-        WAITS["with"].append(_THREAD_WAIT.pop(id(run.loop)))
-    if id(run.loop) in _CHILD_CPU:
-        IN_LOOP_CPU["with"].append(_CHILD_CPU.pop(id(run.loop)))
+    _note_loop(run.loop, r.steps, "with")
     return run, r.steps / r.wall_time
 
 
