@@ -155,9 +155,9 @@ class SimBackend(ArmBackend):
         evaluated once, at the end, instead of after every period)."""
         if self._is_shutdown:
             self._check_open("advance_periods")
+        if n == 0:
+            return
         if n < 1:
-            if n == 0:
-                return
             raise ConfigError(f"advance_periods: n = {n!r}, expected >= 0")
         args = self._periods_p.get(n)
         if args is None:  # built once per count (the drives use one or two)
