@@ -27,8 +27,8 @@ period late, the cycle-period jitter ``|T_n − T|`` of the SYNC send instants (
 p99, max, ms), the SYNC → all-feedback latency, and how the run ended; also
 ``feedback_late`` (axis-cycles whose answer came after the wait, before the next SYNC:
 taken a cycle later), ``feedback_missed`` (axis-cycles with no new answer), ``drained``
-(frames the cycle's thread took off the socket itself because the receive thread had
-not run yet) and ``echo_filter`` (own echoed frames dropped by the socket). In the same
+(frames the cycle's thread took off the socket itself while it waited for its feedback,
+``SharedReceive.collect``) and ``echo_filter`` (own echoed frames dropped by the socket). In the same
 run, the floor: a bare loop paced the same way with no work (``floor.late_cycles``,
 ``floor.intervals_over_1.5T``, ``floor.duration_s``). Acceptance: at 500 Hz missed
 ≤ 2 × the floor's rate + 2 and p99 ≤ 0.1 ms; at 1 kHz p99 ≤ 0.2 ms and missed ≤ 3 ×

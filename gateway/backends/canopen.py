@@ -1032,11 +1032,16 @@ class CanopenBackend(ArmBackend):
             self._sync_log.append(t_sync)
         self._n_sync += 1
         self.stats["sync"] += 1
-        if not self._fresh.wait(self.watchdog.feedback_timeout) and self._shared_rx is not None:
-            # the feedback may be waiting on the socket for a receive thread that has not
-            # had a CPU yet: this thread is running, so it takes those frames itself
+        if self._shared_rx is None:
+            self._fresh.wait(self.watchdog.feedback_timeout)  # the receive thread sets it
+        else:
+            # a bus with a descriptor: this thread, which is running, takes its feedback
+            # off the socket itself (no hand-off from a receive thread that may not have a
+            # CPU yet); the receive thread keeps what comes outside the window
             try:
-                self.stats["drained"] += self._shared_rx.drain(self._listener.on_message_received)
+                self.stats["drained"] += self._shared_rx.collect(
+                    self._listener.on_message_received, self._fresh.is_set,
+                    t_sync + self.watchdog.feedback_timeout)
             except (can.CanError, OSError) as err:
                 self._on_receive_problem(None, err)
         if self._n_timed < self._timing_cap:

@@ -132,6 +132,39 @@ class SharedReceive:
             self._held = False
             self._lock.release()
 
+    def collect(self, handle: Callable[[can.Message], None], complete: Callable[[], bool],
+                deadline: float, limit: int = 256) -> int:
+        """Receive and handle frames in this thread until ``complete()`` or ``deadline``.
+
+        The cycle's wait for its feedback: the frames are taken off the socket by the
+        thread that needs them, so no receive thread has to wake, take the GIL and then
+        wake the cycle (two hand-offs per cycle, each one a scheduler decision on a busy
+        machine). The lock is held for the whole wait, so the receive thread, woken by
+        the same frames, blocks outside the GIL until the window ends and then takes what
+        is left (heartbeats, EMCYs, SDO answers, late TPDOs). ``deadline`` is on
+        ``time.perf_counter()``'s clock; ``limit`` bounds the frames taken in one wait (a
+        flooded bus cannot hold the cycle past its deadline by more than that many).
+        Returns how many frames it handled.
+        """
+        left = deadline - time.perf_counter()
+        if left <= 0 or not self._lock.acquire(timeout=left):
+            return 0
+        n = 0
+        try:
+            while n < limit and not complete():
+                msg: can.Message | None = self.bus.recv(0)
+                if msg is not None:
+                    handle(msg)
+                    n += 1
+                    continue
+                left = deadline - time.perf_counter()
+                if left <= 0:
+                    break
+                select.select([self._fd], [], [], left)
+        finally:
+            self._lock.release()
+        return n
+
     def drain(self, handle: Callable[[can.Message], None], limit: int = 64) -> int:
         """Handle up to ``limit`` frames that are waiting now, in this thread; how many.
 

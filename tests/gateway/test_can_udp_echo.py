@@ -157,6 +157,46 @@ def test_shared_receive_hands_waiting_frames_to_the_cycle_in_order() -> None:
         other.shutdown()
 
 
+def test_collect_takes_frames_until_complete_or_the_deadline() -> None:
+    group, port = "239.74.163.27", 49000 + os.getpid() % 1000
+    gw, other = open_bus("udp_multicast", group, port), open_bus("udp_multicast", group, port)
+    try:
+        shared = SharedReceive.of(gw)
+        assert shared is not None
+        got: list[int] = []
+        # nothing comes: it returns at the deadline, not before and not much after
+        t0 = time.perf_counter()
+        assert shared.collect(lambda m: got.append(m.data[0]), lambda: False, t0 + 0.05) == 0
+        assert 0.05 <= time.perf_counter() - t0 < 0.5
+        # frames sent after the wait began are taken as they come, until complete()
+        sender = threading.Timer(0.02, lambda: [other.send(can.Message(
+            arbitration_id=0x181, data=bytes([i]), is_extended_id=False)) for i in range(5)])
+        sender.start()
+        n = shared.collect(lambda m: got.append(m.data[0]), lambda: len(got) >= 3,
+                           time.perf_counter() + 5.0)
+        sender.join()
+        assert n == 3 and got == [0, 1, 2]
+        # the rest wait for the next reader, in order
+        first = None
+        deadline = time.monotonic() + 5.0
+        while first is None and time.monotonic() < deadline:
+            first = shared.recv(0.05)
+        assert first is not None and first.data[0] == 3
+        # while the receive thread holds a frame, a collect waits for it (then goes on)
+        release = threading.Timer(0.05, shared.done)
+        release.start()
+        t0 = time.perf_counter()
+        assert shared.collect(lambda m: got.append(m.data[0]), lambda: len(got) >= 4,
+                              t0 + 5.0) == 1
+        release.join()
+        assert got[-1] == 4 and time.perf_counter() - t0 >= 0.04
+        # a deadline already past takes nothing
+        assert shared.collect(lambda m: got.append(0), lambda: False, time.perf_counter()) == 0
+    finally:
+        gw.shutdown()
+        other.shutdown()
+
+
 def test_feedback_reaches_the_cycle_with_no_receive_thread_at_all(
         monkeypatch: pytest.MonkeyPatch) -> None:
     # the worst case of a starved receive thread: after enabling it reads nothing (as if
@@ -187,9 +227,9 @@ def test_feedback_reaches_the_cycle_with_no_receive_thread_at_all(
                 be.write_torque(arm.gravload(be.state.q))
                 be.advance()
                 assert not be.fault, be.fault
-            # every cycle's wait timed out (no thread sets the event), then the cycle took
-            # the frames waiting on the socket: complete cycles, unless the drive answered
-            # later than the timeout (then taken a cycle later, age 1)
+            # the cycle takes its feedback off the socket itself (SharedReceive.collect):
+            # complete cycles, unless the drive answered later than the timeout (then
+            # taken a cycle later, age 1)
             assert be.stats["drained"] >= 6 * (n - 2), be.stats
             assert be.stats["cycles_incomplete"] <= 2, be.stats
             assert be.state.age <= 1
