@@ -10,8 +10,9 @@ names the function. Nothing else in the package declares a ctypes prototype.
 
 C sources of the functions: the generated ``armcosim_gen.c`` (``acs_<name>`` and CasADi's
 ``_n_in``, ``_n_out``, ``_sparsity_in``, ``_sparsity_out``, ``_work`` helpers),
-``models/csrc/acs_eval.c``, ``ik.c``, ``cartesian.c``, ``servo.c`` and ``plant.c``; and, in its own
-arm-independent ``libarmcosim_planner.so`` (:func:`planner_prototypes`), ``planner.c``.
+``models/csrc/acs_eval.c``, ``ik.c``, ``cartesian.c``, ``servo.c``, ``plant.c`` and
+``drive.c``; and, in its own arm-independent ``libarmcosim_planner.so``
+(:func:`planner_prototypes`), ``planner.c``.
 """
 
 from __future__ import annotations
@@ -89,6 +90,12 @@ def prototypes(casadi_int: CType) -> dict[str, tuple[CType, list[CType]]]:
                                           _VOID_P]),
         # int acs_plant_period(const acs_plant *p): acs_plant_step's arguments in a struct
         "acs_plant_period": (ctypes.c_int, [_VOID_P]),
+        # a simulated drive's SYNC (drive.h): int acs_drive_sync(acs_drive *d,
+        #   long long sync_count, int periods, int *sent, unsigned int *due_mask)
+        "acs_drive_abi": (ctypes.c_int, []),
+        "acs_drive_layout": (None, [_LONG_P]),
+        "acs_drive_sync": (ctypes.c_int, [_VOID_P, ctypes.c_longlong, ctypes.c_int, _VOID_P,
+                                          _VOID_P]),
     }
 
 

@@ -89,6 +89,7 @@ SIM_DRIVE_OPTIONS: dict[str, str] = {
     "bandwidth": "the drives' position loop bandwidth, Hz (> 0)",
     "trace": "an .asc or .blf file logging every frame the drives see",
     "sync_watchdog": "SYNC periods without a SYNC before an axis faults, 0..100000 (0: off)",
+    "c_sync": "true (default): a SYNC with every axis in CST runs in C; false: in Python",
 }
 #: backend -> "module:function(spec, period, options) -> None" checking option values,
 #: raising ConfigError (imported only when such a run is parsed)

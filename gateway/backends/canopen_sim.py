@@ -146,6 +146,8 @@ def _check_drive_tables(spec: RobotSpec, plant: str, drive: Mapping[str, Any],
         c.number(f"{where}.bandwidth", drive["bandwidth"], positive=True, unit="Hz")
     if "sync_watchdog" in drive:
         c.integer(f"{where}.sync_watchdog", drive["sync_watchdog"], 0, 100_000)
+    if "c_sync" in drive:
+        c.boolean(f"{where}.c_sync", drive["c_sync"])
     if "trace" in drive:
         trace = c.string(f"{where}.trace", drive["trace"], "an .asc or .blf file name")
         if trace is not None and not trace.endswith((".asc", ".blf")):

@@ -170,6 +170,24 @@ class SimBackend(ArmBackend):
         self.k += n
         self.state.t = self.t0 + self.k * self.period
 
+    def plant_args(self) -> _PlantArgs:
+        """A new ``acs_plant`` struct on this backend's own buffers (k, x, tau, h, qdd)
+        for a C caller that advances the plant itself (the drive twin's SYNC,
+        ``models/csrc/drive.h``); it sets ``n``, and reports each advance with
+        :meth:`count_periods`. Valid while the backend lives."""
+        return self._plant_args(0)
+
+    def torque_buffer(self) -> NDArray[np.float64]:
+        """The (6,) array the plant integrates the torque from (N·m or N), itself: the
+        torque a :meth:`plant_args` caller wrote shows here as :meth:`write_torque`'s."""
+        return self._tau
+
+    def count_periods(self, n: int) -> None:
+        """Book ``n`` periods a :meth:`plant_args` caller advanced: ``k`` and ``t`` as
+        after :meth:`advance_periods` (``t = t0 + k·period``)."""
+        self.k += n
+        self.state.t = self.t0 + self.k * self.period
+
     def _shutdown_internal(self) -> None:
         return None
 

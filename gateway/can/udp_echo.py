@@ -114,3 +114,50 @@ def drop_frames(bus: Any, ids: Iterable[int]) -> bool:
     except (OSError, ValueError):
         return False
     return True
+
+
+def send_target(bus: Any) -> tuple[int, bytes] | None:
+    """The socket and destination a python-can IPv4 ``udp_multicast`` bus sends to.
+
+    ``(fd, sockaddr_in)`` for a C caller that sends the bus's datagrams itself (the
+    drive twin's SYNC, ``models/csrc/drive.h``), or None for any other bus (an IPv6
+    group, a wrapper, another interface): its frames then go through ``bus.send``.
+    """
+    from can.interfaces.udp_multicast import UdpMulticastBus
+
+    if not isinstance(bus, UdpMulticastBus):
+        return None
+    mc = getattr(bus, "_multicast", None)
+    sock = getattr(mc, "_socket", None)
+    dest = getattr(mc, "_send_destination", None)
+    if not isinstance(sock, socket.socket) or sock.family != socket.AF_INET or \
+            not (isinstance(dest, tuple) and len(dest) == 2):
+        return None
+    try:
+        addr = socket.inet_aton(socket.gethostbyname(str(dest[0])))
+        port = int(dest[1])
+    except (OSError, ValueError):
+        return None
+    # struct sockaddr_in: family (host order), port and address (network order), zeros
+    sockaddr = struct.pack("=H", socket.AF_INET) + struct.pack("!H", port) + addr + bytes(8)
+    return sock.fileno(), sockaddr
+
+
+def datagram_of(msg: Any) -> tuple[bytearray, int] | None:
+    """python-can's ``udp_multicast`` datagram of ``msg`` and where its payload sits.
+
+    The datagram is python-can's own encoding (``pack_message``), so bytes written at
+    the offset make exactly the datagram ``bus.send`` would send for that payload.
+    None if the payload cannot be found once and only once (an encoding not known).
+    """
+    from can.interfaces.udp_multicast.utils import pack_message
+
+    n = len(msg.data)
+    if not 1 <= n <= 8:
+        return None
+    gram = bytearray(pack_message(msg))
+    key = b"\xa4data\xc4" + bytes([n])  # "data" as fixstr, then bin 8 of n bytes
+    at = gram.find(key)
+    if at < 0 or gram.find(key, at + 1) >= 0:
+        return None
+    return gram, at + len(key)

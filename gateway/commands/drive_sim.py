@@ -63,6 +63,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trace", default=None, help="log every frame to this .asc or .blf file")
     p.add_argument("--duration", type=float, default=None,
                    help="stop after this many seconds (default: run until Ctrl-C)")
+    p.add_argument("--python-sync", action="store_true",
+                   help="run every SYNC in Python (default: in C while every axis is in CST)")
     p.add_argument("--json", action="store_true", help="print the final summary as JSON")
     add_bus_arguments(p)
 
@@ -78,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         drive = SimulatedDrive(spec, bus=bus, node_ids=args.nodes, period=args.period,
                                inner_steps=args.inner_steps, plant=args.plant, q0=args.q0,
-                               trace=args.trace)
+                               trace=args.trace, c_sync=not args.python_sync)
         with drive:
             t0 = time.monotonic()
             interrupted = False

@@ -27,12 +27,18 @@ once per SYNC, so the drive is a co-simulation slave whose step is the SYNC peri
 
 Thread model: every frame is handled in the drive's one receive thread, under one
 lock; its handler never raises (errors are counted and logged).
+
+The SYNC of the steady state (every axis OPERATION ENABLED in CST, a ``sim`` plant)
+is one C call (``c_sync``, :mod:`~armcosim.gateway.drives.fast_sync`): on a 1 kHz
+bench its Python took 0.2 ms from the SYNC's arrival to the last TPDO, half the
+master's wait. Every other SYNC runs here, and is what the C is tested against.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import os
 import struct
 import threading
 import time
@@ -48,6 +54,7 @@ from canopen.sdo.exceptions import SdoAbortedError
 from numpy.typing import ArrayLike, NDArray
 
 from armcosim.models.arm import arm_from_spec
+from armcosim.models.errors import ModelEvalError
 from armcosim.models.robot import N_JOINTS, RobotSpec
 
 from ..backends.base import ArmBackend
@@ -58,8 +65,10 @@ from ..can.udp_echo import drop_frames
 from ..can.units import DriveUnits, axis_scalings
 from ..errors import BackendInitError, ConfigError
 from . import cia402 as c
+from . import fast_sync
 from .cia402 import State
 from .eds import load_od
+from .fast_sync import FastSync
 
 log = logging.getLogger("armcosim.drives.sim")
 
@@ -149,6 +158,10 @@ class SimulatedDrive:
         SYNC periods an enabled axis waits for a SYNC before it faults (EMCY 0x8700)
         and brakes; the timeout is at least :data:`SYNC_WATCHDOG_FLOOR` s. 0: off (for
         a co-simulation whose master is not paced in wall-clock time).
+    c_sync:
+        True (default): a SYNC with every axis OPERATION ENABLED in CST runs in one C
+        call (:mod:`~armcosim.gateway.drives.fast_sync`; on ``udp_multicast`` the C also
+        sends the TPDOs); the same frames and plant bits as False, the Python path.
     """
 
     def __init__(
@@ -172,6 +185,7 @@ class SimulatedDrive:
         bandwidth: float | None = None,
         trace: str | Path | None = None,
         sync_watchdog: int = 10,
+        c_sync: bool = True,
     ) -> None:
         self._is_shutdown = True
         if isinstance(sync_watchdog, bool) or not isinstance(sync_watchdog, int) or \
@@ -209,7 +223,7 @@ class SimulatedDrive:
         self.stats: dict[str, int] = dict.fromkeys(
             ("syncs", "sync_lost", "sync_duplicate", "sync_stale", "sync_malformed",
              "rpdo", "rpdo_malformed", "tpdo", "emcy", "nmt", "error_frames", "ignored",
-             "callback_errors", "sync_timeouts"), 0)
+             "callback_errors", "sync_timeouts", "c_syncs"), 0)
         # ---- per-axis drive state
         n = N_JOINTS
         self.state402 = [State.SWITCH_ON_DISABLED] * n
@@ -238,6 +252,13 @@ class SimulatedDrive:
         self._tpdos: list[list[_Pdo]] = [[] for _ in range(n)]
         self._rpdos: list[list[_Pdo]] = [[] for _ in range(n)]
         self._rx: dict[int, _Pdo] = {}
+        # the SYNC in C (fast_sync.py) when every axis is in CST; rebuilt after a change
+        # of the TPDOs or of the plant (stale), never with c_sync=False
+        if not isinstance(c_sync, bool):
+            raise ConfigError(f"drive.c_sync = {c_sync!r}: expected true or false")
+        self._c_sync = c_sync
+        self._fast: FastSync | None = None
+        self._fast_stale = True
         self._fault_pending: list[tuple[int, int]] = []
         self._set = [self._setters(j) for j in range(n)]
         self._get = [self._getters(j) for j in range(n)]
@@ -446,6 +467,7 @@ class SimulatedDrive:
         q, qd = st.q.copy(), st.qd.copy()
         old = self._plant
         self._plant = self._make_plant(period, q, qd)
+        self._fast_stale = True
         old.shutdown()
         self.period = period
         for j in range(N_JOINTS):
@@ -582,6 +604,7 @@ class SimulatedDrive:
                     self.state402[j] = State.SWITCH_ON_DISABLED
                     self.error_code[j] = 0
                 self._tpdos[j] = []
+                self._fast_stale = True
                 node.nmt.send_command(0x81)
                 node.nmt.send_command(0x80)
             else:
@@ -591,6 +614,7 @@ class SimulatedDrive:
                     self._compile(j)
                 elif now != NMT_OPERATIONAL and was == NMT_OPERATIONAL:
                     self._tpdos[j] = []
+                    self._fast_stale = True
                     if self.state402[j] in c.POWERED:
                         self._fault(j, EMCY_COMMUNICATION)
         self._rx = {p.cob_id: p for j, node in enumerate(self.nodes)
@@ -639,6 +663,7 @@ class SimulatedDrive:
                                                             c.TPDO_MAP + i, False))]
         self._rpdos[j] = rx
         self._tpdos[j] = tx
+        self._fast_stale = True
         self._sync_id = self._od_int(j, c.COB_ID_SYNC) & 0x7FF
 
     # ---- the cyclic path
@@ -679,8 +704,51 @@ class SimulatedDrive:
         self._sync_armed = True
         self.stats["syncs"] += 1
         self.sync_count += n
-        self._step(min(n, MAX_CATCH_UP))
+        periods = min(n, MAX_CATCH_UP)
+        if self._c_sync and self._cst_only() and self._sync_in_c(periods):
+            return
+        self._step(periods)
         self._transmit(sync=True)
+
+    def _sync_in_c(self, periods: int) -> bool:
+        """The CST SYNC (``_step``'s fast path and the synchronous TPDOs) in one C call;
+        False (nothing done) where the C does not serve this drive or refused before
+        writing anything: the Python path then runs it, and raises what it raises."""
+        if self._fast_stale:
+            self._fast_stale = False
+            self._fast = FastSync.build(
+                self._plant, self._tpdos, self.bus, inner_steps=self.inner_steps,
+                target_torque=self._target_torque, torque_offset=self._torque_offset,
+                max_torque=self._max_torque, tau_limit=self._tau_limit, tau=self._tau,
+                pos_scale=self.units.pos_scale, torque_scale=self.units.torque_scale)
+        fast = self._fast
+        if fast is None or self._is_shutdown:
+            return False
+        rc, sent = fast.sync(self.sync_count, periods)
+        if rc in (fast_sync.NOT_FINITE, fast_sync.BAD_ARGS):
+            return False
+        if rc == fast_sync.PLANT_FAILED:
+            raise ModelEvalError("acs_drive_sync: the plant's period failed (acs_plant_period)")
+        fast.plant.count_periods(periods * self.inner_steps)
+        self.stats["c_syncs"] += 1
+        self._tau_sum[:] = self._tau
+        self.pos_counts = fast.pos.tolist()
+        self.vel_counts = fast.vel.tolist()
+        self.torque_pm = fast.torque.tolist()
+        if rc == fast_sync.RANGE:  # the plant has advanced; the Python path says why
+            self._transmit(sync=True)
+            return True
+        if fast.sends:
+            self.stats["tpdo"] += sent
+            if rc == fast_sync.SEND_FAILED:
+                err = fast.send_errno
+                log.error("drive-sim: sent %d of %d TPDOs of SYNC %d: %s", sent,
+                          len(fast.due), self.sync_count, os.strerror(err) if err else "short")
+        else:
+            for p in fast.due:
+                self._send_tpdo(p)
+        self._transmit(sync=True, acyclic_only=True)
+        return True
 
     def _step(self, periods: int) -> None:
         plant, h = self._plant, self.h
@@ -771,7 +839,7 @@ class SimulatedDrive:
         pm = np.clip(np.rint(self._tau_sum * u.torque_scale), -32767, 32767)
         self.torque_pm = pm.astype(np.int64).tolist()
 
-    def _transmit(self, *, sync: bool) -> None:
+    def _transmit(self, *, sync: bool, acyclic_only: bool = False) -> None:
         if self._is_shutdown:
             return
         now = time.monotonic()
@@ -781,7 +849,7 @@ class SimulatedDrive:
                 continue
             for p in pdos:
                 if p.cyclic:
-                    if not (sync and self.sync_count % p.trans_type == 0):
+                    if acyclic_only or not (sync and self.sync_count % p.trans_type == 0):
                         continue
                     # packed in place: every bus copies (or writes out) a frame in send()
                     p.codec.pack_into(p.msg.data, 0, *[get() for get in p.access])
@@ -793,12 +861,15 @@ class SimulatedDrive:
                         continue
                     p.msg.data[:] = data
                     p.last, p.last_time = data, now
-                try:
-                    self.bus.send(p.msg, timeout=max(self.period, 1e-3))
-                    self.stats["tpdo"] += 1
-                except can.CanError as err:
-                    log.error("drive-sim node %d: cannot send TPDO 0x%03X: %s",
-                              self.node_ids[j], p.cob_id, err)
+                self._send_tpdo(p)
+
+    def _send_tpdo(self, p: _Pdo) -> None:
+        try:
+            self.bus.send(p.msg, timeout=max(self.period, 1e-3))
+            self.stats["tpdo"] += 1
+        except can.CanError as err:
+            log.error("drive-sim node %d: cannot send TPDO 0x%03X: %s",
+                      self.node_ids[p.axis], p.cob_id, err)
 
     # ---- frame entry point (receive thread)
     def _on_receive_problem(self, msg: can.Message | None, err: Exception) -> None:
