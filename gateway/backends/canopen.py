@@ -1500,6 +1500,8 @@ class CanopenBackend(ArmBackend):
         if self._notifier is not None:
             self._notifier.stop(2.0)
             self._notifier = None
+        if self._shared_rx is not None:
+            self._shared_rx.close()
         if self._bus is not None:
             try:
                 self._bus.shutdown()

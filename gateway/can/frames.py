@@ -56,6 +56,13 @@ def _fill(new: can.Message, old: can.Message, data: bytearray, channel: Any) -> 
     new.error_state_indicator = old.error_state_indicator
 
 
+def fast_copy_of(msg: can.Message) -> FastCopyMessage:
+    """``msg`` (any ``can.Message``) as a :class:`FastCopyMessage` sharing its data."""
+    new = _new(FastCopyMessage)
+    _fill(new, msg, msg.data, msg.channel)
+    return new
+
+
 def fast_message(arbitration_id: int, data: bytes | bytearray = b"") -> FastCopyMessage:
     """A standard-id data frame (11-bit ``arbitration_id``, 0..8 bytes of ``data``)."""
     return FastCopyMessage(arbitration_id=arbitration_id, data=data, is_extended_id=False)

@@ -16,9 +16,12 @@ import select
 import threading
 import time
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 import can
+
+from .udp_echo import DatagramReader
 
 __all__ = ["SafeListener", "SharedReceive"]
 
@@ -92,6 +95,10 @@ class SharedReceive:
         self.channel_info = f"{bus.channel_info} (shared receive)"
         self._lock = threading.Lock()
         self._held = False  # a frame read by the receive thread, not yet handled
+        # udp_multicast: its datagrams read directly (a third of bus.recv's cost)
+        self.reader = DatagramReader.of(bus)
+        self._read: Callable[[], can.Message | None] = \
+            self.reader.read if self.reader is not None else partial(bus.recv, 0)
 
     @classmethod
     def of(cls, bus: Any) -> SharedReceive | None:
@@ -113,7 +120,7 @@ class SharedReceive:
         while True:
             self._lock.acquire()
             try:
-                msg: can.Message | None = self.bus.recv(0)
+                msg: can.Message | None = self._read()
             except BaseException:
                 self._lock.release()
                 raise
@@ -152,7 +159,7 @@ class SharedReceive:
         n = 0
         try:
             while n < limit and not complete():
-                msg: can.Message | None = self.bus.recv(0)
+                msg: can.Message | None = self._read()
                 if msg is not None:
                     handle(msg)
                     n += 1
@@ -165,6 +172,11 @@ class SharedReceive:
             self._lock.release()
         return n
 
+    def close(self) -> None:
+        """Close the direct reader's socket, if any (idempotent; the bus is the owner's)."""
+        if self.reader is not None:
+            self.reader.close()
+
     def drain(self, handle: Callable[[can.Message], None], limit: int = 64) -> int:
         """Handle up to ``limit`` frames that are waiting now, in this thread; how many.
 
@@ -175,7 +187,7 @@ class SharedReceive:
             return 0
         n = 0
         try:
-            while n < limit and (msg := self.bus.recv(0)) is not None:
+            while n < limit and (msg := self._read()) is not None:
                 handle(msg)
                 n += 1
         finally:

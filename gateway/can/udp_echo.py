@@ -20,11 +20,17 @@ RPDOs, SDO requests, its heartbeat).
 from __future__ import annotations
 
 import ctypes
+import os
 import socket
 import struct
 import sys
 from collections.abc import Iterable
+from copy import copy
 from typing import Any
+
+import can
+
+from .frames import FastCopyMessage, fast_copy_of
 
 SO_ATTACH_FILTER = 26
 _UDP_HEADER = 8  # a UDP socket's filter sees the datagram from its UDP header on
@@ -37,6 +43,7 @@ _PASS, _DROP = 0xFFFFFFFF, 0
 _MAP11, _KEY_TS, _FLOAT64, _KEY_ID = 0x8B, 0xA9, 0xCB, 0xAE
 _AT_MAP, _AT_TS, _AT_FLOAT, _AT_KEY_ID, _AT_ID = 0, 1, 11, 20, 35
 _UINT8, _UINT16 = 0xCC, 0xCD
+_DATA_KEY = b"\xa4data\xc4"  # the "data" key (fixstr 4), then bin 8 and the length
 
 
 def filter_program(ids: Iterable[int]) -> list[tuple[int, int, int, int]]:
@@ -161,3 +168,107 @@ def datagram_of(msg: Any) -> tuple[bytearray, int] | None:
     if at < 0 or gram.find(key, at + 1) >= 0:
         return None
     return gram, at + len(key)
+
+
+class DatagramReader:
+    """A python-can ``udp_multicast`` bus's frames read straight off its socket.
+
+    ``bus.recv(0)`` costs about 12 µs a frame (a ``select``, ``recvmsg``, msgpack into
+    a dict, ``Message(check=True, **dict)``); a cycle that takes six TPDOs per period
+    pays that six times between the SYNC and its control step. :meth:`read` returns the
+    same ``can.Message`` for about a third of it: a datagram whose bytes, the payload
+    left out, are those of one seen before is that one's message (decoded by python-can
+    itself, once) with this payload and this kernel timestamp; any other datagram is
+    decoded by python-can's ``unpack_message``, as ``bus.recv`` does, and remembered.
+
+    The socket is a duplicate of the bus's, with no timeout (python-can gives its own a
+    send timeout, under which a read of an empty socket would wait it out); the reads
+    never wait. :meth:`close` closes the duplicate (the bus keeps its own).
+    """
+
+    #: the distinct datagram layouts remembered (a sender that varies its timestamp
+    #: field makes every datagram new: then the memory is started over when full)
+    CACHE = 256
+
+    def __init__(self, bus: Any) -> None:
+        mc = bus._multicast
+        self._sock = socket.socket(fileno=os.dup(mc._socket.fileno()))
+        self._max = int(mc.max_buffer)
+        self._anc = int(mc.received_ancillary_buffer_size)
+        self._ts = str(mc.received_timestamp_struct)
+        self._fd_ok = getattr(bus, "_can_protocol", None) is can.CanProtocol.CAN_FD
+        self._known: dict[bytes, FastCopyMessage] = {}
+        self.decoded = 0  # datagrams python-can decoded in full (the rest: from memory)
+
+    @classmethod
+    def of(cls, bus: Any) -> DatagramReader | None:
+        """A reader for ``bus``, or None: not a ``udp_multicast`` bus, no kernel
+        timestamps (python-can then asks for them another way), or receive filters set
+        (``bus.recv`` applies them; this reader does not)."""
+        from can.interfaces.udp_multicast import UdpMulticastBus
+
+        if not isinstance(bus, UdpMulticastBus) or bus.filters:
+            return None
+        mc = getattr(bus, "_multicast", None)
+        if not isinstance(getattr(mc, "_socket", None), socket.socket) or \
+                not getattr(mc, "timestamp_nanosecond", False):
+            return None
+        return cls(bus)
+
+    def fileno(self) -> int:
+        return self._sock.fileno()
+
+    def read(self) -> can.Message | None:
+        """The next frame waiting on the socket, or None at once if there is none."""
+        while True:
+            try:
+                raw, anc, _, _ = self._sock.recvmsg(self._max, self._anc, socket.MSG_DONTWAIT)
+            except (BlockingIOError, InterruptedError):
+                return None
+            except OSError as err:
+                raise can.CanOperationError(f"udp_multicast receive failed: {err}") from err
+            if len(anc) != 1:
+                raise can.CanOperationError("udp_multicast: no kernel timestamp on a datagram")
+            sec, nsec = struct.unpack(self._ts, anc[0][2])
+            msg = self._message(raw, sec + nsec * 1e-9)
+            if msg is not None:
+                return msg
+
+    def _message(self, raw: bytes, timestamp: float) -> can.Message | None:
+        at = raw.find(_DATA_KEY)
+        start = at + len(_DATA_KEY) + 1  # the payload, after its length byte
+        skeleton = b""
+        if at >= 0 and start <= len(raw):
+            n = raw[start - 1]
+            skeleton = raw[:start] + raw[start + n:]
+            known = self._known.get(skeleton)
+            if known is not None:
+                fast = copy(known)  # a FastCopyMessage: no __init__, no checks again
+                fast.data = bytearray(raw[start:start + n])
+                fast.timestamp = timestamp
+                return fast
+        msg = self._decode(raw, timestamp)
+        # remembered only where the payload is certain: one "data" key, and python-can's
+        # decoded data is exactly the bytes after it
+        if msg is not None and skeleton and raw.count(_DATA_KEY) == 1 and \
+                bytes(msg.data) == raw[start:start + raw[start - 1]]:
+            if len(self._known) >= self.CACHE:
+                self._known.clear()
+            self._known[skeleton] = fast_copy_of(msg)
+        return msg
+
+    def _decode(self, raw: bytes, timestamp: float) -> can.Message | None:
+        from can.interfaces.udp_multicast.utils import unpack_message
+
+        self.decoded += 1
+        try:
+            msg = unpack_message(raw, replace={"timestamp": timestamp}, check=True)
+        except Exception as err:  # what python-can's own recv raises for it
+            raise can.CanOperationError("could not unpack received message") from err
+        if msg.is_fd and not self._fd_ok:
+            return None  # python-can drops it on a bus without CAN FD
+        return msg
+
+    def close(self) -> None:
+        """Close the duplicate socket (idempotent)."""
+        self._sock.close()

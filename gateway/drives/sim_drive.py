@@ -45,7 +45,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import can
 import canopen
@@ -59,7 +59,7 @@ from armcosim.models.robot import N_JOINTS, RobotSpec
 
 from ..backends.base import ArmBackend
 from ..can.frames import fast_message
-from ..can.listener import SafeListener
+from ..can.listener import SafeListener, SharedReceive
 from ..can.trace import TracingBus
 from ..can.udp_echo import drop_frames
 from ..can.units import DriveUnits, axis_scalings
@@ -296,8 +296,14 @@ class SimulatedDrive:
         #: the drive's own echoed frames dropped by the bus's socket (udp_multicast)
         self.echo_filter = False
         self._drop_own_echoes()
+        # udp_multicast: the frames read off the socket directly (SharedReceive's reader,
+        # a third of bus.recv's cost); the Notifier only calls recv on it
+        self._shared_rx = SharedReceive.of(bus)
+        rx = self._shared_rx
         self.network.notifier = can.Notifier(
-            bus, [SafeListener(self._on_frame, self._on_receive_problem)], timeout=0.1)
+            cast(can.BusABC, rx) if rx is not None else bus,
+            [SafeListener(self._on_frame, self._on_receive_problem,
+                          after=rx.done if rx is not None else None)], timeout=0.1)
         self._last_sync = time.monotonic()  # of the last SYNC
         # armed by the first SYNC after an axis is enabled (as drives do): the set-up
         # between enabling and the first cycle is no lost SYNC
@@ -940,6 +946,8 @@ class SimulatedDrive:
             node.nmt.stop_heartbeat()
         if self.network.notifier is not None:
             self.network.notifier.stop(2.0)
+        if self._shared_rx is not None:
+            self._shared_rx.close()
         if self._own_bus:
             self.bus.shutdown()
         self._plant.shutdown()

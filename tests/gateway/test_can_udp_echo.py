@@ -15,7 +15,7 @@ import pytest
 from armcosim.gateway.backends import open_backend
 from armcosim.gateway.backends.canopen import CanopenBackend
 from armcosim.gateway.can.listener import SharedReceive
-from armcosim.gateway.can.udp_echo import drop_frames, filter_program
+from armcosim.gateway.can.udp_echo import DatagramReader, drop_frames, filter_program
 from armcosim.gateway.drives.sim_drive import SimulatedDrive
 from armcosim.models.arm import cached_arm
 from armcosim.models.robot import RobotSpec, load_robot_spec
@@ -237,3 +237,74 @@ def test_feedback_reaches_the_cycle_with_no_receive_thread_at_all(
     finally:
         drive.shutdown()
         drive.bus.shutdown()
+
+
+_FIELDS = ("arbitration_id", "is_extended_id", "is_remote_frame", "is_error_frame", "channel",
+           "dlc", "is_fd", "bitrate_switch", "error_state_indicator", "is_rx")
+
+
+def _frames_to_send() -> list[can.Message]:
+    rng = np.random.default_rng(7)
+    out = []
+    for k in range(120):  # mostly the cyclic kind (the same layout again and again) ...
+        cid = 0x181 + k % 6
+        out.append(can.Message(arbitration_id=cid, data=rng.bytes(8), is_extended_id=False))
+    out += [  # ... and every other kind python-can's encoding carries
+        can.Message(arbitration_id=0x000, data=b"\x01\x00", is_extended_id=False),
+        can.Message(arbitration_id=0x080, data=b"", is_extended_id=False),
+        can.Message(arbitration_id=0x701, data=b"\x05", is_extended_id=False),
+        can.Message(arbitration_id=0x1ABCDE, data=b"\x11\x22\x33", is_extended_id=True),
+        can.Message(arbitration_id=0x123, is_remote_frame=True, dlc=4, is_extended_id=False),
+        can.Message(arbitration_id=0x0, is_error_frame=True, is_extended_id=False),
+        can.Message(arbitration_id=0x321, data=b"data", channel="x\xa4data\xc4", dlc=4,
+                    is_extended_id=False),  # the key's bytes inside the channel name
+        can.Message(timestamp=12.5, arbitration_id=0x181, data=bytes(8), is_extended_id=False),
+        can.Message(timestamp=13, arbitration_id=0x182, data=bytes(7), is_extended_id=False),
+        can.Message(arbitration_id=0x183, data=bytes(12), is_fd=True, is_extended_id=False),
+        can.Message(arbitration_id=0x184, data=b"\xc4\x08" * 4, is_extended_id=False),
+    ]
+    for k in range(20):  # a sender whose timestamps vary: every datagram new
+        out.append(can.Message(timestamp=1000.0 + k / 7, arbitration_id=0x185,
+                               data=bytes([k] * 8), is_extended_id=False))
+    return out
+
+
+def test_the_direct_reader_returns_what_python_can_returns() -> None:
+    group, port = "239.74.163.28", 50000 + os.getpid() % 1000
+    sender, ref, mine = (open_bus("udp_multicast", group, port) for _ in range(3))
+    try:
+        reader = DatagramReader.of(mine)
+        assert reader is not None
+        assert DatagramReader.of(can.Bus(interface="virtual", channel="reader-test")) is None
+        sent = _frames_to_send()
+        for m in sent:
+            sender.send(m, timeout=0.01)
+        mine.send(can.Message(arbitration_id=0x7FF, data=b"", is_extended_id=False),
+                  timeout=0.5)  # python-can sets a 0.5 s timeout on the socket now ...
+        expected: list[can.Message] = []
+        while (m := ref.recv(0.3)) is not None:  # python-can's own decoding: the reference
+            expected.append(m)
+        got: list[can.Message] = []
+        deadline = time.monotonic() + 5.0
+        while len(got) < len(expected) and time.monotonic() < deadline:
+            m = reader.read()
+            if m is not None:
+                got.append(m)
+        # empty now; and a read of an empty socket does not wait out the send timeout
+        t1 = time.perf_counter()
+        assert reader.read() is None and time.perf_counter() - t1 < 0.1
+        assert len(expected) >= len(sent)  # and mine's own 0x7FF (its echo, to both)
+        assert len(got) == len(expected)
+        for a, b in zip(got, expected, strict=True):
+            for f in _FIELDS:
+                assert getattr(a, f) == getattr(b, f), (f, a, b)
+            assert bytes(a.data) == bytes(b.data), (a, b)
+            assert isinstance(a.data, bytearray)
+            assert abs(a.timestamp - b.timestamp) < 1.0  # both the kernel's receive time
+        # the cyclic frames came from memory, not from a full decode each
+        assert reader.decoded < 60, reader.decoded
+        reader.close()
+        reader.close()  # idempotent
+    finally:
+        for bus in (sender, ref, mine):
+            bus.shutdown()
