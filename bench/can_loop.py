@@ -28,12 +28,13 @@ p99, max, ms), the SYNC → all-feedback latency, and how the run ended; also
 ``feedback_late`` (axis-cycles whose answer came after the wait, before the next SYNC:
 taken a cycle later), ``feedback_missed`` (axis-cycles with no new answer), ``drained``
 (frames the cycle's thread took off the socket itself while it waited for its feedback,
-``SharedReceive.collect``) and ``echo_filter`` (own echoed frames dropped by the socket). In the same
-run, the floor: a bare loop paced the same way with no work (``floor.late_cycles``,
-``floor.intervals_over_1.5T``, ``floor.duration_s``). Acceptance: at 500 Hz missed
-≤ 2 × the floor's rate + 2 and p99 ≤ 0.1 ms; at 1 kHz p99 ≤ 0.2 ms and missed ≤ 3 ×
-the floor's rate + 5 (``holds`` per run). ``missed_cycles`` and ``jitter_p99_ms`` at
-the top of the JSON object are the first layout's 500 Hz run.
+``SharedReceive.collect``) and ``echo_filter`` (own echoed frames dropped by the
+socket). In the same run, the floor: a bare loop paced the same way with no work
+(``floor.late_cycles``, ``floor.intervals_over_1.5T``, ``floor.duration_s``).
+Acceptance: at 500 Hz missed ≤ 2 × the floor's rate + 2 and p99 ≤ 0.1 ms; at 1 kHz
+p99 ≤ 0.2 ms and missed ≤ 3 × the floor's rate + 5 (``holds`` per run).
+``missed_cycles`` and ``jitter_p99_ms`` at the top of the JSON object are the first
+layout's 500 Hz run.
 
 While it cycles the backend shortens the GIL switch interval (``--switch-interval``)
 and holds off full garbage collections (set-up objects frozen); see

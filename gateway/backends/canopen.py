@@ -106,6 +106,9 @@ SYNC_COB = 0x80
 NMT_OPERATIONAL = 5
 NMT_NAMES = {0: "BOOT-UP", 4: "STOPPED", 5: "OPERATIONAL", 127: "PRE-OPERATIONAL"}
 
+#: a SYNC at most this many periods late goes out late, in its slot; later, the cycle
+#: skips to the next slot (1.5 T between two SYNCs is where the drives count a miss)
+LATE_SYNC_MAX = 0.5
 #: the target each mode needs, and the offset sent with it where the drive maps it
 _TARGET = {"cst": c.TARGET_TORQUE, "csv": c.TARGET_VELOCITY, "csp": c.TARGET_POSITION}
 _OFFSET = {"cst": None, "csv": c.TORQUE_OFFSET, "csp": c.VELOCITY_OFFSET}
@@ -990,9 +993,12 @@ class CanopenBackend(ArmBackend):
     def _wait_deadline(self) -> None:
         """Sleep to the next SYNC slot ``t_wall0 + n·period``.
 
-        A late cycle (more than a tenth of a period past its slot) skips the slots it
-        missed and waits for the next one: SYNCs never go out back to back to catch up,
-        so no drive sees an interval shorter than the period.
+        A cycle more than a tenth of a period past its slot counts as late
+        (``missed_deadlines``). Up to half a period late, its SYNC goes out at once and
+        the next one at its own slot: the drives see the intervals ``T + δ`` and
+        ``T − δ``, jitter within their 1.5 T, not a lost SYNC. Later than that, it
+        skips the slots it missed and waits for the next one: SYNCs never go out back
+        to back to catch up, so no drive sees an interval shorter than half a period.
         """
         now = time.perf_counter()
         if self._wall0 is None:
@@ -1002,6 +1008,8 @@ class CanopenBackend(ArmBackend):
         deadline = self._wall0 + self._n_sync * self.period
         if now > deadline + 0.1 * self.period:
             self.stats["missed_deadlines"] += 1
+            if now <= deadline + LATE_SYNC_MAX * self.period:
+                return  # late: now, in its own slot
             slots = math.ceil((now - self._wall0) / self.period - 1e-9)
             self.stats["skipped_slots"] += slots - self._n_sync
             self._n_sync = slots

@@ -486,6 +486,33 @@ def test_a_late_cycle_skips_slots_and_never_bursts(monkeypatch: pytest.MonkeyPat
     assert timing["intervals_over_1.5T"] == 1.0 and timing["missed_cycles"] >= 1.0, timing
 
 
+def test_a_cycle_late_by_less_than_half_a_period_sends_its_sync_late_in_its_slot(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # 0.3 periods late: no slot is skipped (a skipped slot is an interval of 2 T, a lost
+    # SYNC to the drives); SYNC 20 goes out 0.3 T late and SYNC 21 at its own slot
+    from armcosim.gateway.backends import canopen as backend_module
+
+    clock = _PacingClock()
+    monkeypatch.setattr(backend_module, "time", clock)
+    monkeypatch.setattr(backend_module, "wait_until", clock.wait_until)
+    period = 5e-3
+    with _backend(period=period, pace=True, realtime=False) as be:
+        be.enable()
+        for k in range(40):
+            be.write_torque(np.zeros(6))
+            if k == 20:
+                clock.stall(1.3 * period)  # slot 20 is 0.3 T behind when the cycle gets there
+            be.advance()
+        timing = be.cycle_timing()
+        sent = np.frombuffer(be._sync_log, dtype=float)
+    at = (sent[-40:] - sent[-40]) / period
+    assert np.allclose(at[:20], np.arange(20), atol=0.02)
+    assert abs(at[20] - 20.3) < 0.02  # late, in its slot
+    assert np.allclose(at[21:], np.arange(21, 40), atol=0.02)  # the grid kept
+    assert timing["skipped_slots"] == 0.0 and timing["late_cycles"] == 1.0, timing
+    assert timing["intervals_over_1.5T"] == 0.0 and timing["intervals_under_0.5T"] == 0.0
+
+
 def _until(done: Callable[[], bool], what: str) -> None:
     """Wait for the receive thread to get there (a condition, not a time measured)."""
     deadline = time.monotonic() + 10.0
