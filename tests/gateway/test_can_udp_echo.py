@@ -287,9 +287,8 @@ def test_the_direct_reader_returns_what_python_can_returns() -> None:
         got: list[can.Message] = []
         deadline = time.monotonic() + 5.0
         while len(got) < len(expected) and time.monotonic() < deadline:
-            m = reader.read()
-            if m is not None:
-                got.append(m)
+            if (r := reader.read()) is not None:
+                got.append(r)
         # empty now; and a read of an empty socket does not wait out the send timeout
         t1 = time.perf_counter()
         assert reader.read() is None and time.perf_counter() - t1 < 0.1

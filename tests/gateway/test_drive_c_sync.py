@@ -19,6 +19,7 @@ import pytest
 
 from armcosim.gateway.backends import open_backend
 from armcosim.gateway.backends.canopen import CanopenBackend
+from armcosim.gateway.backends.canopen_sim import CanopenSimBackend
 from armcosim.gateway.can.udp_echo import datagram_of
 from armcosim.gateway.drives.cia402 import MAX_TORQUE
 from armcosim.gateway.drives.sim_drive import SimulatedDrive
@@ -42,19 +43,25 @@ def _command(be: Any, arm: Any, wobble: np.ndarray) -> np.ndarray:
     return np.asarray(np.clip(tau, -be.tau_limit, be.tau_limit))
 
 
+def _sim(channel: str, **drive: Any) -> CanopenSimBackend:
+    be = open_backend("canopen-sim", spec=SPEC, period=2e-3, q0=np.zeros(6), channel=channel,
+                      drive=drive)
+    assert isinstance(be, CanopenSimBackend)
+    return be
+
+
 def _run_virtual(c_sync: bool, n: int) -> tuple[list[tuple[int, bytes]], np.ndarray,
                                                  dict[str, int]]:
     channel = f"c-sync-{c_sync}-{os.getpid()}"
-    be = open_backend("canopen-sim", spec=SPEC, period=2e-3, q0=np.zeros(6), channel=channel,
-                      drive={"c_sync": c_sync})
+    be = _sim(channel, c_sync=c_sync)
     spy = can.Bus(interface="virtual", channel=channel)
     arm = cached_arm(SPEC)
     taus = _torques(n)
     try:
         with be:
             be.enable()
-            for port in be.ports[:3]:  # 0x6072 at 30 %: the drive's own clip bites
-                port.write(MAX_TORQUE, 0, 300)
+            for sdo in be.ports[:3]:  # 0x6072 at 30 %: the drive's own clip bites
+                sdo.write(MAX_TORQUE, 0, 300)
             while spy.recv(0) is not None:
                 pass  # set-up frames: not compared
             for k in range(n):
@@ -96,9 +103,7 @@ def test_a_value_that_does_not_fit_its_field_takes_the_python_paths_error() -> N
     out = {}
     arm = cached_arm(SPEC)
     for c_sync in (True, False):
-        be = open_backend("canopen-sim", spec=SPEC, period=2e-3, q0=np.zeros(6),
-                          channel=f"c-sync-range-{c_sync}-{os.getpid()}",
-                          drive={"c_sync": c_sync})
+        be = _sim(f"c-sync-range-{c_sync}-{os.getpid()}", c_sync=c_sync)
         with be:
             be.enable()
             drive = be.drive
@@ -122,8 +127,7 @@ def test_a_value_that_does_not_fit_its_field_takes_the_python_paths_error() -> N
 
 
 def test_a_torque_that_is_not_finite_is_refused_before_anything_moves() -> None:
-    be = open_backend("canopen-sim", spec=SPEC, period=2e-3, q0=np.zeros(6),
-                      channel=f"c-sync-nan-{os.getpid()}")
+    be = _sim(f"c-sync-nan-{os.getpid()}")
     with be:
         be.enable()
         drive = be.drive
@@ -175,8 +179,8 @@ def _run_udp(monkeypatch: pytest.MonkeyPatch, c_sync: bool, group: str, port: in
     try:
         with be:
             be.enable()
-            for port in be.ports[:3]:
-                port.write(MAX_TORQUE, 0, 300)
+            for sdo in be.ports[:3]:
+                sdo.write(MAX_TORQUE, 0, 300)
             taking = True
             for k in range(n):
                 wobble = taus[k] * (4.0 if k % 10 == 0 else 1.0)
