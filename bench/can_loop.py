@@ -64,7 +64,13 @@ import numpy as np
 from armcosim.gateway import jsonio
 from armcosim.gateway.backends import open_backend
 from armcosim.gateway.backends.canopen import CanopenBackend
-from armcosim.gateway.can.realtime import POLICIES, RealtimeSession, set_scheduling, wait_until
+from armcosim.gateway.can.realtime import (
+    POLICIES,
+    RealtimeSession,
+    collect_young,
+    set_scheduling,
+    wait_until,
+)
 from armcosim.gateway.control import Gains, Servo, ServoConfig
 from armcosim.gateway.loop import ControlLoop
 from armcosim.gateway.supervisor import Limits, Supervisor
@@ -248,6 +254,8 @@ def pacing_floor(rate: float, duration: float, spin: float,
         t0 = time.perf_counter() + h
         for k in range(n):
             deadline = t0 + k * h
+            if deadline - time.perf_counter() > spin + 0.2 * h:
+                collect_young()  # as the backend does before it waits (nothing to find)
             now = wait_until(deadline, spin)  # the backend's pacer
             lateness[k] = now - deadline
             woke[k] = now

@@ -77,7 +77,7 @@ from ..can.pdo import (
     static_mapping,
     write_pdo,
 )
-from ..can.realtime import RealtimeSession, wait_until
+from ..can.realtime import RealtimeSession, collect_young, wait_until
 from ..can.trace import TracingBus
 from ..can.udp_echo import drop_frames
 from ..drives import cia402 as c
@@ -109,6 +109,8 @@ NMT_NAMES = {0: "BOOT-UP", 4: "STOPPED", 5: "OPERATIONAL", 127: "PRE-OPERATIONAL
 #: a SYNC at most this many periods late goes out late, in its slot; later, the cycle
 #: skips to the next slot (1.5 T between two SYNCs is where the drives count a miss)
 LATE_SYNC_MAX = 0.5
+#: the time before a SYNC's busy wait, in periods, that a young collection may use
+GC_SLACK = 0.2
 #: the target each mode needs, and the offset sent with it where the drive maps it
 _TARGET = {"cst": c.TARGET_TORQUE, "csv": c.TARGET_VELOCITY, "csp": c.TARGET_POSITION}
 _OFFSET = {"cst": None, "csv": c.TORQUE_OFFSET, "csp": c.VELOCITY_OFFSET}
@@ -1014,6 +1016,8 @@ class CanopenBackend(ArmBackend):
             self.stats["skipped_slots"] += slots - self._n_sync
             self._n_sync = slots
             deadline = self._wall0 + slots * self.period
+        if deadline - now > self.pacing.spin + GC_SLACK * self.period:
+            collect_young()  # the young garbage now, while there is time (realtime.py)
         wait_until(deadline, self.pacing.spin)
 
     def _advance_internal(self) -> None:
@@ -1026,6 +1030,8 @@ class CanopenBackend(ArmBackend):
     def _cycle_once(self) -> None:
         if self.pace:
             self._wait_deadline()
+        else:
+            collect_young()  # (lockstep: between two cycles is as good as any time)
         with self._lock:
             self._cycle += 1
             self._pending = self._n_need

@@ -8,8 +8,14 @@ A paced cycle in CPython has three sources of latency a frame handler cannot fix
 * the cyclic garbage collector: a full (generation 2) collection walks every
   object of the process, milliseconds once numpy, canopen's object dictionaries and
   the generated model are loaded. The session freezes what exists at the start
-  (``gc.freeze()``: set-up objects are never scanned again) and holds off full
-  collections until it ends; young generations are still collected;
+  (``gc.freeze()``: set-up objects are never scanned again), holds off full
+  collections until it ends, and turns automatic collection off: the young
+  generations are collected by :func:`collect_young`, which the cycle calls where it
+  has time (the canopen backend before it sleeps to its next SYNC, the drive twin after
+  its TPDOs are out). An automatic collection runs in whichever thread allocates the
+  700th object, often between a SYNC and its feedback: 0.3–3 ms each in a 1 kHz run
+  here, a missed cycle; run at that point of every cycle it finds a few dozen objects
+  and takes microseconds;
 * the OS scheduler: on a busy machine a waking thread of the default policy may
   wait behind other processes for milliseconds. :func:`set_scheduling` asks for a
   real-time policy (``SCHED_FIFO``) for the calling thread and the threads it starts
@@ -34,6 +40,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import functools
 import gc
 import os
 import sys
@@ -61,7 +68,28 @@ def wait_until(deadline: float, spin: float) -> float:
     return now
 
 
+def collect_young() -> int:
+    """Collect generation 0 (and 1, when it is due) if the automatic collector would have
+    by now; a no-op outside a :class:`RealtimeSession`. The generation collected, or -1.
+
+    Called where the caller has time to spare (see the module docstring); what it costs
+    is what an automatic collection would have cost, at that point instead of any.
+    """
+    if not RealtimeSession.manual_gc:
+        return -1
+    n0, n1, _ = gc.get_count()
+    t0, t1, _ = gc.get_threshold()
+    if n0 < t0:
+        return -1
+    gen = 1 if n1 + 1 >= t1 else 0
+    gc.collect(gen)
+    return gen
+
+
+@functools.cache
 def _libc() -> ctypes.CDLL | None:
+    # once per process: find_library runs ldconfig (tens of ms), and the session's stop
+    # called it again at the end of every real-time run
     if not sys.platform.startswith("linux"):
         return None
     try:
@@ -162,11 +190,14 @@ class RealtimeSession:
     switch_interval:
         ``sys.setswitchinterval`` during the session, s (None: leave it).
     freeze_gc:
-        ``gc.freeze()`` at the start and no generation-2 collection until the end.
+        ``gc.freeze()`` at the start, no generation-2 collection until the end, and the
+        young generations collected only by :func:`collect_young`.
     """
 
     _lock = threading.Lock()
     _depth = 0
+    #: automatic collection is off: :func:`collect_young` does its work
+    manual_gc = False
     _saved: tuple[float, tuple[int, ...], bool, bool] | None = None
 
     def __init__(self, *, switch_interval: float | None = 1e-4, freeze_gc: bool = True) -> None:
@@ -195,6 +226,8 @@ class RealtimeSession:
                 gc.freeze()
                 t0, t1, *_ = gc.get_threshold()
                 gc.set_threshold(t0, t1, _NO_FULL_COLLECTION)
+                gc.disable()  # collect_young() runs the young generations instead
+                cls.manual_gc = True
         self._slack = timer_slack()  # this thread's, restored by stop() in the same thread
         timer_slack(TIMER_SLACK_NS)
         self.active = True
@@ -213,6 +246,7 @@ class RealtimeSession:
                 return
             interval, threshold, enabled, frozen_before = cls._saved
             cls._saved = None
+            cls.manual_gc = False
             sys.setswitchinterval(interval)
             gc.set_threshold(*threshold)
             if not frozen_before:  # unfreeze() is all or nothing: leave someone else's

@@ -72,6 +72,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from can.cli import create_bus_from_namespace
 
+    from armcosim.gateway.can.realtime import RealtimeSession, collect_young
     from armcosim.gateway.drives.sim_drive import SimulatedDrive
     from armcosim.models.robot import load_robot_spec
 
@@ -81,7 +82,12 @@ def run(args: argparse.Namespace) -> int:
         drive = SimulatedDrive(spec, bus=bus, node_ids=args.nodes, period=args.period,
                                inner_steps=args.inner_steps, plant=args.plant, q0=args.q0,
                                trace=args.trace, c_sync=not args.python_sync)
+        # the gateway's real-time settings in this process too: a short GIL switch
+        # interval and no full GC collection (tens of ms over six object dictionaries,
+        # a stall of as many SYNCs) while the drives run
+        session = RealtimeSession(switch_interval=1e-4)
         with drive:
+            session.start()
             t0 = time.monotonic()
             interrupted = False
             try:  # from before the line that tells the user Ctrl-C stops
@@ -90,8 +96,11 @@ def run(args: argparse.Namespace) -> int:
                       file=sys.stderr, flush=True)
                 while args.duration is None or time.monotonic() - t0 < args.duration:
                     time.sleep(0.1)
+                    collect_young()  # while no SYNC comes (each SYNC collects after it)
             except KeyboardInterrupt:
                 interrupted = True  # the usual end: the summary still follows
+            finally:
+                session.stop()
             q = [float(x) for x in drive.q]
             summary = {"syncs": drive.stats["syncs"], "stats": drive.stats, "q": q,
                        "states": [drive.state_of(n).value for n in drive.node_ids]}

@@ -60,6 +60,7 @@ from armcosim.models.robot import N_JOINTS, RobotSpec
 from ..backends.base import ArmBackend
 from ..can.frames import fast_message
 from ..can.listener import SafeListener, SharedReceive
+from ..can.realtime import collect_young
 from ..can.trace import TracingBus
 from ..can.udp_echo import drop_frames
 from ..can.units import DriveUnits, axis_scalings
@@ -711,10 +712,10 @@ class SimulatedDrive:
         self.stats["syncs"] += 1
         self.sync_count += n
         periods = min(n, MAX_CATCH_UP)
-        if self._c_sync and self._cst_only() and self._sync_in_c(periods):
-            return
-        self._step(periods)
-        self._transmit(sync=True)
+        if not (self._c_sync and self._cst_only() and self._sync_in_c(periods)):
+            self._step(periods)
+            self._transmit(sync=True)
+        collect_young()  # the TPDOs are out: the young garbage now (realtime.py)
 
     def _sync_in_c(self, periods: int) -> bool:
         """The CST SYNC (``_step``'s fast path and the synchronous TPDOs) in one C call;

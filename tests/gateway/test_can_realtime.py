@@ -9,6 +9,7 @@ import itertools
 import os
 import sys
 import threading
+import weakref
 from collections.abc import Callable
 from typing import TypeVar
 
@@ -19,7 +20,12 @@ import pytest
 from armcosim.gateway.backends import open_backend
 from armcosim.gateway.backends.canopen_sim import CanopenSimBackend
 from armcosim.gateway.can.frames import FastCopyMessage, fast_message
-from armcosim.gateway.can.realtime import RealtimeSession, SchedulingResult, set_scheduling
+from armcosim.gateway.can.realtime import (
+    RealtimeSession,
+    SchedulingResult,
+    collect_young,
+    set_scheduling,
+)
 from armcosim.gateway.errors import ConfigError
 from armcosim.models.arm import cached_arm  # built in the first test that needs it, once
 from armcosim.models.robot import load_robot_spec
@@ -107,7 +113,8 @@ def test_realtime_session_applies_and_restores() -> None:
     try:
         assert sys.getswitchinterval() == pytest.approx(2e-4)
         assert gc.get_threshold()[2] >= 2**30 and gc.get_freeze_count() > 0
-        assert gc.get_threshold()[:2] == before[1][:2]  # young generations still collected
+        assert gc.get_threshold()[:2] == before[1][:2]  # the young generations' thresholds
+        assert not gc.isenabled() and RealtimeSession.manual_gc  # ... for collect_young
         inner.start()
         assert sys.getswitchinterval() == pytest.approx(1e-4)
         inner.stop()
@@ -116,6 +123,44 @@ def test_realtime_session_applies_and_restores() -> None:
         outer.stop()
         outer.stop()  # idempotent
     assert (sys.getswitchinterval(), gc.get_threshold(), gc.get_freeze_count()) == before
+    assert gc.isenabled() and not RealtimeSession.manual_gc
+
+
+def test_collect_young_collects_what_the_automatic_collector_would_have() -> None:
+    assert collect_young() == -1  # outside a session: the automatic collector's job
+    session = RealtimeSession()
+    session.start()
+    try:
+        t0, t1, _ = gc.get_threshold()
+        keep: list[list[object]] = []
+        while gc.get_count()[0] < t0 - 50:
+            keep.append([])  # tracked objects, alive
+        assert collect_young() == -1  # not due yet: nothing collected
+        cycles = []
+        for _ in range(100):  # garbage only the cyclic collector frees
+            a: list[object] = []
+            a.append(a)
+            cycles.append(weakref.ref(_Cell(a)))
+        del a
+        gens = [collect_young()]
+        assert gens[0] in (0, 1) and gc.get_count()[0] < 50
+        assert all(r() is None for r in cycles)  # the cycles were collected
+        for _ in range(3 * t1):  # gen 1 every t1-th young collection, as automatic GC
+            while gc.get_count()[0] < t0:
+                keep.append([])
+            gens.append(collect_young())
+        assert 1 in gens and gens.count(1) <= 3 * t1 // (t1 - 1) + 1
+    finally:
+        session.stop()
+    assert collect_young() == -1
+
+
+class _Cell:
+    """A weak-referenceable object kept alive only by a reference cycle."""
+
+    def __init__(self, cycle: list[object]) -> None:
+        self.cycle = cycle
+        cycle.append(self)
 
 
 @pytest.mark.parametrize("value", [0.0, -1e-4, 1.0])
