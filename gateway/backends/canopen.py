@@ -79,7 +79,7 @@ from ..can.pdo import (
 )
 from ..can.realtime import RealtimeSession, collect_young, wait_until
 from ..can.trace import TracingBus
-from ..can.udp_echo import drop_frames
+from ..can.udp_echo import DatagramBatch, drop_frames
 from ..drives import cia402 as c
 from ..drives.cia402 import State
 from ..drives.eds import load_od
@@ -264,6 +264,7 @@ class CanopenBackend(ArmBackend):
                          *(0x600 + nid for nid in self.node_ids)}
         self._sync_msg = fast_message(SYNC_COB, bytes(1 if self.cia402.sync_counter else 0))
         self._cyclic: list[tuple[can.Message, struct.Struct, tuple[int, ...], int]] = []
+        self._rpdo_batch: DatagramBatch | None = None
         self._cw_msgs: list[list[tuple[can.Message, struct.Struct, tuple[int, ...]]]] = \
             [[] for _ in range(n)]
         self._values: list[dict[int, int]] = [{} for _ in range(n)]
@@ -756,6 +757,8 @@ class CanopenBackend(ArmBackend):
                 decode[p.cob_id] = (j, p.codec(), p.decoded(), sync)
                 self._need[j] += sync
         self._cyclic, self._cw_msgs = cyclic, cw_msgs
+        # udp_multicast: the cycle's RPDOs in one sendmmsg (python-can's own datagrams)
+        self._rpdo_batch = DatagramBatch.of(self._bus, [item[0] for item in cyclic])
         self._own_ids |= {p.cob_id for rp in self._rpdos for p in rp}
         # udp_multicast echoes every frame to its sender: drop ours in the kernel, so the
         # receive thread does not wake (and take the GIL) seven times a cycle for them
@@ -970,13 +973,30 @@ class CanopenBackend(ArmBackend):
 
     def _write_targets(self, target: Any, offset: Any) -> None:
         values, tgt, off = self._values, self._target, self._offset
-        for msg, codec, indices, j in self._cyclic:
+        batch = self._rpdo_batch
+        for n, (msg, codec, indices, j) in enumerate(self._cyclic):
             v = values[j]
             v[tgt] = int(target[j])
             if off is not None and offset is not None:
                 v[off] = int(offset[j])
             codec.pack_into(msg.data, 0, *[v[i] for i in indices])
-            self._send(msg)
+            if batch is None:
+                self._send(msg)
+            else:
+                gram, at = batch.payload(n)
+                gram[at:at + len(msg.data)] = msg.data
+        if batch is not None and self._bus is not None:
+            try:
+                sent = batch.send()
+            except OSError as err:
+                sent, why = 0, str(err)
+            else:
+                why = "the kernel took fewer frames"
+            if sent < len(self._cyclic):
+                self.stats["send_errors"] += 1
+                self._faults_in.append(("can_bus_error", 0, math.nan, math.nan,
+                                        f"sending the RPDOs: {sent} of {len(self._cyclic)} "
+                                        f"sent ({why})"))
 
     def _write_position_internal(self, q: NDArray[np.float64], qd: NDArray[np.float64]) -> None:
         if self.mode == "cst":

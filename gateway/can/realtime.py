@@ -87,7 +87,8 @@ def collect_young() -> int:
 
 
 @functools.cache
-def _libc() -> ctypes.CDLL | None:
+def libc() -> ctypes.CDLL | None:
+    """The C library (Linux, with errno kept), or None elsewhere; looked up once."""
     # once per process: find_library runs ldconfig (tens of ms), and the session's stop
     # called it again at the end of every real-time run
     if not sys.platform.startswith("linux"):
@@ -101,12 +102,12 @@ def _libc() -> ctypes.CDLL | None:
 def timer_slack(ns: int | None = None) -> int | None:
     """The calling thread's timer slack, ns (Linux ``prctl``); set it to ``ns`` first if
     given. None where there is no such setting."""
-    libc = _libc()
-    if libc is None:
+    c = libc()
+    if c is None:
         return None
     if ns is not None:
-        libc.prctl(_PR_SET_TIMERSLACK, ctypes.c_ulong(ns), 0, 0, 0)
-    got = int(libc.prctl(_PR_GET_TIMERSLACK, 0, 0, 0, 0))
+        c.prctl(_PR_SET_TIMERSLACK, ctypes.c_ulong(ns), 0, 0, 0)
+    got = int(c.prctl(_PR_GET_TIMERSLACK, 0, 0, 0, 0))
     return got if got >= 0 else None
 
 

@@ -272,3 +272,87 @@ class DatagramReader:
     def close(self) -> None:
         """Close the duplicate socket (idempotent)."""
         self._sock.close()
+
+
+class _Iovec(ctypes.Structure):
+    _fields_ = [("iov_base", ctypes.c_void_p), ("iov_len", ctypes.c_size_t)]
+
+
+class _Msghdr(ctypes.Structure):
+    _fields_ = [("msg_name", ctypes.c_void_p), ("msg_namelen", ctypes.c_uint32),
+                ("msg_iov", ctypes.POINTER(_Iovec)), ("msg_iovlen", ctypes.c_size_t),
+                ("msg_control", ctypes.c_void_p), ("msg_controllen", ctypes.c_size_t),
+                ("msg_flags", ctypes.c_int)]
+
+
+class _Mmsghdr(ctypes.Structure):
+    _fields_ = [("msg_hdr", _Msghdr), ("msg_len", ctypes.c_uint)]
+
+
+class DatagramBatch:
+    """A fixed set of frames of a python-can IPv4 ``udp_multicast`` bus, sent together.
+
+    The gateway's six RPDOs of a cycle were six ``bus.send`` calls (msgpack, ``sendto``:
+    about 8 µs each here); a batch holds python-can's own datagram of each frame
+    (:func:`datagram_of`), the caller packs each payload in place (:meth:`payload`), and
+    :meth:`send` hands them all to the kernel in one ``sendmmsg`` (libc, through ctypes,
+    the GIL released), on the bus's own socket and group.
+    """
+
+    def __init__(self, bus: Any, msgs: list[Any], libc: Any) -> None:
+        target = send_target(bus)
+        if target is None:
+            raise ValueError("not an IPv4 udp_multicast bus")
+        fd, sockaddr = target
+        self._fd = fd
+        self._dest = ctypes.create_string_buffer(sockaddr, len(sockaddr))
+        n = len(msgs)
+        self._grams: list[bytearray] = []
+        self._at: list[int] = []
+        self._iov = (_Iovec * n)()
+        self._hdr = (_Mmsghdr * n)()
+        self._keep: list[Any] = []
+        for i, msg in enumerate(msgs):
+            found = datagram_of(msg)
+            if found is None:
+                raise ValueError(f"frame 0x{msg.arbitration_id:03X}: no datagram layout")
+            gram, at = found
+            buf = (ctypes.c_char * len(gram)).from_buffer(gram)
+            self._keep.append(buf)
+            self._grams.append(gram)
+            self._at.append(at)
+            self._iov[i].iov_base, self._iov[i].iov_len = ctypes.addressof(buf), len(gram)
+            h = self._hdr[i].msg_hdr
+            h.msg_name, h.msg_namelen = ctypes.addressof(self._dest), len(sockaddr)
+            h.msg_iov, h.msg_iovlen = ctypes.pointer(self._iov[i]), 1
+        self._n = n
+        self._sendmmsg = libc.sendmmsg
+        self._sendmmsg.restype = ctypes.c_int
+        self._sendmmsg.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_uint, ctypes.c_int]
+        self._hdr_p = ctypes.addressof(self._hdr)
+
+    @classmethod
+    def of(cls, bus: Any, msgs: list[Any]) -> DatagramBatch | None:
+        """A batch of ``msgs`` on ``bus``, or None where it cannot be one (another bus,
+        a wrapper, no libc ``sendmmsg``, a frame of 0 or more than 8 bytes)."""
+        from .realtime import libc
+
+        c = libc()
+        if c is None or not msgs or not hasattr(c, "sendmmsg"):
+            return None
+        try:
+            return cls(bus, msgs, c)
+        except ValueError:
+            return None
+
+    def payload(self, i: int) -> tuple[bytearray, int]:
+        """Frame ``i``'s datagram and the offset its payload is packed at."""
+        return self._grams[i], self._at[i]
+
+    def send(self) -> int:
+        """Send every frame; how many the kernel took (OSError if none, with errno)."""
+        rc = int(self._sendmmsg(self._fd, self._hdr_p, self._n, 0))
+        if rc < 0:
+            err = ctypes.get_errno()
+            raise OSError(err, os.strerror(err))
+        return rc

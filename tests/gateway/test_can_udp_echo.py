@@ -15,7 +15,12 @@ import pytest
 from armcosim.gateway.backends import open_backend
 from armcosim.gateway.backends.canopen import CanopenBackend
 from armcosim.gateway.can.listener import SharedReceive
-from armcosim.gateway.can.udp_echo import DatagramReader, drop_frames, filter_program
+from armcosim.gateway.can.udp_echo import (
+    DatagramBatch,
+    DatagramReader,
+    drop_frames,
+    filter_program,
+)
 from armcosim.gateway.drives.sim_drive import SimulatedDrive
 from armcosim.models.arm import cached_arm
 from armcosim.models.robot import RobotSpec, load_robot_spec
@@ -307,3 +312,62 @@ def test_the_direct_reader_returns_what_python_can_returns() -> None:
     finally:
         for bus in (sender, ref, mine):
             bus.shutdown()
+
+
+def test_a_batch_sends_python_cans_datagrams_in_one_call() -> None:
+    group, port = "239.74.163.29", 51000 + os.getpid() % 1000
+    gw, ref = open_bus("udp_multicast", group, port), open_bus("udp_multicast", group, port)
+    try:
+        msgs = [can.Message(arbitration_id=0x201 + j, data=bytes(2), is_extended_id=False)
+                for j in range(6)]
+        batch = DatagramBatch.of(gw, msgs)
+        assert batch is not None
+        assert DatagramBatch.of(can.Bus(interface="virtual", channel="batch-test"), msgs) is None
+        assert DatagramBatch.of(gw, []) is None
+        sent: list[tuple[int, bytes]] = []
+        for k in range(5):
+            for j in range(6):
+                gram, at = batch.payload(j)
+                data = bytes([k, j])
+                gram[at:at + 2] = data
+                sent.append((0x201 + j, data))
+            assert batch.send() == 6
+        got: list[tuple[int, bytes]] = []
+        while (m := ref.recv(0.3)) is not None:  # python-can's own decoding
+            got.append((m.arbitration_id, bytes(m.data)))
+        assert got == sent
+    finally:
+        gw.shutdown()
+        ref.shutdown()
+
+
+def test_the_gateways_rpdos_go_out_as_one_batch_with_the_same_frames(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    spec = load_robot_spec("puma560")
+    arm = cached_arm(spec)
+    group, base = "239.74.163.30", 52000
+    drive, be = _twin_and_gateway(monkeypatch, spec, group, base, 0.5)
+    spy = open_bus("udp_multicast", group, base + os.getpid() % 1000)
+    try:
+        with be:
+            be.enable()
+            assert be._rpdo_batch is not None
+            while spy.recv(0) is not None:
+                pass
+            packed: list[tuple[int, bytes]] = []
+            for k in range(10):
+                be.write_torque(arm.gravload(be.state.q) * (1.0 + 0.01 * k))
+                packed += [(msg.arbitration_id, bytes(msg.data)) for msg, *_ in be._cyclic]
+                be.advance()
+            rpdos: list[tuple[int, bytes]] = []
+            deadline = time.monotonic() + 5.0
+            while len(rpdos) < len(packed) and time.monotonic() < deadline:
+                m = spy.recv(0.05)
+                if m is not None and 0x201 <= m.arbitration_id <= 0x206:
+                    rpdos.append((m.arbitration_id, bytes(m.data)))
+            assert rpdos == packed  # what the drives received is what the cycle packed
+            assert be.stats["send_errors"] == 0
+    finally:
+        spy.shutdown()
+        drive.shutdown()
+        drive.bus.shutdown()
