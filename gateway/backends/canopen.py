@@ -1036,8 +1036,8 @@ class CanopenBackend(ArmBackend):
             self.stats["skipped_slots"] += slots - self._n_sync
             self._n_sync = slots
             deadline = self._wall0 + slots * self.period
-        if deadline - now > self.pacing.spin + GC_SLACK * self.period:
-            collect_young()  # the young garbage now, while there is time (realtime.py)
+        # the young garbage now, while there is time (realtime.py)
+        collect_young(spare=deadline - now > self.pacing.spin + GC_SLACK * self.period)
         wait_until(deadline, self.pacing.spin)
 
     def _advance_internal(self) -> None:

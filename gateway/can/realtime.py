@@ -68,18 +68,20 @@ def wait_until(deadline: float, spin: float) -> float:
     return now
 
 
-def collect_young() -> int:
+def collect_young(spare: bool = True) -> int:
     """Collect generation 0 (and 1, when it is due) if the automatic collector would have
     by now; a no-op outside a :class:`RealtimeSession`. The generation collected, or -1.
 
     Called where the caller has time to spare (see the module docstring); what it costs
     is what an automatic collection would have cost, at that point instead of any.
+    ``spare=False`` (a cycle with no time left): only once ten times the garbage is due,
+    so that a cycle that is always late still bounds the young generation.
     """
     if not RealtimeSession.manual_gc:
         return -1
     n0, n1, _ = gc.get_count()
     t0, t1, _ = gc.get_threshold()
-    if n0 < t0:
+    if n0 < (t0 if spare else 10 * t0):
         return -1
     gen = 1 if n1 + 1 >= t1 else 0
     gc.collect(gen)

@@ -150,6 +150,13 @@ def test_collect_young_collects_what_the_automatic_collector_would_have() -> Non
                 keep.append([])
             gens.append(collect_young())
         assert 1 in gens and gens.count(1) <= 3 * t1 // (t1 - 1) + 1
+        # a cycle with no time to spare: only once ten times the garbage is due
+        while gc.get_count()[0] < 2 * t0:
+            keep.append([])
+        assert collect_young(spare=False) == -1
+        while gc.get_count()[0] < 10 * t0:
+            keep.append([])
+        assert collect_young(spare=False) in (0, 1) and gc.get_count()[0] < 50
     finally:
         session.stop()
     assert collect_young() == -1
