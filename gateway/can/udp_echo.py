@@ -170,6 +170,17 @@ def datagram_of(msg: Any) -> tuple[bytearray, int] | None:
     return gram, at + len(key)
 
 
+def c_datagram(msg: Any) -> tuple[bytearray, int, Any]:
+    """:func:`datagram_of` for a C caller: ``(datagram, payload offset, ctypes view)``;
+    the view's ``ctypes.addressof`` is the datagram's, and it pins the bytearray's size
+    (keep the view as long as the C holds the address). ValueError if it has none."""
+    found = datagram_of(msg)
+    if found is None:
+        raise ValueError(f"frame 0x{msg.arbitration_id:03X}: no datagram layout")
+    gram, at = found
+    return gram, at, (ctypes.c_char * len(gram)).from_buffer(gram)
+
+
 class DatagramReader:
     """A python-can ``udp_multicast`` bus's frames read straight off its socket.
 
@@ -313,11 +324,7 @@ class DatagramBatch:
         self._hdr = (_Mmsghdr * n)()
         self._keep: list[Any] = []
         for i, msg in enumerate(msgs):
-            found = datagram_of(msg)
-            if found is None:
-                raise ValueError(f"frame 0x{msg.arbitration_id:03X}: no datagram layout")
-            gram, at = found
-            buf = (ctypes.c_char * len(gram)).from_buffer(gram)
+            gram, at, buf = c_datagram(msg)
             self._keep.append(buf)
             self._grams.append(gram)
             self._at.append(at)

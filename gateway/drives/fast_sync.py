@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from armcosim.models.errors import ModelEvalError
 
 from ..backends.sim import SimBackend, _PlantArgs
-from ..can.udp_echo import datagram_of, send_target
+from ..can.udp_echo import c_datagram, send_target
 from . import cia402 as c
 
 log = logging.getLogger("armcosim.drive_sim")
@@ -145,11 +145,7 @@ class FastSync:
             s.bytes[f], s.sign[f] = _WIDTH[ch], int(ch.islower())
         s.datagram, s.datagram_len, s.data_offset = None, 0, 0
         if with_datagram:
-            found = datagram_of(p.msg)
-            if found is None:
-                raise ValueError(f"TPDO 0x{p.cob_id:03X}: no datagram layout")
-            gram, at = found
-            cbuf = (ctypes.c_char * len(gram)).from_buffer(gram)
+            gram, at, cbuf = c_datagram(p.msg)
             self._grams.append(gram)
             self._keep.append(cbuf)
             s.datagram, s.datagram_len, s.data_offset = ctypes.addressof(cbuf), len(gram), at

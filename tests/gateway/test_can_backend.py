@@ -456,16 +456,22 @@ class _PacingClock:
     def __getattr__(self, name: str) -> Any:
         return getattr(time, name)
 
+    @classmethod
+    def installed(cls, monkeypatch: pytest.MonkeyPatch) -> _PacingClock:
+        """A clock that the canopen backend's module paces on, for this test only."""
+        from armcosim.gateway.backends import canopen as backend_module
+
+        clock = cls()
+        monkeypatch.setattr(backend_module, "time", clock)
+        monkeypatch.setattr(backend_module, "wait_until", clock.wait_until)
+        return clock
+
 
 def test_a_late_cycle_skips_slots_and_never_bursts(monkeypatch: pytest.MonkeyPatch) -> None:
     # On the pacing clock alone (deterministic, whatever the machine's load): SYNC n goes
     # out at slot n; a stall of 3.4 periods after SYNC 19 makes slot 20 late, and the
     # backend skips slots 20-22 (the 3 it missed) and sends at slot 23, never back to back
-    from armcosim.gateway.backends import canopen as backend_module
-
-    clock = _PacingClock()
-    monkeypatch.setattr(backend_module, "time", clock)
-    monkeypatch.setattr(backend_module, "wait_until", clock.wait_until)
+    clock = _PacingClock.installed(monkeypatch)
     period = 5e-3
     with _backend(period=period, pace=True, realtime=False) as be:
         be.enable()
@@ -490,11 +496,7 @@ def test_a_cycle_late_by_less_than_half_a_period_sends_its_sync_late_in_its_slot
         monkeypatch: pytest.MonkeyPatch) -> None:
     # 0.3 periods late: no slot is skipped (a skipped slot is an interval of 2 T, a lost
     # SYNC to the drives); SYNC 20 goes out 0.3 T late and SYNC 21 at its own slot
-    from armcosim.gateway.backends import canopen as backend_module
-
-    clock = _PacingClock()
-    monkeypatch.setattr(backend_module, "time", clock)
-    monkeypatch.setattr(backend_module, "wait_until", clock.wait_until)
+    clock = _PacingClock.installed(monkeypatch)
     period = 5e-3
     with _backend(period=period, pace=True, realtime=False) as be:
         be.enable()

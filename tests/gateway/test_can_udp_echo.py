@@ -12,7 +12,6 @@ import can
 import numpy as np
 import pytest
 
-from armcosim.gateway.backends import open_backend
 from armcosim.gateway.backends.canopen import CanopenBackend
 from armcosim.gateway.can.listener import SharedReceive
 from armcosim.gateway.can.udp_echo import (
@@ -24,6 +23,7 @@ from armcosim.gateway.can.udp_echo import (
 from armcosim.gateway.drives.sim_drive import SimulatedDrive
 from armcosim.models.arm import cached_arm
 from armcosim.models.robot import RobotSpec, load_robot_spec
+from tests.gateway.udp_twin import twin_and_gateway
 from tests.reference.cia402_drive import open_bus
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"),
@@ -82,21 +82,8 @@ def _twin_and_gateway(monkeypatch: pytest.MonkeyPatch, spec: RobotSpec, group: s
                       base_port: int, feedback_timeout: float
                       ) -> tuple[SimulatedDrive, CanopenBackend]:
     """The drive twin and the canopen backend (5 ms, lockstep) on one loopback group."""
-    port = base_port + os.getpid() % 1000
-    monkeypatch.setattr(CanopenBackend, "_open_bus",
-                        lambda self, *a, **k: open_bus("udp_multicast", group, port))
-    drive = SimulatedDrive(spec, bus=open_bus("udp_multicast", group, port), period=5e-3,
-                           q0=np.zeros(6))
-    try:
-        be = open_backend("canopen", spec=spec, period=5e-3, q0=np.zeros(6),
-                          interface="udp_multicast", channel=group, pace=False,
-                          feedback_timeout=feedback_timeout)
-    except BaseException:
-        drive.shutdown()
-        drive.bus.shutdown()
-        raise
-    assert isinstance(be, CanopenBackend)
-    return drive, be
+    return twin_and_gateway(monkeypatch, spec, group, base_port + os.getpid() % 1000,
+                            feedback_timeout)
 
 
 def test_drive_twin_and_gateway_over_udp_get_none_of_their_own_frames(

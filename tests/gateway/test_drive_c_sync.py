@@ -18,13 +18,12 @@ import numpy as np
 import pytest
 
 from armcosim.gateway.backends import open_backend
-from armcosim.gateway.backends.canopen import CanopenBackend
 from armcosim.gateway.backends.canopen_sim import CanopenSimBackend
 from armcosim.gateway.can.udp_echo import datagram_of
 from armcosim.gateway.drives.cia402 import MAX_TORQUE
-from armcosim.gateway.drives.sim_drive import SimulatedDrive
 from armcosim.models.arm import cached_arm
 from armcosim.models.robot import load_robot_spec
+from tests.gateway.udp_twin import twin_and_gateway
 from tests.reference.cia402_drive import open_bus
 
 SPEC = load_robot_spec("puma560")
@@ -144,24 +143,6 @@ def test_a_torque_that_is_not_finite_is_refused_before_anything_moves() -> None:
 
 # ---- udp_multicast: the C sends python-can's datagrams itself
 
-def _twin_and_gateway(monkeypatch: pytest.MonkeyPatch, group: str, port: int,
-                      c_sync: bool) -> tuple[SimulatedDrive, CanopenBackend]:
-    monkeypatch.setattr(CanopenBackend, "_open_bus",
-                        lambda self, *a, **k: open_bus("udp_multicast", group, port))
-    drive = SimulatedDrive(SPEC, bus=open_bus("udp_multicast", group, port), period=5e-3,
-                           q0=np.zeros(6), c_sync=c_sync, sync_watchdog=0)  # lockstep
-    try:
-        be = open_backend("canopen", spec=SPEC, period=5e-3, q0=np.zeros(6),
-                          interface="udp_multicast", channel=group, pace=False,
-                          feedback_timeout=0.5)
-    except BaseException:
-        drive.shutdown()
-        drive.bus.shutdown()
-        raise
-    assert isinstance(be, CanopenBackend)
-    return drive, be
-
-
 def _run_udp(monkeypatch: pytest.MonkeyPatch, c_sync: bool, group: str, port: int,
              n: int) -> tuple[list[tuple[int, bytes]], dict[str, int], bool]:
     spy: Any = open_bus("udp_multicast", group, port)
@@ -173,7 +154,8 @@ def _run_udp(monkeypatch: pytest.MonkeyPatch, c_sync: bool, group: str, port: in
             frames.append((m.arbitration_id, bytes(m.data)))
 
     notifier = can.Notifier(spy, [take], timeout=0.05)
-    drive, be = _twin_and_gateway(monkeypatch, group, port, c_sync)
+    drive, be = twin_and_gateway(monkeypatch, SPEC, group, port, 0.5, c_sync=c_sync,
+                                 sync_watchdog=0)  # lockstep: no wall-clock SYNC
     arm = cached_arm(SPEC)
     taus = _torques(n)
     try:
