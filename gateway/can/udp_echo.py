@@ -315,7 +315,6 @@ class DatagramBatch:
         if target is None:
             raise ValueError("not an IPv4 udp_multicast bus")
         fd, sockaddr = target
-        self._fd = fd
         self._dest = ctypes.create_string_buffer(sockaddr, len(sockaddr))
         n = len(msgs)
         self._grams: list[bytearray] = []
@@ -332,11 +331,12 @@ class DatagramBatch:
             h = self._hdr[i].msg_hdr
             h.msg_name, h.msg_namelen = ctypes.addressof(self._dest), len(sockaddr)
             h.msg_iov, h.msg_iovlen = ctypes.pointer(self._iov[i]), 1
-        self._n = n
+        # int sendmmsg(int fd, struct mmsghdr *v, unsigned int n, int flags): libc's own
+        # prototype, no declaration here (the arguments go as ctypes objects, built once;
+        # ctypes' default return type is int)
         self._sendmmsg = libc.sendmmsg
-        self._sendmmsg.restype = ctypes.c_int
-        self._sendmmsg.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_uint, ctypes.c_int]
-        self._hdr_p = ctypes.addressof(self._hdr)
+        self._args = (ctypes.c_int(fd), ctypes.c_void_p(ctypes.addressof(self._hdr)),
+                      ctypes.c_uint(n), ctypes.c_int(0))
 
     @classmethod
     def of(cls, bus: Any, msgs: list[Any]) -> DatagramBatch | None:
@@ -358,7 +358,7 @@ class DatagramBatch:
 
     def send(self) -> int:
         """Send every frame; how many the kernel took (OSError if none, with errno)."""
-        rc = int(self._sendmmsg(self._fd, self._hdr_p, self._n, 0))
+        rc = int(self._sendmmsg(*self._args))
         if rc < 0:
             err = ctypes.get_errno()
             raise OSError(err, os.strerror(err))
