@@ -167,8 +167,7 @@ class SimBackend(ArmBackend):
         rc = self._period(args)
         if rc:
             check(rc, "acs_plant_period")
-        self.k += n
-        self.state.t = self.t0 + self.k * self.period
+        self.count_periods(n)
 
     def plant_args(self) -> _PlantArgs:
         """A new ``acs_plant`` struct on this backend's own buffers (k, x, tau, h, qdd)

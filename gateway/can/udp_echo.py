@@ -163,7 +163,7 @@ def datagram_of(msg: Any) -> tuple[bytearray, int] | None:
     if not 1 <= n <= 8:
         return None
     gram = bytearray(pack_message(msg))
-    key = b"\xa4data\xc4" + bytes([n])  # "data" as fixstr, then bin 8 of n bytes
+    key = _DATA_KEY + bytes([n])  # "data" as fixstr, then bin 8 of n bytes
     at = gram.find(key)
     if at < 0 or gram.find(key, at + 1) >= 0:
         return None
@@ -226,9 +226,6 @@ class DatagramReader:
             return None
         return cls(bus)
 
-    def fileno(self) -> int:
-        return self._sock.fileno()
-
     def read(self) -> can.Message | None:
         """The next frame waiting on the socket, or None at once if there is none."""
         while True:
@@ -248,7 +245,7 @@ class DatagramReader:
     def _message(self, raw: bytes, timestamp: float) -> can.Message | None:
         at = raw.find(_DATA_KEY)
         start = at + len(_DATA_KEY) + 1  # the payload, after its length byte
-        skeleton = b""
+        skeleton, n = b"", 0
         if at >= 0 and start <= len(raw):
             n = raw[start - 1]
             skeleton = raw[:start] + raw[start + n:]
@@ -262,7 +259,7 @@ class DatagramReader:
         # remembered only where the payload is certain: one "data" key, and python-can's
         # decoded data is exactly the bytes after it
         if msg is not None and skeleton and raw.count(_DATA_KEY) == 1 and \
-                bytes(msg.data) == raw[start:start + raw[start - 1]]:
+                bytes(msg.data) == raw[start:start + n]:
             if len(self._known) >= self.CACHE:
                 self._known.clear()
             self._known[skeleton] = fast_copy_of(msg)
