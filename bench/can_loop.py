@@ -30,9 +30,15 @@ taken a cycle later), ``feedback_missed`` (axis-cycles with no new answer), ``dr
 (frames the cycle's thread took off the socket itself while it waited for its feedback,
 ``SharedReceive.collect``) and ``echo_filter`` (own echoed frames dropped by the
 socket). In the same run, the floor: a bare loop paced the same way with no work
-(``floor.late_cycles``, ``floor.intervals_over_1.5T``, ``floor.duration_s``).
-Acceptance: at 500 Hz missed ≤ 2 × the floor's rate + 2 and p99 ≤ 0.1 ms; at 1 kHz
-p99 ≤ 0.2 ms and missed ≤ 3 × the floor's rate + 5 (``holds`` per run).
+(at ``--rate`` and ``--spin``, for the 1 kHz runs too: one yardstick), half of
+``--floor`` right before each run and half right after it. The machine's load drifts
+over minutes, and a floor taken once at the start described the runs a minute or two
+later poorly. Each run carries its own (``floor`` in the run: ``late_cycles``,
+``duration_s``, its two ``segments``) and is judged against it; the top level pools
+them (``floor.late_cycles``, ``floor.intervals_over_1.5T``, ``floor.duration_s``).
+Acceptance: at 500 Hz missed ≤ 2 ×
+the floor's rate + 2 and p99 ≤ 0.1 ms; at 1 kHz p99 ≤ 0.2 ms and missed ≤ 3 × the
+floor's rate + 5 (``holds`` per run).
 ``missed_cycles`` and ``jitter_p99_ms`` at the top of the JSON object are the first
 layout's 500 Hz run.
 
@@ -55,6 +61,7 @@ import os
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -235,14 +242,15 @@ def judge(run: dict[str, Any], floor: dict[str, Any], fast: bool) -> None:
 
 
 def pacing_floor(rate: float, duration: float, spin: float,
-                 switch_interval: float = 1e-4) -> dict[str, Any]:
+                 switch_interval: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
     """The same pacing with nothing to do: how late a bare loop leaves its deadlines here.
 
     One thread, no CAN, no threads beside it, in the backend's real-time session and with
     its pacer (:func:`~armcosim.gateway.can.realtime.wait_until`: sleep until ``spin`` s
-    before each deadline ``t0 + k/rate``, busy-wait the rest); note how late it got away. A cycle is
-    late as in :func:`run_rate` (more than 0.1 period). Whatever this loop misses, no
-    cycle with work in it can hold: it is the machine's floor under this policy.
+    before each deadline ``t0 + k/rate``, busy-wait the rest). Returns each cycle's
+    lateness past its deadline and the instant it woke (s, ``perf_counter``). Whatever
+    this loop misses, no cycle with work in it can hold: it is the machine's floor
+    under this policy (:func:`floor_figures`).
     """
     h = 1.0 / rate
     n = max(1, round(duration * rate))
@@ -261,14 +269,45 @@ def pacing_floor(rate: float, duration: float, spin: float,
             woke[k] = now
     finally:
         session.stop()
+    return lateness, woke
+
+
+def floor_figures(rate: float, segments: list[tuple[str, np.ndarray, np.ndarray]]
+                  ) -> dict[str, Any]:
+    """The floor's figures, pooled over its segments ``(when, lateness, woke)``.
+
+    A cycle is late as in :func:`run_rate` (more than 0.1 period); an interval is
+    counted within a segment only (none spans the run between two segments).
+    ``duration_s`` and ``late_cycles`` are the totals: the floor's rate is their ratio.
+    """
+    h = 1.0 / rate
+    lateness = np.concatenate([seg[1] for seg in segments])
     ms = lateness * 1e3
-    gaps = np.diff(woke)
-    return {"rate_hz": rate, "duration_s": duration, "cycles": n,
-            "late_cycles": int(np.sum(lateness > 0.1 * h)),
-            "intervals_over_1.5T": int(np.sum(gaps > 1.5 * h)),
+    per = [{"when": when, "duration_s": len(late) * h,
+            "late_cycles": int(np.sum(late > 0.1 * h)),
+            "intervals_over_1.5T": int(np.sum(np.diff(woke) > 1.5 * h))}
+           for when, late, woke in segments]
+    return {"rate_hz": rate, "duration_s": sum(p["duration_s"] for p in per),
+            "cycles": int(lateness.size),
+            "late_cycles": sum(p["late_cycles"] for p in per),
+            "intervals_over_1.5T": sum(p["intervals_over_1.5T"] for p in per),
             "lateness_p50_ms": float(np.percentile(ms, 50)),
             "lateness_p99_ms": float(np.percentile(ms, 99)),
-            "lateness_max_ms": float(ms.max())}
+            "lateness_max_ms": float(ms.max()), "segments": per}
+
+
+def bracketed(rate: float, spin: float, floor_s: float, switch_interval: float,
+              run: Callable[[], dict[str, Any]]
+              ) -> tuple[dict[str, Any], list[tuple[str, np.ndarray, np.ndarray]]]:
+    """``run()`` between two halves of ``floor_s`` s of bare pacing at ``rate`` and
+    ``spin``: the floor as that run found the machine (its load drifts over minutes: a
+    floor measured a minute or two before says little about it)."""
+    if floor_s <= 0:
+        return run(), []
+    before = pacing_floor(rate, floor_s / 2, spin, switch_interval)
+    result = run()
+    after = pacing_floor(rate, floor_s / 2, spin, switch_interval)
+    return result, [("before", *before), ("after", *after)]
 
 
 def pin_cpu(cpu: int | None) -> list[int]:
@@ -307,8 +346,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="pin the process to this CPU (the GIL serialises its threads anyway; "
                         "with fifo, hand-overs then stay on one CPU instead of waking another)")
     p.add_argument("--floor", type=float, default=30.0,
-                   help="also pace a bare loop (no CAN) this long at --rate, s (30; 0: off): "
-                        "the deadlines this machine misses with nothing to do")
+                   help="also pace a bare loop (no CAN) at --rate this long around each run, "
+                        "half right before it and half right after, s "
+                        "(30; 0: off): the deadlines this machine misses with nothing to do")
     p.add_argument("--layout", choices=(*LAYOUTS, "both"), default="both",
                    help="drives in the gateway's process (virtual bus), `armcosim drive-sim` "
                         "in its own process (udp_multicast on loopback), or both (default)")
@@ -321,25 +361,34 @@ def main(argv: list[str] | None = None) -> int:
     sched = set_scheduling(args.sched, args.priority)
     t = time.strftime("%H%M%S")
     layouts = LAYOUTS if args.layout == "both" else (args.layout,)
-    # the floor first and between nothing else: the machine as the runs find it
-    floor = pacing_floor(args.rate, args.floor, args.spin, args.switch_interval) \
-        if args.floor > 0 else {}
     runs: dict[str, dict[str, Any]] = {}
+    segments: list[tuple[str, np.ndarray, np.ndarray]] = []
+
+    def measured(fast: bool, layout: str, tag: str) -> dict[str, Any]:
+        rate, duration, spin = ((args.fast_rate, args.fast_duration, args.fast_spin) if fast
+                                else (args.rate, args.duration, args.spin))
+        # the floor always at --rate and --spin, for the 1 kHz runs too: one yardstick
+        # (at 1 kHz "late" would mean 0.1 ms, which a bare loop with 0.15 ms of spin
+        # passes hundreds of times a minute here: a far looser bound)
+        run, segs = bracketed(args.rate, args.spin, args.floor, args.switch_interval,
+                              lambda: run_rate(rate, duration, spin, tag,
+                                               args.switch_interval, layout, args.port))
+        if segs:
+            run["floor"] = floor_figures(args.rate, segs)
+            judge(run, run["floor"], fast=fast)
+            segments.extend(segs)
+        return run
+
     for n, layout in enumerate(layouts):
-        main_run = run_rate(args.rate, args.duration, args.spin, f"bench-{t}-{n}a",
-                            args.switch_interval, layout, args.port)
-        judge(main_run, floor, fast=False)
-        fast: dict[str, Any] = {}
-        if args.fast_duration > 0:
-            fast = run_rate(args.fast_rate, args.fast_duration, args.fast_spin,
-                            f"bench-{t}-{n}b", args.switch_interval, layout, args.port)
-            judge(fast, floor, fast=True)
+        main_run = measured(False, layout, f"bench-{t}-{n}a")
+        fast = measured(True, layout, f"bench-{t}-{n}b") if args.fast_duration > 0 else {}
         runs[layout] = {**main_run, "fast": fast}
     first = runs[layouts[0]]
+    floor = floor_figures(args.rate, segments) if segments else {}
     out = {"missed_cycles": first["missed_cycles"], "jitter_p99_ms": first["jitter_p99_ms"],
            "sched_policy": sched.describe(), "cpu_affinity": affinity,
-           "layouts": runs, "floor": floor, "load_average": list(os.getloadavg()),
-           "cpus": os.cpu_count()}
+           "layouts": runs, "floor": floor,
+           "load_average": list(os.getloadavg()), "cpus": os.cpu_count()}
     if args.json:
         print(jsonio.dumps(out))
         return 0
@@ -347,25 +396,28 @@ def main(argv: list[str] | None = None) -> int:
           f"{args.switch_interval:g} s while cycling; full GC collections held off",
           file=sys.stdout)
     if floor:
-        print(f"floor: a bare loop paced the same way, no CAN, {floor['rate_hz']:.0f} Hz for "
-              f"{floor['duration_s']:g} s: {floor['late_cycles']} of {floor['cycles']} cycles "
-              f"late by > 0.1 period, {floor['intervals_over_1.5T']} intervals > 1.5 T; "
-              f"lateness p50/p99/max {floor['lateness_p50_ms']:.3f}/"
+        print(f"floor: a bare loop paced the same way, no CAN, {floor['rate_hz']:.0f} Hz, "
+              f"half of --floor before and half after each run, "
+              f"{floor['duration_s']:g} s in all: {floor['late_cycles']} of {floor['cycles']} "
+              f"cycles late by > 0.1 period, {floor['intervals_over_1.5T']} intervals > "
+              f"1.5 T; lateness p50/p99/max {floor['lateness_p50_ms']:.3f}/"
               f"{floor['lateness_p99_ms']:.3f}/{floor['lateness_max_ms']:.3f} ms",
               file=sys.stdout)
     print(f"{'layout':11s} {'Hz':>5s} {'s':>4s} {'cycles':>7s} {'missed':>7s} {'allowed':>8s} "
           f"{'lateSYNC':>8s} {'incompl':>7s} {'p50 ms':>7s} {'p99 ms':>7s} {'max ms':>7s} "
-          f"{'lat p99':>7s}  holds  status", file=sys.stdout)
+          f"{'lat p99':>7s} {'floor':>5s}  holds  status", file=sys.stdout)
     for layout, main_run in runs.items():
         for run in (main_run, main_run["fast"]):
             if not run:
                 continue
+            floor_late = run.get("floor", {}).get("late_cycles", "-")
             print(f"{layout:11s} {run['rate_hz']:5.0f} {run['duration_s']:4.0f} "
                   f"{run['cycles']:7d} {run['missed_cycles']:7d} "
                   f"{run.get('missed_allowed', math.nan):8.1f} {run['missed_deadlines']:8d} "
                   f"{run['cycles_incomplete']:7d} {run['jitter_p50_ms']:7.3f} "
                   f"{run['jitter_p99_ms']:7.3f} {run['jitter_max_ms']:7.3f} "
-                  f"{run['latency_p99_ms']:7.3f}  {run.get('holds', '-')!s:5s}  "
+                  f"{run['latency_p99_ms']:7.3f} {floor_late!s:>5s}  "
+                  f"{run.get('holds', '-')!s:5s}  "
                   f"{run['status']}{': ' + run['reason'] if run['reason'] else ''}",
                   file=sys.stdout)
     load = os.getloadavg()
