@@ -864,9 +864,12 @@ class CanopenBackend(ArmBackend):
             raise BackendIOError(f"canopen: latched fault ({self._fault}): call fault_reset()")
         for j in range(N_JOINTS):
             self._power_up(j)
-        self._start_monitoring()
         if self._realtime is not None:
+            # before the watchdogs' clocks start: its set-up collection holds the GIL for
+            # tens of ms (60 ms measured after a 1 kHz run's set-up), long enough for
+            # every heartbeat timeout at 1 kHz (50 ms) to expire on the first cycle
             self._realtime.start()
+        self._start_monitoring()
 
     def _start_monitoring(self) -> None:
         now = time.monotonic()

@@ -523,6 +523,11 @@ class SimulatedDrive:
             self._integral[j] = self._tau[j] / self._ki[j]  # bumpless
         if new is State.OPERATION_ENABLED:
             self._sync_armed = False  # until its first SYNC
+            if self._c_sync:
+                # built now, while the master enables the axes, not at the first SYNC:
+                # building takes 1-4 ms here, longer than a 1 kHz cycle's wait for its
+                # feedback, and three such cycles trip the master's feedback watchdog
+                self._fast_sync()
         self.state402[j] = new
         log.debug("drive-sim node %d: %s -> %s", self.node_ids[j], old.value, new.value)
 
@@ -717,10 +722,8 @@ class SimulatedDrive:
             self._transmit(sync=True)
         collect_young()  # the TPDOs are out: the young garbage now (realtime.py)
 
-    def _sync_in_c(self, periods: int) -> bool:
-        """The CST SYNC (``_step``'s fast path and the synchronous TPDOs) in one C call;
-        False (nothing done) where the C does not serve this drive or refused before
-        writing anything: the Python path then runs it, and raises what it raises."""
+    def _fast_sync(self) -> FastSync | None:
+        """The C SYNC for the PDOs as mapped now (rebuilt once after any change)."""
         if self._fast_stale:
             self._fast_stale = False
             self._fast = FastSync.build(
@@ -728,7 +731,13 @@ class SimulatedDrive:
                 target_torque=self._target_torque, torque_offset=self._torque_offset,
                 max_torque=self._max_torque, tau_limit=self._tau_limit, tau=self._tau,
                 pos_scale=self.units.pos_scale, torque_scale=self.units.torque_scale)
-        fast = self._fast
+        return self._fast
+
+    def _sync_in_c(self, periods: int) -> bool:
+        """The CST SYNC (``_step``'s fast path and the synchronous TPDOs) in one C call;
+        False (nothing done) where the C does not serve this drive or refused before
+        writing anything: the Python path then runs it, and raises what it raises."""
+        fast = self._fast_sync()
         if fast is None or self._is_shutdown:
             return False
         rc, sent = fast.sync(self.sync_count, periods)

@@ -9,6 +9,7 @@ import itertools
 import os
 import sys
 import threading
+import time
 import weakref
 from collections.abc import Callable
 from typing import TypeVar
@@ -217,3 +218,30 @@ def test_set_scheduling_reports_what_it_got() -> None:
         set_scheduling("deadline")
     with pytest.raises(ConfigError, match=r"1\.\.99"):
         set_scheduling("fifo", 0)
+
+
+def test_the_watchdog_clocks_start_after_the_sessions_set_up(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The session's set-up collection holds the GIL for tens of ms (60 ms measured after
+    a 1 kHz run's set-up), as long as a 1 kHz heartbeat timeout (50 ms): the heartbeat
+    and feedback watchdogs must start counting after it, or they expire on the first
+    cycle. (Heartbeats off, so no frame moves the clocks and the order alone decides.)"""
+    ended: list[float] = []
+    start = RealtimeSession.start
+
+    def slow_start(self: RealtimeSession) -> None:
+        start(self)
+        time.sleep(0.08)  # a long set-up collection
+        ended.append(time.monotonic())
+
+    monkeypatch.setattr(RealtimeSession, "start", slow_start)
+    be = open_backend("canopen-sim", spec=SPEC, period=1e-3, q0=np.zeros(6),
+                      channel=f"rt-order-{next(_CH)}", pace=True, heartbeat_period=0,
+                      master_heartbeat=0)
+    try:
+        be.enable()
+        assert len(ended) == 1
+        # the heartbeat clocks (private: no frame sets them with heartbeats off)
+        assert min(be._hb_time) >= ended[0]  # type: ignore[attr-defined]
+    finally:
+        be.shutdown()

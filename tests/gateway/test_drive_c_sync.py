@@ -210,3 +210,37 @@ def test_the_datagram_template_is_python_cans_encoding() -> None:
     back = unpack_message(bytes(gram))
     assert back.arbitration_id == 0x183 and bytes(back.data) == payload
     assert datagram_of(can.Message(arbitration_id=1, data=b"", is_extended_id=False)) is None
+
+
+def test_the_c_sync_is_built_while_the_axes_are_enabled_not_at_the_first_sync(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Building it takes 1-4 ms, longer than a 1 kHz cycle's wait for its feedback: at
+    the first SYNC it cost the first cycles their feedback (and three such cycles trip
+    the master's feedback watchdog)."""
+    from armcosim.gateway.drives.fast_sync import FastSync
+
+    built_at: list[int] = []  # the drive's SYNC count at each build
+    holder: dict[str, Any] = {}
+    real_build = FastSync.build.__func__  # type: ignore[attr-defined]
+
+    def build(cls: type[FastSync], *args: Any, **kwargs: Any) -> FastSync | None:
+        drive = holder.get("drive")
+        built_at.append(-1 if drive is None else int(drive.stats["syncs"]))
+        return real_build(cls, *args, **kwargs)  # type: ignore[no-any-return]
+
+    monkeypatch.setattr(FastSync, "build", classmethod(build))  # the class sim_drive uses
+    be = _sim(f"c-sync-early-{os.getpid()}")
+    try:
+        with be:
+            holder["drive"] = be.drive
+            be.enable()
+            assert built_at and built_at[-1] == 0  # built, and before any SYNC
+            n_built = len(built_at)
+            for _ in range(5):
+                be.write_torque(np.zeros(6))
+                be.advance()
+                assert not be.fault, be.fault
+            assert len(built_at) == n_built  # not rebuilt at the SYNCs
+            assert be.drive.stats["c_syncs"] == 5
+    finally:
+        holder.clear()
