@@ -289,7 +289,7 @@ class CanopenBackend(ArmBackend):
                 self.network.add_node(node)
                 self.nodes.append(node)
             self.ports = [SdoPort(node, self.watchdog.sdo_timeout) for node in self.nodes]
-            # on a bus with a descriptor the cycle can take waiting frames itself (drain)
+            # on a bus with a descriptor the cycle can take waiting frames itself (collect)
             self._shared_rx = SharedReceive.of(self._bus)
             rx = self._shared_rx
             self._listener = SafeListener(self._on_frame, self._on_receive_problem,

@@ -76,15 +76,15 @@ class SharedReceive:
     A paced cycle waits for its feedback while the bus's receive thread takes the frames
     off the socket. On a busy machine that thread may not get a CPU for milliseconds
     although the frames are there (a 1 kHz run: 107 of 173 incomplete cycles had
-    datagrams waiting in the gateway's socket when the cycle gave up). :meth:`drain`
+    datagrams waiting in the gateway's socket when the cycle gave up). :meth:`collect`
     lets the cycle's own thread, which is running, take and handle them instead.
 
     Give this object to ``can.Notifier`` in place of the bus. A frame is read and
     handled by one thread at a time, in the order it was received: the receive thread
     holds a lock from reading a frame until its listener has handled it (the listener
-    calls :meth:`done`: ``SafeListener(..., after=shared.done)``), and :meth:`drain`
+    calls :meth:`done`: ``SafeListener(..., after=shared.done)``), and :meth:`collect`
     runs only while no frame is in the receive thread's hands. The receive thread waits
-    for the descriptor (``select``) without the lock, so it never holds up a drain.
+    for the descriptor (``select``) without the lock, so it never holds up a collect.
     """
 
     def __init__(self, bus: Any, fd: int | None = None) -> None:
@@ -176,20 +176,3 @@ class SharedReceive:
         """Close the direct reader's socket, if any (idempotent; the bus is the owner's)."""
         if self.reader is not None:
             self.reader.close()
-
-    def drain(self, handle: Callable[[can.Message], None], limit: int = 64) -> int:
-        """Handle up to ``limit`` frames that are waiting now, in this thread; how many.
-
-        Returns 0 at once if the receive thread is handling a frame (it is running, and
-        takes the rest itself).
-        """
-        if not self._lock.acquire(blocking=False):
-            return 0
-        n = 0
-        try:
-            while n < limit and (msg := self._read()) is not None:
-                handle(msg)
-                n += 1
-        finally:
-            self._lock.release()
-        return n

@@ -137,13 +137,21 @@ def test_shared_receive_hands_waiting_frames_to_the_cycle_in_order() -> None:
             first = shared.recv(0.05)
         assert first is not None and first.data[0] == 0
         got: list[int] = []
-        # ... and while it holds that frame (not handled yet) the cycle takes none
-        assert shared.drain(lambda m: got.append(m.data[0])) == 0
+
+        def take(m: can.Message) -> None:
+            got.append(m.data[0])
+
+        # ... and while it holds that frame (not handled yet) the cycle takes none: it
+        # waits for the lock until its deadline
+        t0 = time.perf_counter()
+        assert shared.collect(take, lambda: False, t0 + 0.05) == 0
+        assert time.perf_counter() - t0 >= 0.05 and got == []
         shared.done()
-        time.sleep(0.05)  # let the remaining datagrams reach the socket (loopback)
-        assert shared.drain(lambda m: got.append(m.data[0])) == 9
+        # then the rest, in order, until complete() (the ninth)
+        assert shared.collect(take, lambda: len(got) == 9, time.perf_counter() + 5.0) == 9
         assert got == list(range(1, 10))
-        assert shared.drain(lambda m: got.append(m.data[0])) == 0  # nothing waiting
+        # nothing waiting: only the deadline ends the wait
+        assert shared.collect(take, lambda: False, time.perf_counter() + 0.02) == 0
     finally:
         gw.shutdown()
         other.shutdown()
