@@ -74,11 +74,13 @@ from armcosim.gateway.backends.canopen import CanopenBackend
 from armcosim.gateway.can.realtime import (
     POLICIES,
     RealtimeSession,
+    check_cpu_latency,
     collect_young,
     set_scheduling,
     wait_until,
 )
 from armcosim.gateway.control import Gains, Servo, ServoConfig
+from armcosim.gateway.errors import ConfigError
 from armcosim.gateway.loop import ControlLoop
 from armcosim.gateway.supervisor import Limits, Supervisor
 from armcosim.gateway.trajectory import MultiSegmentPath
@@ -133,11 +135,14 @@ class _LoopbackCanopen(CanopenBackend):
         return pin_to_loopback(bus, str(channel))  # type: ignore[no-any-return]
 
 
-def start_drive_sim(period: float, port: int, seconds: float) -> subprocess.Popen[str]:
-    """``armcosim drive-sim`` on the loopback group; returns once its nodes are up."""
+def start_drive_sim(period: float, port: int, seconds: float, cpu_latency: float | None = 0.0
+                    ) -> tuple[subprocess.Popen[str], str]:
+    """``armcosim drive-sim`` on the loopback group; returns once its nodes are up, with
+    what became of its CPU latency request."""
     argv = ["drive-sim", "puma560", "-i", "udp_multicast", "-c", GROUP, "--bus-kwargs",
             f"port={port}", "--period", repr(period), "--q0", ",".join(map(str, A)),
-            "--duration", repr(seconds)]
+            "--duration", repr(seconds),
+            "--cpu-latency", "off" if cpu_latency is None else repr(cpu_latency)]
     proc = subprocess.Popen([sys.executable, "-c", _DRIVE_SIM, str(REPO), *argv],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert proc.stderr is not None
@@ -146,12 +151,14 @@ def start_drive_sim(period: float, port: int, seconds: float) -> subprocess.Pope
         proc.kill()
         _, err = proc.communicate(timeout=10)
         raise SystemExit(f"armcosim drive-sim did not start: {line}{err}")
-    return proc
+    # "..., CPU latency request held: 0 µs; Ctrl-C stops"
+    status = line.partition("CPU latency request ")[2].partition("; Ctrl-C stops")[0]
+    return proc, status
 
 
 def run_rate(rate: float, duration: float, spin: float, channel: str,
              switch_interval: float = 1e-4, layout: str = "in-process",
-             port: int = 43120) -> dict[str, Any]:
+             port: int = 43120, cpu_latency: float | None = 0.0) -> dict[str, Any]:
     """One paced run at ``rate`` Hz for ``duration`` s; the figures as a dict."""
     spec = load_robot_spec("puma560")
     period = 1.0 / rate
@@ -160,24 +167,29 @@ def run_rate(rate: float, duration: float, spin: float, channel: str,
     path = MultiSegmentPath(points, durations=[duration / n_seg] * n_seg, degree=5).sample(100.0)
     n_cycles = math.ceil(duration / period) + 10
     proc: subprocess.Popen[str] | None = None
+    drive_latency = ""
     if layout == "in-process":
         be = open_backend("canopen-sim", spec=spec, period=period, q0=A,
                           channel=channel, pace=True, spin=spin,
-                          timing_capacity=n_cycles + 1000, switch_interval=switch_interval)
+                          timing_capacity=n_cycles + 1000, switch_interval=switch_interval,
+                          cpu_latency=False if cpu_latency is None else cpu_latency)
     else:
-        proc = start_drive_sim(period, port, duration + 60.0)
+        proc, drive_latency = start_drive_sim(period, port, duration + 60.0, cpu_latency)
         try:
             be = _LoopbackCanopen(spec, period=period, q0=A, interface="udp_multicast",
                                   channel=GROUP, bus_options={"port": port}, pace=True,
                                   spin=spin, timing_capacity=n_cycles + 1000,
-                                  switch_interval=switch_interval)
+                                  switch_interval=switch_interval,
+                                  cpu_latency=False if cpu_latency is None else cpu_latency)
         except BaseException:
             proc.kill()
             proc.wait(timeout=10)
             raise
     try:
-        return _closed_loop(be, spec, period, path, duration, spin, switch_interval, layout,
-                            proc)
+        run = _closed_loop(be, spec, period, path, duration, spin, switch_interval, layout,
+                           proc)
+        run["drive_cpu_latency"] = drive_latency or None
+        return run
     finally:
         if proc is not None:
             proc.terminate()
@@ -224,6 +236,7 @@ def _closed_loop(be: Any, spec: Any, period: float, path: Any, duration: float, 
         "feedback_missed": stats.get("feedback_missed", 0),
         "drained": stats.get("drained", 0),
         "spin_s": spin, "switch_interval_s": switch_interval,
+        "cpu_latency": be.cpu_latency_status,
         "load_average": list(os.getloadavg()),
     }
 
@@ -241,8 +254,8 @@ def judge(run: dict[str, Any], floor: dict[str, Any], fast: bool) -> None:
                         and run["status"] == "completed")
 
 
-def pacing_floor(rate: float, duration: float, spin: float,
-                 switch_interval: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
+def pacing_floor(rate: float, duration: float, spin: float, switch_interval: float = 1e-4,
+                 cpu_latency: float | None = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """The same pacing with nothing to do: how late a bare loop leaves its deadlines here.
 
     One thread, no CAN, no threads beside it, in the backend's real-time session and with
@@ -256,7 +269,8 @@ def pacing_floor(rate: float, duration: float, spin: float,
     n = max(1, round(duration * rate))
     lateness = np.empty(n)
     woke = np.empty(n)
-    session = RealtimeSession(switch_interval=switch_interval)  # as the backend's cycle
+    # as the backend's cycle
+    session = RealtimeSession(switch_interval=switch_interval, cpu_latency=cpu_latency)
     session.start()
     try:
         t0 = time.perf_counter() + h
@@ -297,16 +311,16 @@ def floor_figures(rate: float, segments: list[tuple[str, np.ndarray, np.ndarray]
 
 
 def bracketed(rate: float, spin: float, floor_s: float, switch_interval: float,
-              run: Callable[[], dict[str, Any]]
+              cpu_latency: float | None, run: Callable[[], dict[str, Any]]
               ) -> tuple[dict[str, Any], list[tuple[str, np.ndarray, np.ndarray]]]:
     """``run()`` between two halves of ``floor_s`` s of bare pacing at ``rate`` and
     ``spin``: the floor as that run found the machine (its load drifts over minutes: a
     floor measured a minute or two before says little about it)."""
     if floor_s <= 0:
         return run(), []
-    before = pacing_floor(rate, floor_s / 2, spin, switch_interval)
+    before = pacing_floor(rate, floor_s / 2, spin, switch_interval, cpu_latency)
     result = run()
-    after = pacing_floor(rate, floor_s / 2, spin, switch_interval)
+    after = pacing_floor(rate, floor_s / 2, spin, switch_interval, cpu_latency)
     return result, [("before", *before), ("after", *after)]
 
 
@@ -320,6 +334,16 @@ def pin_cpu(cpu: int | None) -> list[int]:
             raise SystemExit(f"--cpu {cpu}: expected one of {sorted(allowed)}")
         os.sched_setaffinity(0, {cpu})
     return sorted(os.sched_getaffinity(0))
+
+
+def _latency(text: str) -> float | None:
+    """``--cpu-latency``: seconds, or off."""
+    if text == "off":
+        return None
+    try:
+        return check_cpu_latency(float(text), "--cpu-latency")
+    except (ValueError, ConfigError) as err:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected 0..1 s or off") from err
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -349,6 +373,10 @@ def main(argv: list[str] | None = None) -> int:
                    help="also pace a bare loop (no CAN) at --rate this long around each run, "
                         "half right before it and half right after, s "
                         "(30; 0: off): the deadlines this machine misses with nothing to do")
+    p.add_argument("--cpu-latency", type=_latency, default=0.0,
+                   help="the CPU wake-up latency every real-time session (floor, gateway, "
+                        "drive twin) asks of the kernel, s (0, the default: idle CPUs poll; "
+                        "off: no request, the machine's own idle states)")
     p.add_argument("--layout", choices=(*LAYOUTS, "both"), default="both",
                    help="drives in the gateway's process (virtual bus), `armcosim drive-sim` "
                         "in its own process (udp_multicast on loopback), or both (default)")
@@ -371,8 +399,10 @@ def main(argv: list[str] | None = None) -> int:
         # (at 1 kHz "late" would mean 0.1 ms, which a bare loop with 0.15 ms of spin
         # passes hundreds of times a minute here: a far looser bound)
         run, segs = bracketed(args.rate, args.spin, args.floor, args.switch_interval,
+                              args.cpu_latency,
                               lambda: run_rate(rate, duration, spin, tag,
-                                               args.switch_interval, layout, args.port))
+                                               args.switch_interval, layout, args.port,
+                                               args.cpu_latency))
         if segs:
             run["floor"] = floor_figures(args.rate, segs)
             judge(run, run["floor"], fast=fast)
@@ -387,14 +417,19 @@ def main(argv: list[str] | None = None) -> int:
     floor = floor_figures(args.rate, segments) if segments else {}
     out = {"missed_cycles": first["missed_cycles"], "jitter_p99_ms": first["jitter_p99_ms"],
            "sched_policy": sched.describe(), "cpu_affinity": affinity,
+           "cpu_latency_s": args.cpu_latency,
            "layouts": runs, "floor": floor,
            "load_average": list(os.getloadavg()), "cpus": os.cpu_count()}
     if args.json:
         print(jsonio.dumps(out))
         return 0
+    statuses = sorted({str(r.get(k)) for m in runs.values() for r in (m, m["fast"]) if r
+                       for k in ("cpu_latency", "drive_cpu_latency") if r.get(k)})
     print(f"scheduling: {sched.describe()}; CPUs {affinity}; GIL switch interval "
-          f"{args.switch_interval:g} s while cycling; full GC collections held off",
-          file=sys.stdout)
+          f"{args.switch_interval:g} s while cycling; full GC collections held off; CPU "
+          f"wake-up latency asked: "
+          f"{'none' if args.cpu_latency is None else f'{args.cpu_latency:g} s'} "
+          f"({'; '.join(statuses) or 'no run'})", file=sys.stdout)
     if floor:
         print(f"floor: a bare loop paced the same way, no CAN, {floor['rate_hz']:.0f} Hz, "
               f"half of --floor before and half after each run, "

@@ -238,7 +238,8 @@ class CanopenBackend(ArmBackend):
              "missed_deadlines", "skipped_slots", "unknown", "echoed", "malformed",
              "error_frames", "emcy", "send_errors", "callback_errors",
              "quick_stops"), 0)
-        self._realtime = RealtimeSession(switch_interval=self.pacing.switch_interval) \
+        self._realtime = RealtimeSession(switch_interval=self.pacing.switch_interval,
+                                         cpu_latency=self.pacing.cpu_latency) \
             if self.pacing.realtime else None
         self._timing_cap = self.pacing.timing_capacity
         self._sync_times = np.zeros(self._timing_cap)
@@ -1438,6 +1439,12 @@ class CanopenBackend(ArmBackend):
                                 f"{expected}"))
 
     # ---- timing
+    @property
+    def cpu_latency_status(self) -> str:
+        """What became of the real-time session's CPU wake-up latency request
+        (``"held: 0 µs"``, ``"refused: ..."``, ``"off"``; ``"no session"`` unpaced)."""
+        return "no session" if self._realtime is None else self._realtime.cpu_latency_status
+
     def timing(self) -> dict[str, float]:
         """Cycle-period jitter and feedback latency of the recorded cycles, ms.
 

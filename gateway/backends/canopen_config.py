@@ -23,6 +23,7 @@ from armcosim.models.robot import N_JOINTS, RobotSpec
 from armcosim.models.values import finite_number
 
 from ..can.faults import FaultConfig
+from ..can.realtime import check_cpu_latency
 from ..can.units import DriveUnits, axis_scalings
 from ..checks import did_you_mean
 from ..errors import ConfigError
@@ -118,7 +119,8 @@ class PacingConfig:
 
     ``spin``: busy-wait this long (s) before each deadline. ``realtime``: a
     :class:`~armcosim.gateway.can.realtime.RealtimeSession` from enable to shutdown with
-    ``switch_interval`` s. ``timing_capacity``: cycles whose SYNC send times and
+    ``switch_interval`` s and the CPU wake-up latency ``cpu_latency`` s asked of the
+    kernel (None: not asked). ``timing_capacity``: cycles whose SYNC send times and
     feedback latencies are kept.
     """
 
@@ -127,6 +129,7 @@ class PacingConfig:
     realtime: bool
     switch_interval: float | None
     timing_capacity: int
+    cpu_latency: float | None = 0.0
 
 
 @dataclass(frozen=True)
@@ -236,6 +239,7 @@ def _resolve(
     timing_capacity: int = 0,
     realtime: bool | None = None,
     switch_interval: float | None = 1e-4,
+    cpu_latency: float | bool | None = 0.0,
 ) -> CanopenConfig:
     if mode not in MODES:
         raise ConfigError(f"{KEY}.mode = {mode!r}: expected one of {', '.join(MODES)}")
@@ -339,5 +343,6 @@ def _resolve(
         pacing=PacingConfig(
             pace=paced, spin=number("spin", spin, allow_zero=True),
             realtime=paced if realtime is None else bool(realtime),
-            switch_interval=switch_interval, timing_capacity=timing_capacity),
+            switch_interval=switch_interval, timing_capacity=timing_capacity,
+            cpu_latency=check_cpu_latency(cpu_latency, f"{KEY}.cpu_latency")),
     )

@@ -20,7 +20,17 @@ A paced cycle in CPython has three sources of latency a frame handler cannot fix
   wait behind other processes for milliseconds. :func:`set_scheduling` asks for a
   real-time policy (``SCHED_FIFO``) for the calling thread and the threads it starts
   later; it needs the privilege (root or ``CAP_SYS_NICE``), and reports the policy it
-  got instead of failing.
+  got instead of failing;
+* idle CPUs: a CPU with nothing to run sleeps in an idle state, and a frame for a
+  thread waiting on it waits for the CPU to wake (on a virtual machine, for the host
+  to run the halted virtual CPU again). The session asks the kernel for a CPU wake-up
+  latency of ``cpu_latency`` (default 0: idle CPUs poll) by holding
+  ``/dev/cpu_dma_latency`` open with that value (Linux PM QoS, what ``cyclictest``
+  does), released at its end: :class:`CpuLatencyRequest`. Measured on this 2-CPU
+  virtual machine, a 1 kHz process-layout cycle, two runs each: SYNC → all six
+  TPDOs handled p50 186-196 → 109 µs, p99 623-742 → 323-390 µs, missed cycles
+  12-40 → 2-8 in 8 s. It needs root (the device is root's); refused, the session goes
+  on without it and says so (:attr:`RealtimeSession.cpu_latency_status`).
 
 Settings are process-wide: sessions nest (the first one in saves, the last one out
 restores).
@@ -42,7 +52,9 @@ import ctypes
 import ctypes.util
 import functools
 import gc
+import math
 import os
+import struct
 import sys
 import threading
 import time
@@ -55,6 +67,9 @@ _NO_FULL_COLLECTION = 2**30
 POLICIES = ("default", "fifo", "rr", "nice")
 _PR_SET_TIMERSLACK, _PR_GET_TIMERSLACK = 29, 30
 TIMER_SLACK_NS = 1000
+#: Linux PM QoS: the CPU wake-up latency a process asks for while it holds this open
+CPU_LATENCY_DEVICE = "/dev/cpu_dma_latency"
+CPU_LATENCY_MAX = 1.0  # s: a request above this asks for nothing a cycle would notice
 
 
 def wait_until(deadline: float, spin: float) -> float:
@@ -184,6 +199,66 @@ def _nice() -> int:
     return os.nice(0) if hasattr(os, "nice") else 0
 
 
+def check_cpu_latency(value: object, key: str = "cpu_latency") -> float | None:
+    """``value`` as a CPU wake-up latency request, s (None: no request), or ConfigError."""
+    if value is None or value is False:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float) or \
+            not math.isfinite(value) or not 0.0 <= value <= CPU_LATENCY_MAX:
+        raise ConfigError(f"{key} = {value!r}: expected a wake-up latency in "
+                          f"0..{CPU_LATENCY_MAX:g} s (0: idle CPUs poll), or false (no request)")
+    return float(value)
+
+
+class CpuLatencyRequest:
+    """A Linux PM QoS request for the CPUs' wake-up latency, held while it is open.
+
+    :meth:`open` writes the latency (µs, a 32-bit integer) to :data:`CPU_LATENCY_DEVICE`
+    and keeps the file open: the kernel keeps every CPU's idle states within it (0: the
+    idle loop polls) until :meth:`close` or the process ends. Each open request counts;
+    the kernel applies the smallest. ``status`` says what happened (``"held: 0 µs"``,
+    ``"held: 0 µs, released"``, ``"refused: ..."``, ``"off"``).
+    """
+
+    def __init__(self, latency: float | None, device: str | None = None) -> None:
+        self.latency = check_cpu_latency(latency)
+        self.device = CPU_LATENCY_DEVICE if device is None else device
+        self.status = "off"
+        self._fd: int | None = None
+
+    @property
+    def held(self) -> bool:
+        """The request is in force."""
+        return self._fd is not None
+
+    def open(self) -> bool:
+        """Make the request (idempotent); whether it is held."""
+        if self._fd is not None or self.latency is None:
+            return self._fd is not None
+        us = round(self.latency * 1e6)
+        try:
+            fd = os.open(self.device, os.O_WRONLY | os.O_CLOEXEC)
+        except OSError as err:
+            self.status = f"refused: {err}"
+            return False
+        try:
+            os.write(fd, struct.pack("=i", us))
+        except OSError as err:
+            os.close(fd)
+            self.status = f"refused: {err}"
+            return False
+        self._fd = fd
+        self.status = f"held: {us} µs"
+        return True
+
+    def close(self) -> None:
+        """Withdraw the request (idempotent)."""
+        fd, self._fd = self._fd, None
+        if fd is not None:
+            os.close(fd)
+            self.status += ", released"  # what it was stays readable after the run
+
+
 class RealtimeSession:
     """Short GIL switch interval and no full GC collections between :meth:`start` and
     :meth:`stop` (see the module docstring).
@@ -195,6 +270,10 @@ class RealtimeSession:
     freeze_gc:
         ``gc.freeze()`` at the start, no generation-2 collection until the end, and the
         young generations collected only by :func:`collect_young`.
+    cpu_latency:
+        the CPU wake-up latency asked of the kernel during the session, s (0: idle CPUs
+        poll; None: no request): a :class:`CpuLatencyRequest`, reported by
+        :attr:`cpu_latency_status`.
     """
 
     _lock = threading.Lock()
@@ -203,7 +282,8 @@ class RealtimeSession:
     manual_gc = False
     _saved: tuple[float, tuple[int, ...], bool, bool] | None = None
 
-    def __init__(self, *, switch_interval: float | None = 1e-4, freeze_gc: bool = True) -> None:
+    def __init__(self, *, switch_interval: float | None = 1e-4, freeze_gc: bool = True,
+                 cpu_latency: float | None = 0.0) -> None:
         if switch_interval is not None and not (
                 isinstance(switch_interval, int | float) and 1e-6 <= switch_interval <= 0.1):
             raise ConfigError(f"switch_interval = {switch_interval!r} s: expected 1e-6..0.1 s")
@@ -211,6 +291,13 @@ class RealtimeSession:
         self.freeze_gc = freeze_gc
         self.active = False
         self._slack: int | None = None
+        self._latency = CpuLatencyRequest(cpu_latency)
+
+    @property
+    def cpu_latency_status(self) -> str:
+        """What became of the CPU latency request (``"held: 0 µs"``, then ``"held: 0 µs,
+        released"``; ``"refused: ..."``, ``"off"``)."""
+        return self._latency.status
 
     def start(self) -> None:
         """Apply the settings (idempotent per session)."""
@@ -233,6 +320,7 @@ class RealtimeSession:
                 cls.manual_gc = True
         self._slack = timer_slack()  # this thread's, restored by stop() in the same thread
         timer_slack(TIMER_SLACK_NS)
+        self._latency.open()  # after the set-up collection: it is the cycle's, not its
         self.active = True
 
     def stop(self) -> None:
@@ -240,6 +328,7 @@ class RealtimeSession:
         if not self.active:
             return
         self.active = False
+        self._latency.close()
         if self._slack is not None:
             timer_slack(self._slack)
         cls = RealtimeSession

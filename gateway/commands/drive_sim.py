@@ -18,6 +18,8 @@ import sys
 import time
 
 from armcosim.gateway import jsonio
+from armcosim.gateway.can.realtime import check_cpu_latency
+from armcosim.gateway.errors import ConfigError
 
 HELP = "run a simulated 6-axis CiA 402 drive (one CANopen node per joint) on a CAN bus"
 
@@ -46,6 +48,17 @@ def _ids(text: str) -> list[int]:
     return ids
 
 
+def _latency(text: str) -> float | None:
+    if text == "off":
+        return None
+    try:
+        return check_cpu_latency(float(text), "--cpu-latency")
+    except (ValueError, ConfigError) as err:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: expected a wake-up latency in s (0..1; 0: idle CPUs poll) or off") \
+            from err
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from can.cli import add_bus_arguments
 
@@ -63,6 +76,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trace", default=None, help="log every frame to this .asc or .blf file")
     p.add_argument("--duration", type=float, default=None,
                    help="stop after this many seconds (default: run until Ctrl-C)")
+    p.add_argument("--cpu-latency", type=_latency, default=0.0,
+                   help="the CPU wake-up latency asked of the kernel while the drives run, s "
+                        "(Linux PM QoS, /dev/cpu_dma_latency, needs root; default 0: idle "
+                        "CPUs poll; off: no request)")
     p.add_argument("--python-sync", action="store_true",
                    help="run every SYNC in Python (default: in C while every axis is in CST)")
     p.add_argument("--json", action="store_true", help="print the final summary as JSON")
@@ -85,14 +102,15 @@ def run(args: argparse.Namespace) -> int:
         # the gateway's real-time settings in this process too: a short GIL switch
         # interval and no full GC collection (tens of ms over six object dictionaries,
         # a stall of as many SYNCs) while the drives run
-        session = RealtimeSession(switch_interval=1e-4)
+        session = RealtimeSession(switch_interval=1e-4, cpu_latency=args.cpu_latency)
         with drive:
             session.start()
             t0 = time.monotonic()
             interrupted = False
             try:  # from before the line that tells the user Ctrl-C stops
                 print(f"drive-sim: {spec.name}, nodes {', '.join(map(str, drive.node_ids))} "
-                      f"on {bus.channel_info}, plant {args.plant}; Ctrl-C stops",
+                      f"on {bus.channel_info}, plant {args.plant}, CPU latency request "
+                      f"{session.cpu_latency_status}; Ctrl-C stops",
                       file=sys.stderr, flush=True)
                 while args.duration is None or time.monotonic() - t0 < args.duration:
                     time.sleep(0.1)

@@ -3,15 +3,18 @@ path, and the real-time session's settings (applied, then restored)."""
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import gc
 import itertools
 import os
+import struct
 import sys
 import threading
 import time
 import weakref
 from collections.abc import Callable
+from pathlib import Path
 from typing import TypeVar
 
 import can
@@ -20,10 +23,13 @@ import pytest
 
 from armcosim.gateway.backends import open_backend
 from armcosim.gateway.backends.canopen_sim import CanopenSimBackend
+from armcosim.gateway.can import realtime
 from armcosim.gateway.can.frames import FastCopyMessage, fast_message
 from armcosim.gateway.can.realtime import (
+    CpuLatencyRequest,
     RealtimeSession,
     SchedulingResult,
+    check_cpu_latency,
     collect_young,
     set_scheduling,
 )
@@ -245,3 +251,111 @@ def test_the_watchdog_clocks_start_after_the_sessions_set_up(
         assert min(be._hb_time) >= ended[0]  # type: ignore[attr-defined]
     finally:
         be.shutdown()
+
+
+def _fds_on(path: Path) -> int:
+    """How many of this process's descriptors are open on ``path``."""
+    n = 0
+    for fd in Path("/proc/self/fd").iterdir():
+        with contextlib.suppress(OSError):  # the directory's own descriptor, gone by now
+            n += fd.readlink() == path
+    return n
+
+
+def test_cpu_latency_request_is_written_and_held_until_closed(tmp_path: Path) -> None:
+    device = tmp_path / "cpu_dma_latency"  # a plain file stands in for the device
+    device.touch()
+    req = CpuLatencyRequest(25e-6, device=str(device))
+    assert (req.status, req.held) == ("off", False)
+    assert req.open() and req.held and req.open()  # idempotent: one request
+    assert device.read_bytes() == struct.pack("=i", 25)  # µs, a native 32-bit integer
+    assert req.status == "held: 25 µs" and _fds_on(device) == 1  # held while open
+    req.close()
+    req.close()  # idempotent
+    assert not req.held and _fds_on(device) == 0
+    assert req.status == "held: 25 µs, released"
+
+
+def test_cpu_latency_request_refused_or_off_says_so(tmp_path: Path) -> None:
+    absent = tmp_path / "no" / "cpu_dma_latency"
+    req = CpuLatencyRequest(0.0, device=str(absent))
+    assert not req.open() and not req.held
+    assert req.status.startswith("refused: ") and "No such file" in req.status
+    off = CpuLatencyRequest(None, device=str(absent))
+    assert not off.open() and off.status == "off"
+    assert not absent.parent.exists()
+
+
+@pytest.mark.parametrize("value", [0, 0.0, 2e-6, 1.0, None, False])
+def test_cpu_latency_accepts(value: object) -> None:
+    got = check_cpu_latency(value)
+    assert got == (None if value is None or value is False else float(value))  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("value", [-1e-6, 1.5, float("nan"), float("inf"), True, "0"])
+def test_cpu_latency_refuses_with_the_key_and_value(value: object) -> None:
+    with pytest.raises(ConfigError, match=r"backend_options\.cpu_latency = .*: expected a "
+                                          r"wake-up latency in 0\.\.1 s"):
+        check_cpu_latency(value, "backend_options.cpu_latency")
+    with pytest.raises(ConfigError, match=r"backend_options\.cpu_latency"):
+        open_backend("canopen-sim", spec=SPEC, period=2e-3, q0=np.zeros(6),
+                     channel=f"rt-bad-latency-{next(_CH)}", cpu_latency=value)
+
+
+def test_the_session_holds_its_cpu_latency_request_while_it_runs(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    device = tmp_path / "cpu_dma_latency"
+    device.touch()
+    monkeypatch.setattr(realtime, "CPU_LATENCY_DEVICE", str(device))
+    session = RealtimeSession()  # the default: 0, idle CPUs poll
+    session.start()
+    try:
+        assert session.cpu_latency_status == "held: 0 µs" and _fds_on(device) == 1
+        assert device.read_bytes() == struct.pack("=i", 0)
+    finally:
+        session.stop()
+    assert _fds_on(device) == 0 and session.cpu_latency_status == "held: 0 µs, released"
+    off = RealtimeSession(cpu_latency=None)
+    off.start()
+    off.stop()
+    assert off.cpu_latency_status == "off"
+
+
+def test_a_paced_backend_asks_for_its_configured_latency(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    device = tmp_path / "cpu_dma_latency"
+    device.touch()
+    monkeypatch.setattr(realtime, "CPU_LATENCY_DEVICE", str(device))
+    be = open_backend("canopen-sim", spec=SPEC, period=2e-3, q0=np.zeros(6),
+                      channel=f"rt-latency-{next(_CH)}", pace=True, cpu_latency=5e-5)
+    assert isinstance(be, CanopenSimBackend)
+    try:
+        be.enable()
+        assert be.cpu_latency_status == "held: 50 µs"
+        assert device.read_bytes() == struct.pack("=i", 50)
+    finally:
+        be.shutdown()
+    assert _fds_on(device) == 0
+
+
+@pytest.mark.skipif(not os.access(realtime.CPU_LATENCY_DEVICE, os.R_OK | os.W_OK),
+                    reason="no writable /dev/cpu_dma_latency (Linux PM QoS, root only)")
+def test_the_kernel_applies_the_request_while_the_session_holds_it() -> None:
+    def effective() -> int:  # the device reads back the value in force, µs
+        fd = os.open(realtime.CPU_LATENCY_DEVICE, os.O_RDONLY)
+        try:
+            return int(struct.unpack("=i", os.read(fd, 4))[0])
+        finally:
+            os.close(fd)
+
+    before = effective()
+    if before == 0:
+        pytest.skip("another process holds a 0 µs request: ours cannot be told apart")
+    session = RealtimeSession(cpu_latency=0.0)
+    session.start()
+    try:
+        assert session.cpu_latency_status == "held: 0 µs"
+        assert effective() == 0
+    finally:
+        session.stop()
+    assert effective() == before

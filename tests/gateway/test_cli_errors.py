@@ -35,3 +35,15 @@ def test_usage_error_goes_to_stderr(argv: list[str], fragment: str,
     assert captured.out == ""
     assert fragment in captured.err, captured.err
     assert "Traceback" not in captured.err
+
+
+@pytest.mark.parametrize("value", ["-1", "2", "nan", "soon"])
+def test_a_bad_cpu_latency_is_argparses_usage_error(value: str,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as stop:  # argparse's own exit, before the bus opens
+        main(["drive-sim", "--cpu-latency", value])
+    assert stop.value.code == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert (f"argument --cpu-latency: {value!r}: expected a wake-up latency in s (0..1; 0: "
+            "idle CPUs poll) or off") in captured.err, captured.err
