@@ -870,6 +870,10 @@ class CanopenBackend(ArmBackend):
             # tens of ms (60 ms measured after a 1 kHz run's set-up), long enough for
             # every heartbeat timeout at 1 kHz (50 ms) to expire on the first cycle
             self._realtime.start()
+            if self._realtime.cpu_latency_status.startswith("refused"):
+                log.warning("canopen: CPU wake-up latency request %s (idle CPUs may sleep "
+                            "through a frame: longer feedback latency)",
+                            self._realtime.cpu_latency_status)
         self._start_monitoring()
 
     def _start_monitoring(self) -> None:

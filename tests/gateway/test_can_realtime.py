@@ -359,3 +359,23 @@ def test_the_kernel_applies_the_request_while_the_session_holds_it() -> None:
     finally:
         session.stop()
     assert effective() == before
+
+
+def test_a_refused_latency_request_is_logged_and_the_run_goes_on(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        caplog: pytest.LogCaptureFixture) -> None:
+    monkeypatch.setattr(realtime, "CPU_LATENCY_DEVICE", str(tmp_path / "absent"))
+    be = open_backend("canopen-sim", spec=SPEC, period=2e-3, q0=np.zeros(6),
+                      channel=f"rt-latency-refused-{next(_CH)}", pace=True)
+    try:
+        with caplog.at_level("WARNING", logger="armcosim.backends.canopen"):
+            be.enable()
+        assert be.cpu_latency_status.startswith("refused: ")
+        assert any("CPU wake-up latency request refused" in r.getMessage()
+                   for r in caplog.records)
+        for _ in range(3):
+            be.write_torque(np.zeros(6))
+            be.advance()
+        assert not be.fault
+    finally:
+        be.shutdown()
