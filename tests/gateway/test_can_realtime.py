@@ -367,6 +367,7 @@ def test_a_refused_latency_request_is_logged_and_the_run_goes_on(
     monkeypatch.setattr(realtime, "CPU_LATENCY_DEVICE", str(tmp_path / "absent"))
     be = open_backend("canopen-sim", spec=SPEC, period=2e-3, q0=np.zeros(6),
                       channel=f"rt-latency-refused-{next(_CH)}", pace=True)
+    assert isinstance(be, CanopenSimBackend)
     try:
         with caplog.at_level("WARNING", logger="armcosim.backends.canopen"):
             be.enable()
