@@ -135,7 +135,7 @@ class _LoopbackCanopen(CanopenBackend):
         return pin_to_loopback(bus, str(channel))  # type: ignore[no-any-return]
 
 
-def start_drive_sim(period: float, port: int, seconds: float, cpu_latency: float | None = 0.0
+def start_drive_sim(period: float, port: int, seconds: float, cpu_latency: float | None = None
                     ) -> tuple[subprocess.Popen[str], str]:
     """``armcosim drive-sim`` on the loopback group; returns once its nodes are up, with
     what became of its CPU latency request."""
@@ -158,7 +158,7 @@ def start_drive_sim(period: float, port: int, seconds: float, cpu_latency: float
 
 def run_rate(rate: float, duration: float, spin: float, channel: str,
              switch_interval: float = 1e-4, layout: str = "in-process",
-             port: int = 43120, cpu_latency: float | None = 0.0) -> dict[str, Any]:
+             port: int = 43120, cpu_latency: float | None = None) -> dict[str, Any]:
     """One paced run at ``rate`` Hz for ``duration`` s; the figures as a dict."""
     spec = load_robot_spec("puma560")
     period = 1.0 / rate
@@ -255,7 +255,7 @@ def judge(run: dict[str, Any], floor: dict[str, Any], fast: bool) -> None:
 
 
 def pacing_floor(rate: float, duration: float, spin: float, switch_interval: float = 1e-4,
-                 cpu_latency: float | None = 0.0) -> tuple[np.ndarray, np.ndarray]:
+                 cpu_latency: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The same pacing with nothing to do: how late a bare loop leaves its deadlines here.
 
     One thread, no CAN, no threads beside it, in the backend's real-time session and with
@@ -373,10 +373,10 @@ def main(argv: list[str] | None = None) -> int:
                    help="also pace a bare loop (no CAN) at --rate this long around each run, "
                         "half right before it and half right after, s "
                         "(30; 0: off): the deadlines this machine misses with nothing to do")
-    p.add_argument("--cpu-latency", type=_latency, default=0.0,
+    p.add_argument("--cpu-latency", type=_latency, default=None,
                    help="the CPU wake-up latency every real-time session (floor, gateway, "
-                        "drive twin) asks of the kernel, s (0, the default: idle CPUs poll; "
-                        "off: no request, the machine's own idle states)")
+                        "drive twin) asks of the kernel, s (0: idle CPUs poll; default off: "
+                        "no request, the machine's own idle states, as the product's default)")
     p.add_argument("--layout", choices=(*LAYOUTS, "both"), default="both",
                    help="drives in the gateway's process (virtual bus), `armcosim drive-sim` "
                         "in its own process (udp_multicast on loopback), or both (default)")

@@ -65,7 +65,7 @@ CANOPEN_OPTIONS: dict[str, str] = {
     "realtime": "true: a real-time session from enable to shutdown",
     "switch_interval": "the interpreter's switch interval during the run, s",
     "cpu_latency": "the CPU wake-up latency asked of the kernel during the run, s "
-                   "(0: idle CPUs poll; false: no request)",
+                   "(0: idle CPUs poll; false, the default: no request)",
 }
 BACKEND_OPTIONS: dict[str, dict[str, str]] = {
     "sim": {"h_internal": _H, "qd0": _QD0},

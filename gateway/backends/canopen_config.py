@@ -129,7 +129,7 @@ class PacingConfig:
     realtime: bool
     switch_interval: float | None
     timing_capacity: int
-    cpu_latency: float | None = 0.0
+    cpu_latency: float | None = None
 
 
 @dataclass(frozen=True)
@@ -239,7 +239,7 @@ def _resolve(
     timing_capacity: int = 0,
     realtime: bool | None = None,
     switch_interval: float | None = 1e-4,
-    cpu_latency: float | bool | None = 0.0,
+    cpu_latency: float | bool | None = False,
 ) -> CanopenConfig:
     if mode not in MODES:
         raise ConfigError(f"{KEY}.mode = {mode!r}: expected one of {', '.join(MODES)}")

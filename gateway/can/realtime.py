@@ -23,14 +23,19 @@ A paced cycle in CPython has three sources of latency a frame handler cannot fix
   got instead of failing;
 * idle CPUs: a CPU with nothing to run sleeps in an idle state, and a frame for a
   thread waiting on it waits for the CPU to wake (on a virtual machine, for the host
-  to run the halted virtual CPU again). The session asks the kernel for a CPU wake-up
-  latency of ``cpu_latency`` (default 0: idle CPUs poll) by holding
-  ``/dev/cpu_dma_latency`` open with that value (Linux PM QoS, what ``cyclictest``
-  does), released at its end: :class:`CpuLatencyRequest`. Measured on this 2-CPU
-  virtual machine, a 1 kHz process-layout cycle, two runs each: SYNC → all six
-  TPDOs handled p50 186-196 → 109 µs, p99 623-742 → 323-390 µs, missed cycles
-  12-40 → 2-8 in 8 s. It needs root (the device is root's); refused, the session goes
-  on without it and says so (:attr:`RealtimeSession.cpu_latency_status`).
+  to run the halted virtual CPU again). Asked to (``cpu_latency``, e.g. 0: idle CPUs
+  poll; off by default), the session holds ``/dev/cpu_dma_latency`` open with that
+  wake-up latency (Linux PM QoS, what ``cyclictest`` does) and releases it at its end:
+  :class:`CpuLatencyRequest`. Measured on this project's 2-CPU virtual machine, a 1 kHz
+  process-layout cycle, two alternating pairs of 8 s runs: SYNC → all six TPDOs
+  handled p50 186-196 → 109 µs, p99 623-742 → 323-390 µs. But there the host then
+  sees two virtual CPUs that never idle and preempts them for about 7 ms at a time:
+  the bare pacing loop's longest lateness rose from 1.6-2.5 ms to 7.5-7.8 ms and its
+  late cycles from 4-5 to 19-60 per 30 s (five alternating ``bench.can_loop`` runs),
+  and such a stall stops a run (its feedback watchdog). Hence off by default; on a
+  machine of one's own it is the usual real-time setting. It needs root (the device
+  is root's); refused, the session goes on without it and says so
+  (:attr:`RealtimeSession.cpu_latency_status`).
 
 Settings are process-wide: sessions nest (the first one in saves, the last one out
 restores).
@@ -272,7 +277,7 @@ class RealtimeSession:
         young generations collected only by :func:`collect_young`.
     cpu_latency:
         the CPU wake-up latency asked of the kernel during the session, s (0: idle CPUs
-        poll; None: no request): a :class:`CpuLatencyRequest`, reported by
+        poll; None, the default: no request): a :class:`CpuLatencyRequest`, reported by
         :attr:`cpu_latency_status`.
     """
 
@@ -283,7 +288,7 @@ class RealtimeSession:
     _saved: tuple[float, tuple[int, ...], bool, bool] | None = None
 
     def __init__(self, *, switch_interval: float | None = 1e-4, freeze_gc: bool = True,
-                 cpu_latency: float | None = 0.0) -> None:
+                 cpu_latency: float | None = None) -> None:
         if switch_interval is not None and not (
                 isinstance(switch_interval, int | float) and 1e-6 <= switch_interval <= 0.1):
             raise ConfigError(f"switch_interval = {switch_interval!r} s: expected 1e-6..0.1 s")

@@ -76,10 +76,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trace", default=None, help="log every frame to this .asc or .blf file")
     p.add_argument("--duration", type=float, default=None,
                    help="stop after this many seconds (default: run until Ctrl-C)")
-    p.add_argument("--cpu-latency", type=_latency, default=0.0,
+    p.add_argument("--cpu-latency", type=_latency, default=None,
                    help="the CPU wake-up latency asked of the kernel while the drives run, s "
-                        "(Linux PM QoS, /dev/cpu_dma_latency, needs root; default 0: idle "
-                        "CPUs poll; off: no request)")
+                        "(Linux PM QoS, /dev/cpu_dma_latency, needs root; 0: idle CPUs poll; "
+                        "default off: no request)")
     p.add_argument("--python-sync", action="store_true",
                    help="run every SYNC in Python (default: in C while every axis is in CST)")
     p.add_argument("--json", action="store_true", help="print the final summary as JSON")

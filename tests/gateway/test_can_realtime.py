@@ -307,7 +307,8 @@ def test_the_session_holds_its_cpu_latency_request_while_it_runs(
     device = tmp_path / "cpu_dma_latency"
     device.touch()
     monkeypatch.setattr(realtime, "CPU_LATENCY_DEVICE", str(device))
-    session = RealtimeSession()  # the default: 0, idle CPUs poll
+    assert RealtimeSession().cpu_latency_status == "off"  # the default: no request
+    session = RealtimeSession(cpu_latency=0.0)  # idle CPUs poll
     session.start()
     try:
         assert session.cpu_latency_status == "held: 0 µs" and _fds_on(device) == 1
@@ -336,6 +337,15 @@ def test_a_paced_backend_asks_for_its_configured_latency(
     finally:
         be.shutdown()
     assert _fds_on(device) == 0
+    device.write_bytes(b"")
+    plain = open_backend("canopen-sim", spec=SPEC, period=2e-3, q0=np.zeros(6),
+                         channel=f"rt-latency-default-{next(_CH)}", pace=True)
+    assert isinstance(plain, CanopenSimBackend)
+    try:
+        plain.enable()  # the default asks for nothing: the machine's idle states stay
+        assert plain.cpu_latency_status == "off" and device.read_bytes() == b""
+    finally:
+        plain.shutdown()
 
 
 @pytest.mark.skipif(not os.access(realtime.CPU_LATENCY_DEVICE, os.R_OK | os.W_OK),
@@ -366,7 +376,7 @@ def test_a_refused_latency_request_is_logged_and_the_run_goes_on(
         caplog: pytest.LogCaptureFixture) -> None:
     monkeypatch.setattr(realtime, "CPU_LATENCY_DEVICE", str(tmp_path / "absent"))
     be = open_backend("canopen-sim", spec=SPEC, period=2e-3, q0=np.zeros(6),
-                      channel=f"rt-latency-refused-{next(_CH)}", pace=True)
+                      channel=f"rt-latency-refused-{next(_CH)}", pace=True, cpu_latency=0)
     assert isinstance(be, CanopenSimBackend)
     try:
         with caplog.at_level("WARNING", logger="armcosim.backends.canopen"):
