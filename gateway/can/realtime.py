@@ -1,6 +1,6 @@
 """Interpreter and scheduler settings for a paced CAN cycle, applied and undone as a pair.
 
-A paced cycle in CPython has three sources of latency a frame handler cannot fix:
+A paced cycle in CPython has four sources of latency a frame handler cannot fix:
 
 * the GIL: a thread that wants it waits up to ``sys.getswitchinterval()`` (5 ms by
   default) for the running thread to let go. :class:`RealtimeSession` sets a short
