@@ -74,13 +74,12 @@ from armcosim.gateway.backends.canopen import CanopenBackend
 from armcosim.gateway.can.realtime import (
     POLICIES,
     RealtimeSession,
-    check_cpu_latency,
     collect_young,
     set_scheduling,
     wait_until,
 )
+from armcosim.gateway.commands.drive_sim import cpu_latency_arg
 from armcosim.gateway.control import Gains, Servo, ServoConfig
-from armcosim.gateway.errors import ConfigError
 from armcosim.gateway.loop import ControlLoop
 from armcosim.gateway.supervisor import Limits, Supervisor
 from armcosim.gateway.trajectory import MultiSegmentPath
@@ -336,16 +335,6 @@ def pin_cpu(cpu: int | None) -> list[int]:
     return sorted(os.sched_getaffinity(0))
 
 
-def _latency(text: str) -> float | None:
-    """``--cpu-latency``: seconds, or off."""
-    if text == "off":
-        return None
-    try:
-        return check_cpu_latency(float(text), "--cpu-latency")
-    except (ValueError, ConfigError) as err:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected 0..1 s or off") from err
-
-
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--duration", type=float, default=60.0, help="500 Hz run, s (60)")
@@ -373,7 +362,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="also pace a bare loop (no CAN) at --rate this long around each run, "
                         "half right before it and half right after, s "
                         "(30; 0: off): the deadlines this machine misses with nothing to do")
-    p.add_argument("--cpu-latency", type=_latency, default=None,
+    p.add_argument("--cpu-latency", type=cpu_latency_arg, default=None,
                    help="the CPU wake-up latency every real-time session (floor, gateway, "
                         "drive twin) asks of the kernel, s (0: idle CPUs poll; default off: "
                         "no request, the machine's own idle states, as the product's default)")

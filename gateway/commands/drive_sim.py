@@ -48,7 +48,8 @@ def _ids(text: str) -> list[int]:
     return ids
 
 
-def _latency(text: str) -> float | None:
+def cpu_latency_arg(text: str) -> float | None:
+    """``--cpu-latency`` (here and in ``bench/can_loop.py``): seconds, or off (None)."""
     if text == "off":
         return None
     try:
@@ -76,7 +77,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trace", default=None, help="log every frame to this .asc or .blf file")
     p.add_argument("--duration", type=float, default=None,
                    help="stop after this many seconds (default: run until Ctrl-C)")
-    p.add_argument("--cpu-latency", type=_latency, default=None,
+    p.add_argument("--cpu-latency", type=cpu_latency_arg, default=None,
                    help="the CPU wake-up latency asked of the kernel while the drives run, s "
                         "(Linux PM QoS, /dev/cpu_dma_latency, needs root; 0: idle CPUs poll; "
                         "default off: no request)")
