@@ -36,9 +36,8 @@ over minutes, and a floor taken once at the start described the runs a minute or
 later poorly. Each run carries its own (``floor`` in the run: ``late_cycles``,
 ``duration_s``, its two ``segments``) and is judged against it; the top level pools
 them (``floor.late_cycles``, ``floor.intervals_over_1.5T``, ``floor.duration_s``).
-Acceptance: at 500 Hz missed ≤ 2 ×
-the floor's rate + 2 and p99 ≤ 0.1 ms; at 1 kHz p99 ≤ 0.2 ms and missed ≤ 3 × the
-floor's rate + 5 (``holds`` per run).
+Acceptance: at 500 Hz missed ≤ 2 × the floor's rate + 2 and p99 ≤ 0.1 ms; at 1 kHz
+p99 ≤ 0.2 ms and missed ≤ 3 × the floor's rate + 5 (``holds`` per run).
 ``missed_cycles`` and ``jitter_p99_ms`` at the top of the JSON object are the first
 layout's 500 Hz run.
 
@@ -171,15 +170,14 @@ def run_rate(rate: float, duration: float, spin: float, channel: str,
         be = open_backend("canopen-sim", spec=spec, period=period, q0=A,
                           channel=channel, pace=True, spin=spin,
                           timing_capacity=n_cycles + 1000, switch_interval=switch_interval,
-                          cpu_latency=False if cpu_latency is None else cpu_latency)
+                          cpu_latency=cpu_latency)
     else:
         proc, drive_latency = start_drive_sim(period, port, duration + 60.0, cpu_latency)
         try:
             be = _LoopbackCanopen(spec, period=period, q0=A, interface="udp_multicast",
                                   channel=GROUP, bus_options={"port": port}, pace=True,
                                   spin=spin, timing_capacity=n_cycles + 1000,
-                                  switch_interval=switch_interval,
-                                  cpu_latency=False if cpu_latency is None else cpu_latency)
+                                  switch_interval=switch_interval, cpu_latency=cpu_latency)
         except BaseException:
             proc.kill()
             proc.wait(timeout=10)

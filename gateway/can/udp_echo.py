@@ -103,19 +103,29 @@ def attach(sock: socket.socket, program: list[tuple[int, int, int, int]]) -> Non
     sock.setsockopt(socket.SOL_SOCKET, SO_ATTACH_FILTER, fprog)  # the kernel copies it
 
 
+def _multicast_of(bus: Any) -> tuple[Any, socket.socket] | None:
+    """A python-can ``udp_multicast`` bus's (private) multicast object and its socket,
+    or None for any other bus (a wrapper, another interface) or another version's
+    internals."""
+    from can.interfaces.udp_multicast import UdpMulticastBus
+
+    if not isinstance(bus, UdpMulticastBus):
+        return None
+    mc = getattr(bus, "_multicast", None)
+    sock = getattr(mc, "_socket", None)
+    return (mc, sock) if isinstance(sock, socket.socket) else None
+
+
 def drop_frames(bus: Any, ids: Iterable[int]) -> bool:
     """Make a python-can ``udp_multicast`` bus drop received frames with these ids.
 
     Returns False (and changes nothing) for any other bus, or where the filter cannot
     be attached; the frames are then ignored in Python, as without it.
     """
-    from can.interfaces.udp_multicast import UdpMulticastBus
-
-    if not isinstance(bus, UdpMulticastBus):
+    found = _multicast_of(bus)
+    if found is None:
         return False
-    sock = getattr(getattr(bus, "_multicast", None), "_socket", None)
-    if not isinstance(sock, socket.socket):
-        return False
+    sock = found[1]
     try:
         attach(sock, filter_program(ids))
     except (OSError, ValueError):
@@ -130,15 +140,12 @@ def send_target(bus: Any) -> tuple[int, bytes] | None:
     drive twin's SYNC, ``models/csrc/drive.h``), or None for any other bus (an IPv6
     group, a wrapper, another interface): its frames then go through ``bus.send``.
     """
-    from can.interfaces.udp_multicast import UdpMulticastBus
-
-    if not isinstance(bus, UdpMulticastBus):
+    found = _multicast_of(bus)
+    if found is None:
         return None
-    mc = getattr(bus, "_multicast", None)
-    sock = getattr(mc, "_socket", None)
+    mc, sock = found
     dest = getattr(mc, "_send_destination", None)
-    if not isinstance(sock, socket.socket) or sock.family != socket.AF_INET or \
-            not (isinstance(dest, tuple) and len(dest) == 2):
+    if sock.family != socket.AF_INET or not (isinstance(dest, tuple) and len(dest) == 2):
         return None
     try:
         addr = socket.inet_aton(socket.gethostbyname(str(dest[0])))
@@ -201,9 +208,8 @@ class DatagramReader:
     #: field makes every datagram new: then the memory is started over when full)
     CACHE = 256
 
-    def __init__(self, bus: Any) -> None:
-        mc = bus._multicast
-        self._sock = socket.socket(fileno=os.dup(mc._socket.fileno()))
+    def __init__(self, mc: Any, sock: socket.socket, bus: Any) -> None:
+        self._sock = socket.socket(fileno=os.dup(sock.fileno()))
         self._max = int(mc.max_buffer)
         self._anc = int(mc.received_ancillary_buffer_size)
         self._ts = str(mc.received_timestamp_struct)
@@ -216,15 +222,10 @@ class DatagramReader:
         """A reader for ``bus``, or None: not a ``udp_multicast`` bus, no kernel
         timestamps (python-can then asks for them another way), or receive filters set
         (``bus.recv`` applies them; this reader does not)."""
-        from can.interfaces.udp_multicast import UdpMulticastBus
-
-        if not isinstance(bus, UdpMulticastBus) or bus.filters:
+        found = _multicast_of(bus)
+        if found is None or bus.filters or not getattr(found[0], "timestamp_nanosecond", False):
             return None
-        mc = getattr(bus, "_multicast", None)
-        if not isinstance(getattr(mc, "_socket", None), socket.socket) or \
-                not getattr(mc, "timestamp_nanosecond", False):
-            return None
-        return cls(bus)
+        return cls(*found, bus)
 
     def read(self) -> can.Message | None:
         """The next frame waiting on the socket, or None at once if there is none."""

@@ -114,7 +114,6 @@ class FastSync:
                 raise ValueError(f"{name}: expected a contiguous ({AXES},) array")
             setattr(d, name, _ptr(arr))
         target = send_target(bus)
-        self._grams: list[bytearray] = []
         d.fd, d.dest, d.dest_len = -1, None, 0
         if target is not None:
             fd, sockaddr = target
@@ -146,8 +145,7 @@ class FastSync:
         s.datagram, s.datagram_len, s.data_offset = None, 0, 0
         if with_datagram:
             gram, at, cbuf = c_datagram(p.msg)
-            self._grams.append(gram)
-            self._keep.append(cbuf)
+            self._keep.append(cbuf)  # the view holds the datagram's bytearray too
             s.datagram, s.datagram_len, s.data_offset = ctypes.addressof(cbuf), len(gram), at
 
     @classmethod

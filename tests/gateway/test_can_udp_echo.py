@@ -200,7 +200,7 @@ def test_collect_takes_frames_until_complete_or_the_deadline() -> None:
 def test_feedback_reaches_the_cycle_with_no_receive_thread_at_all(
         monkeypatch: pytest.MonkeyPatch) -> None:
     # the worst case of a starved receive thread: after enabling it reads nothing (as if
-    # it never got a CPU); every frame reaches the backend through the cycle's drain
+    # it never got a CPU); every frame reaches the backend through the cycle's collect
     spec = load_robot_spec("puma560")
     arm = cached_arm(spec)
     drive, be = _twin_and_gateway(monkeypatch, spec, "239.74.163.24", 47000, 0.02)
