@@ -302,11 +302,18 @@ def test_cpu_latency_refuses_with_the_key_and_value(value: object) -> None:
                      channel=f"rt-bad-latency-{next(_CH)}", cpu_latency=value)
 
 
-def test_the_session_holds_its_cpu_latency_request_while_it_runs(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.fixture
+def stand_in_device(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """A plain file in place of /dev/cpu_dma_latency for every request the test makes."""
     device = tmp_path / "cpu_dma_latency"
     device.touch()
     monkeypatch.setattr(realtime, "CPU_LATENCY_DEVICE", str(device))
+    return device
+
+
+def test_the_session_holds_its_cpu_latency_request_while_it_runs(
+        stand_in_device: Path) -> None:
+    device = stand_in_device
     assert RealtimeSession().cpu_latency_status == "off"  # the default: no request
     session = RealtimeSession(cpu_latency=0.0)  # idle CPUs poll
     session.start()
@@ -322,11 +329,8 @@ def test_the_session_holds_its_cpu_latency_request_while_it_runs(
     assert off.cpu_latency_status == "off"
 
 
-def test_a_paced_backend_asks_for_its_configured_latency(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    device = tmp_path / "cpu_dma_latency"
-    device.touch()
-    monkeypatch.setattr(realtime, "CPU_LATENCY_DEVICE", str(device))
+def test_a_paced_backend_asks_for_its_configured_latency(stand_in_device: Path) -> None:
+    device = stand_in_device
     be = open_backend("canopen-sim", spec=SPEC, period=2e-3, q0=np.zeros(6),
                       channel=f"rt-latency-{next(_CH)}", pace=True, cpu_latency=5e-5)
     assert isinstance(be, CanopenSimBackend)
